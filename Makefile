@@ -1,0 +1,47 @@
+# clot_ros: the two commands are `make run` and `make test`.
+# On first use they create .venv with the pinned versions of requirements.txt, then build the
+# package with colcon (real lib/clot_ros/<exe> layout and ament index) into install/.
+SHELL := /bin/bash
+PYTHON ?= python3
+VENV := .venv
+STAMP := $(VENV)/.requirements-$(shell sha1sum requirements.txt | cut -c1-12)
+# Environment of every command below: the venv's ROS wheels, then the colcon install (setup.bash).
+ROS_ENV := export AMENT_PREFIX_PATH="$(CURDIR)/$(VENV)$${AMENT_PREFIX_PATH:+:$$AMENT_PREFIX_PATH}"; \
+	source "$(VENV)/bin/activate"; source install/setup.bash; \
+	export ROS_AUTOMATIC_DISCOVERY_RANGE=$${ROS_AUTOMATIC_DISCOVERY_RANGE:-LOCALHOST};
+RUN_ARGS ?= -p frequency_hz:=35.0 -p duration_s:=60.0 -p real_time_factor:=0.0
+
+.PHONY: venv build run test lint bench clean
+
+venv: $(STAMP)
+
+$(STAMP): requirements.txt
+	@echo "clot_ros: creating $(VENV) with pinned requirements (first use only)" >&2
+	test -x $(VENV)/bin/python || $(PYTHON) -m venv $(VENV)
+	$(VENV)/bin/python -m pip install --quiet --disable-pip-version-check -r requirements.txt
+	touch $(VENV)/COLCON_IGNORE
+	$(VENV)/bin/python -m clot_ros.ros2_frontend --install $(VENV)/bin
+	printf '#!/bin/sh\nexec "%s" -m clot_ros "$$@"\n' "$(CURDIR)/$(VENV)/bin/python" > $(VENV)/bin/clot-ros
+	chmod +x $(VENV)/bin/clot-ros
+	rm -f $(VENV)/.requirements-* && touch $@
+
+build: venv
+	mkdir -p log && source $(VENV)/bin/activate && export AMENT_PREFIX_PATH="$(CURDIR)/$(VENV)" && \
+	  colcon --log-base log build --base-paths . --build-base build --install-base install \
+	    --symlink-install > log/colcon-build.out 2>&1 || { cat log/colcon-build.out >&2; exit 1; }
+	@echo "clot_ros: built into install/ (colcon)" >&2
+
+run: build
+	$(ROS_ENV) ros2 run clot_ros sim_node --ros-args $(RUN_ARGS)
+
+test: build
+	$(ROS_ENV) python -m pytest -q test
+
+lint: venv
+	$(VENV)/bin/ruff check .
+
+bench: build
+	$(ROS_ENV) for b in bench/bench_*.py; do echo "== $$b" >&2; python "$$b" || exit 1; done
+
+clean:
+	rm -rf build install log

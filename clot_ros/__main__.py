@@ -1,0 +1,5 @@
+"""`python -m clot_ros` is the `clot-ros` command line."""
+
+from clot_ros.cli import main
+
+raise SystemExit(main())
