@@ -20,7 +20,8 @@ def test_round_trip_keeps_volume_and_grid():
 
 
 def test_intact_clot_volume_matches_paper():
-    assert ClotShape.cylinder(0.002, 0.0, 0.0075, 4, 8).volume_mm3() == pytest.approx(94.25, abs=0.01)
+    volume_mm3 = ClotShape.cylinder(0.002, 0.0, 0.0075, 4, 8).volume_mm3()
+    assert volume_mm3 == pytest.approx(94.25, abs=0.01)
 
 
 def test_truncated_cloud_is_rejected_with_reason():
