@@ -18,12 +18,6 @@ round-off. Kernels are numba ``@njit`` functions so that the dynamics kernel can
 inside its time loop; thin numpy wrappers (:func:`field_at`, :func:`field_and_gradient`)
 serve everything else.
 
-Fast time loops: the field is linear in the magnetisation, so
-``B(p, φ) = cos φ · B_y(p) + sin φ · B_z(p)`` where ``B_y``/``B_z`` are the fields of the
-pair magnetised along +y/+z (same for the gradient). :func:`pair_basis_field_and_gradient`
-returns that basis; a loop can keep it while the robot stays near one point (first-order
-Taylor update ``B_k(p + dp) ≈ B_k(p) + G_k dp``) and pay two multiply-adds per step instead
-of an exact evaluation.
 """
 
 from dataclasses import dataclass
@@ -277,25 +271,6 @@ def pair_field_and_gradient(px: float, py: float, pz: float, phi_rad: float,
         for i in range(3):
             gradient[i, j] = (bp[i] - bm[i]) / (2.0 * h)
     return field, gradient
-
-
-@njit(cache=True)
-def pair_basis_field_and_gradient(px: float, py: float, pz: float, distance_m: float,
-                                  radius_m: float, length_m: float, remanence_t: float,
-                                  use_dipole: bool) -> tuple[np.ndarray, np.ndarray]:
-    """Basis fields (2, 3) and gradients (2, 3, 3) of the pair magnetised along +y and +z.
-
-    ``B(p, φ) = cos φ · basis_field[0] + sin φ · basis_field[1]``, likewise the gradient.
-    """
-    basis_field = np.empty((2, 3))
-    basis_gradient = np.empty((2, 3, 3))
-    for k in range(2):
-        field, gradient = pair_field_and_gradient(px, py, pz, 0.5 * math.pi * k, distance_m,
-                                                  radius_m, length_m, remanence_t,
-                                                  use_dipole)
-        basis_field[k] = field
-        basis_gradient[k] = gradient
-    return basis_field, basis_gradient
 
 
 @njit(cache=True)

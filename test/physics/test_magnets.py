@@ -97,20 +97,6 @@ def test_gradient_is_divergence_and_curl_free_and_matches_finite_differences(mod
     np.testing.assert_allclose(field, magnets.field_at(point, 1.1, config), rtol=1e-14)
 
 
-def test_basis_fields_combine_to_the_field_at_any_angle():
-    config = pair()
-    point = (0.001, -0.0004, 0.0009)
-    basis_field, basis_gradient = magnets.pair_basis_field_and_gradient(
-        *point, config.magnet_distance_m, config.magnet_radius_m, config.magnet_length_m,
-        config.remanence_t, config.use_dipole)
-    for phi in (0.0, 0.9, 2.5, -1.3):
-        field, gradient = magnets.field_and_gradient(point, phi, config)
-        weights = np.array([math.cos(phi), math.sin(phi)])
-        np.testing.assert_allclose(weights @ basis_field, field, rtol=1e-12, atol=1e-18)
-        np.testing.assert_allclose(np.tensordot(weights, basis_gradient, axes=1), gradient,
-                                   rtol=1e-6, atol=1e-9 * np.abs(gradient).max())
-
-
 def test_force_is_gradient_of_dipole_energy_and_torque_is_m_cross_b():
     config = pair()
     point = np.array([0.002, 0.0005, -0.0008])
