@@ -1,0 +1,492 @@
+"""``recorder``: writes every rig topic to one rosbag2-compatible MCAP file per run.
+
+Topics (subscribed, serialised bytes, no decoding): every name in parameter ``topics``
+(default: all of :data:`clot_ros.topics.RIG_TOPIC_TYPES`), plus ``/parameter_events``
+(decoded, for the run's parameters). Published: ``/diagnostics`` (recorder state, 1 Hz wall).
+
+Parameters (all read-only): ``output_dir`` (``runs``), ``topics``, ``flush_interval_s``
+(simulated seconds per chunk: the most a SIGKILL can lose, 0.5), ``compression``
+(``none``/``zstd``/``lz4``, ``none`` as in rosbag2).
+
+QoS: like rosbag2, reliability and durability follow what the publishers offer (reliable /
+transient-local only if every publisher offers it); before any publisher is known it
+subscribes reliable + volatile, which matches the rig's publishers. History is keep-last with a
+deep queue (1000) so that bursts of a rig running as fast as possible are never overwritten.
+
+Log time (and MCAP publish time) is simulated time in ns: the message's own stamp when its
+first field is a std_msgs/Header or a Time (``/clock``, stamped messages), otherwise the latest
+``/clock`` the recorder has seen (or the node's clock with ``use_sim_time`` when ``/clock`` is
+not recorded). MCAP ``sequence`` is the publisher's DDS sequence number.
+
+The file is opened once the magnet driver's ``frequency_hz`` is known (its name shows it), at
+the latest after ~0.5 s of simulated or 2 s of wall time; messages until then are held in
+memory. Parameters of every node are collected from their parameter services and from
+``/parameter_events`` and written as a ``parameters`` MCAP metadata record whenever they change.
+"""
+
+import bisect
+import struct
+import sys
+import time
+
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from rcl_interfaces.msg import (
+    FloatingPointRange,
+    ParameterDescriptor,
+    ParameterEvent,
+    ParameterType,
+)
+from rcl_interfaces.srv import GetParameters, ListParameters
+import rclpy
+from rclpy.clock import Clock, ClockType
+from rclpy.executors import ExternalShutdownException
+from rclpy.node import Node
+from rclpy.parameter import Parameter, parameter_value_to_python
+from rclpy.qos import (
+    DurabilityPolicy,
+    HistoryPolicy,
+    QoSProfile,
+    ReliabilityPolicy,
+    qos_profile_parameter_events,
+)
+
+from clot_ros.log import msgdefs
+from clot_ros.log.writer import LogWriter, create_log_file, info_record, write_parameters
+from clot_ros.qos import DIAGNOSTICS_QOS
+from clot_ros.topics import CLOCK, DIAGNOSTICS, RIG_TOPIC_TYPES
+
+SUBSCRIPTION_DEPTH = 1000
+DRAIN_LIMIT = 10000
+CLOCK_HISTORY = 10000
+HOUSEKEEPING_PERIOD_S = 0.05
+DIAGNOSTICS_PERIOD_S = 1.0
+FSYNC_PERIOD_S = 1.0
+OPEN_AFTER_WALL_S = 2.0
+MAGNET_DRIVER = '/magnet_driver'
+
+
+def _qos_for_offers(offers: list) -> QoSProfile:
+    reliable = all(q.reliability == ReliabilityPolicy.RELIABLE for q in offers)
+    latched = bool(offers) and all(q.durability == DurabilityPolicy.TRANSIENT_LOCAL
+                                   for q in offers)
+    return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=SUBSCRIPTION_DEPTH,
+                      reliability=ReliabilityPolicy.RELIABLE if reliable
+                      else ReliabilityPolicy.BEST_EFFORT,
+                      durability=DurabilityPolicy.TRANSIENT_LOCAL if latched
+                      else DurabilityPolicy.VOLATILE)
+
+
+class _Topic:
+    __slots__ = ('name', 'type', 'cls', 'stamped', 'subscription', 'qos', 'count', 'last_seq',
+                 'gaps', 'publishers')
+
+    def __init__(self, name: str, type_name: str) -> None:
+        self.name = name
+        self.type = type_name
+        self.cls = msgdefs.message_class(type_name)
+        self.stamped = msgdefs.has_header_stamp(type_name)
+        self.subscription = None
+        self.qos: QoSProfile | None = None
+        self.count = 0
+        self.last_seq = 0
+        self.gaps = 0
+        self.publishers = 0
+
+
+class RecorderNode(Node):
+    """The MCAP recorder; see the module docstring. ``close()`` finalises the file."""
+
+    def __init__(self, **kwargs) -> None:
+        super().__init__('recorder', **kwargs)
+        # Simulated time by default (the rig owns /clock); an explicit override wins.
+        if 'use_sim_time' not in self._parameter_overrides:
+            self.set_parameters([Parameter('use_sim_time', value=True)])
+        self.output_dir: str = self.declare_parameter(
+            'output_dir', 'runs', ParameterDescriptor(
+                description='directory of the run logs (created if missing)',
+                read_only=True)).value
+        self.topic_names: list[str] = list(self.declare_parameter(
+            'topics', list(RIG_TOPIC_TYPES), ParameterDescriptor(
+                type=ParameterType.PARAMETER_STRING_ARRAY,
+                description='topics to record (default: every rig topic)',
+                read_only=True)).value)
+        flush_s = self.declare_parameter(
+            'flush_interval_s', 0.5, ParameterDescriptor(
+                description='simulated seconds per chunk: the most a hard kill can lose',
+                read_only=True, floating_point_range=[
+                    FloatingPointRange(from_value=0.01, to_value=10.0, step=0.0)])).value
+        self.compression: str = self.declare_parameter(
+            'compression', 'none', ParameterDescriptor(
+                description="chunk compression: 'none' (as rosbag2), 'zstd' or 'lz4'",
+                read_only=True)).value
+        if self.compression not in ('none', 'zstd', 'lz4'):
+            raise ValueError(f"compression must be 'none', 'zstd' or 'lz4', "
+                             f'got {self.compression!r}')
+        self._flush_ns = int(flush_s * 1e9)
+
+        self.log_path: str | None = None
+        self._writer: LogWriter | None = None
+        self._pending: list[tuple[str, int, bytes, int]] = []
+        self._first_wall: float | None = None
+        self._closed = False
+        self._sim_ns = 0
+        self._clock_src: list[int] = []
+        self._clock_sim: list[int] = []
+        self._have_clock = CLOCK in self.topic_names
+        self._topics: dict[str, _Topic] = {}
+        self._params: dict[str, dict] = {}
+        self._param_from_event: set[tuple[str, str]] = set()
+        self._params_dirty = False
+        self._queried: set[str] = set()
+        self._clients: list = []
+        self._start_wall = time.monotonic()
+        self._last_diag = 0.0
+        self._last_fsync = time.monotonic()
+        self._synced_count = 0
+
+        steady = Clock(clock_type=ClockType.STEADY_TIME)
+        self._diag_pub = self.create_publisher(DiagnosticArray, DIAGNOSTICS, DIAGNOSTICS_QOS)
+        self.create_subscription(ParameterEvent, '/parameter_events', self._on_parameter_event,
+                                 qos_profile_parameter_events)
+        for name in self.topic_names:
+            type_name = RIG_TOPIC_TYPES.get(name)
+            if type_name is not None:
+                self._subscribe(name, type_name)
+        self._timer = self.create_timer(HOUSEKEEPING_PERIOD_S, self._housekeeping, clock=steady)
+        self.get_logger().info(
+            f'recording {len(self.topic_names)} topics to {self.output_dir}/')
+
+    # -- subscriptions ---------------------------------------------------------------------
+    def _subscribe(self, name: str, type_name: str) -> None:
+        topic = self._topics.get(name)
+        if topic is None:
+            try:
+                msgdefs.message_class(type_name)
+            except LookupError:
+                self.get_logger().warning(f'cannot record {name}: type {type_name} unknown')
+                return
+            topic = self._topics[name] = _Topic(name, type_name)
+        offers = [i.qos_profile for i in self.get_publishers_info_by_topic(name)]
+        qos = _qos_for_offers(offers)
+        if topic.subscription is not None:
+            self.destroy_subscription(topic.subscription)
+        topic.qos = qos
+        topic.publishers = len(offers)
+        topic.subscription = self.create_subscription(
+            msgdefs.message_class(type_name), name,
+            lambda data, info, _t=topic: self._on_message(_t, data, info), qos, raw=True)
+
+    def _check_qos(self) -> None:
+        for name in self.topic_names:
+            topic = self._topics.get(name)
+            if topic is None:
+                types = dict(self.get_topic_names_and_types()).get(name)
+                if types:
+                    self._subscribe(name, types[0])
+                continue
+            offers = [i.qos_profile for i in self.get_publishers_info_by_topic(name)]
+            topic.publishers = len(offers)
+            if not offers:
+                continue
+            wanted = _qos_for_offers(offers)
+            incompatible = (topic.qos.reliability == ReliabilityPolicy.RELIABLE
+                            and wanted.reliability != ReliabilityPolicy.RELIABLE)
+            # Latched data published before we matched: re-subscribe transient-local, but only
+            # while nothing arrived (re-subscribing later would record the latched sample twice).
+            missed_latched = (wanted.durability == DurabilityPolicy.TRANSIENT_LOCAL
+                              and topic.qos.durability != DurabilityPolicy.TRANSIENT_LOCAL
+                              and topic.count == 0)
+            if incompatible or missed_latched:
+                self._subscribe(name, topic.type)
+
+    # -- messages --------------------------------------------------------------------------
+    def _on_message(self, topic: _Topic, data: bytes, info: dict) -> None:
+        self._handle(topic, data, info)
+        self._drain(topic)
+
+    def _drain(self, topic: _Topic) -> None:
+        # The executor hands a subscription one message per wait; a rig running as fast as it
+        # can in the same executor publishes a burst per timer call. Drain the queue here so
+        # the recorder keeps up (this is what the executor's own take does; bounded).
+        handle = getattr(topic.subscription, 'handle', None)
+        if handle is None:
+            return
+        for _ in range(DRAIN_LIMIT):
+            try:
+                with handle:
+                    taken = handle.take_message(topic.cls, True)
+            except Exception:  # noqa: BLE001 - destroyed meanwhile, or an rclpy without take
+                return
+            if taken is None:
+                return
+            self._handle(topic, taken[0], taken[1])
+
+    def _handle(self, topic: _Topic, data: bytes, info: dict) -> None:
+        if self._closed:
+            return
+        t_ns = 0
+        if topic.stamped and len(data) >= 12:
+            sec, nsec = struct.unpack_from('<iI' if data[1] == 1 else '>iI', data, 4)
+            t_ns = sec * 1_000_000_000 + nsec
+            if topic.name == CLOCK:
+                self._on_clock(t_ns, info.get('source_timestamp') or 0)
+        if t_ns <= 0 and topic.name != CLOCK:
+            t_ns = self._sim_time_of(info.get('source_timestamp') or 0)
+        seq = info.get('publication_sequence_number') or 0
+        if topic.publishers <= 1 and topic.last_seq and seq > topic.last_seq + 1:
+            topic.gaps += seq - topic.last_seq - 1
+        topic.last_seq = seq
+        topic.count += 1
+        if self._writer is not None:
+            self._write(topic.name, t_ns, data, seq)
+        else:
+            if self._first_wall is None:
+                self._first_wall = time.monotonic()
+            self._pending.append((topic.name, t_ns, data, seq))
+            if abs(t_ns - self._pending[0][1]) >= self._flush_ns:
+                self._open()
+
+    def _on_clock(self, sim_ns: int, source_ns: int) -> None:
+        if sim_ns > self._sim_ns:
+            self._sim_ns = sim_ns
+        if source_ns and (not self._clock_src or source_ns >= self._clock_src[-1]):
+            self._clock_src.append(source_ns)
+            self._clock_sim.append(sim_ns)
+            if len(self._clock_src) > 2 * CLOCK_HISTORY:
+                del self._clock_src[:CLOCK_HISTORY]
+                del self._clock_sim[:CLOCK_HISTORY]
+
+    def _sim_time_of(self, source_ns: int) -> int:
+        """Return the simulated time at which a message without a stamp was published.
+
+        The /clock message published last before it (by DDS source timestamp, the same host
+        clock for every publisher of the rig): exact for a rig that publishes /clock first in
+        each step, whatever the order in which the executor hands messages over.
+        """
+        if not self._have_clock:
+            return self.get_clock().now().nanoseconds
+        clock = self._topics.get(CLOCK)
+        if source_ns and clock is not None and (not self._clock_src
+                                                or source_ns > self._clock_src[-1]):
+            self._drain(clock)  # its /clock may still be queued
+        if not source_ns or not self._clock_src:
+            return self._sim_ns
+        i = bisect.bisect_right(self._clock_src, source_ns) - 1
+        return self._clock_sim[i] if i >= 0 else self._clock_sim[0]
+
+    def _write(self, name: str, t_ns: int, data: bytes, seq: int) -> None:
+        writer = self._writer
+        if writer.channel_id(name) is None:
+            topic = self._topics[name]
+            infos = self.get_publishers_info_by_topic(name)
+            # The publishers' hash as discovered (rosbag2's source), else the installed one.
+            hashes = {str(i.topic_type_hash) for i in infos} - {'', 'INVALID'}
+            writer.add_channel(name, topic.type, [i.qos_profile for i in infos] or [topic.qos],
+                               type_hash=hashes.pop() if len(hashes) == 1 else None)
+        writer.write(name, t_ns, data, t_ns, seq)
+
+    # -- the file --------------------------------------------------------------------------
+    def _frequency_hz(self) -> float | None:
+        value = self._params.get(MAGNET_DRIVER, {}).get('frequency_hz')
+        return float(value) if isinstance(value, (int, float)) else None
+
+    def _open(self) -> None:
+        if self._writer is not None or self._closed:
+            return
+        path, stream = create_log_file(self.output_dir, self._frequency_hz())
+        self._writer = LogWriter(stream, flush_interval_ns=self._flush_ns,
+                                 compression=self.compression)
+        self.log_path = str(path)
+        self._writer.add_metadata('clot_ros', info_record({
+            'recorder_node': self.get_fully_qualified_name(),
+            'topics': self.topic_names,
+            'log_time': 'simulated time (ns)',
+        }))
+        if self._params:
+            write_parameters(self._writer, self._params)
+            self._params_dirty = False
+        pending, self._pending = self._pending, []
+        for name, t_ns, data, seq in pending:
+            self._write(name, t_ns, data, seq)
+        self.get_logger().info(f'recording to {self.log_path}')
+
+    def close(self) -> None:
+        """Finalise the log (summary, index, parameters); idempotent. Safe before any data."""
+        if self._closed:
+            return
+        try:
+            if self._writer is None:
+                self._open()
+            self._closed = True
+            if self._writer is not None:
+                write_parameters(self._writer, self._params)
+                self._writer.close()
+                self.get_logger().info(
+                    f'closed {self.log_path}: {self._writer.message_count} messages')
+        finally:
+            self._closed = True
+
+    def destroy_node(self) -> None:
+        self.close()
+        super().destroy_node()
+
+    @property
+    def message_count(self) -> int:
+        return sum(t.count for t in self._topics.values())
+
+    def counts(self) -> dict[str, int]:
+        """Messages received per topic so far."""
+        return {name: t.count for name, t in self._topics.items()}
+
+    def sequence_gaps(self) -> int:
+        """Count publisher sequence numbers missed on single-publisher topics (0: none)."""
+        return sum(t.gaps for t in self._topics.values())
+
+    # -- parameters ------------------------------------------------------------------------
+    def _on_parameter_event(self, event: ParameterEvent) -> None:
+        node = event.node
+        params = self._params.setdefault(node, {})
+        for p in list(event.new_parameters) + list(event.changed_parameters):
+            params[p.name] = _to_python(p.value)
+            self._param_from_event.add((node, p.name))
+        for p in event.deleted_parameters:
+            params.pop(p.name, None)
+        self._params_dirty = True
+
+    def _query_parameters(self) -> None:
+        me = self.get_fully_qualified_name()
+        for name, namespace in self.get_node_names_and_namespaces():
+            fqn = (namespace.rstrip('/') + '/' + name) if namespace else '/' + name
+            if fqn in self._queried or name.startswith('_'):
+                continue
+            if fqn == me:
+                self._queried.add(fqn)
+                self._params[me] = {n: _to_python(p.get_parameter_value())
+                                    for n, p in self._parameters.items()}
+                self._params_dirty = True
+                continue
+            client = self.create_client(ListParameters, f'{fqn}/list_parameters')
+            if not client.service_is_ready():
+                self.destroy_client(client)
+                continue
+            self._queried.add(fqn)
+            future = client.call_async(ListParameters.Request(depth=0))
+            self._clients.append(client)
+            future.add_done_callback(lambda f, _n=fqn, _c=client: self._on_list(_n, _c, f))
+
+    def _on_list(self, fqn: str, client, future) -> None:
+        self._drop_client(client)
+        result = future.result()
+        if result is None:
+            return
+        names = list(result.result.names)
+        get = self.create_client(GetParameters, f'{fqn}/get_parameters')
+        self._clients.append(get)
+        future2 = get.call_async(GetParameters.Request(names=names))
+        future2.add_done_callback(lambda f: self._on_get(fqn, names, get, f))
+
+    def _on_get(self, fqn: str, names: list[str], client, future) -> None:
+        self._drop_client(client)
+        result = future.result()
+        if result is None:
+            return
+        params = self._params.setdefault(fqn, {})
+        for name, value in zip(names, result.values):
+            if (fqn, name) not in self._param_from_event:  # an event is newer than this reply
+                params[name] = _to_python(value)
+        self._params_dirty = True
+
+    def _drop_client(self, client) -> None:
+        if client in self._clients:
+            self._clients.remove(client)
+            self.destroy_client(client)
+
+    # -- housekeeping (steady clock) -------------------------------------------------------
+    def _housekeeping(self) -> None:
+        if self._closed:
+            return
+        now = time.monotonic()
+        self._query_parameters()
+        self._check_qos()
+        if self._writer is None and self._pending and (
+                self._frequency_hz() is not None
+                or now - (self._first_wall or now) >= OPEN_AFTER_WALL_S):
+            self._open()
+        writer = self._writer
+        if writer is not None:
+            if self._params_dirty:
+                write_parameters(writer, self._params)
+                self._params_dirty = False
+            if now - self._last_fsync >= FSYNC_PERIOD_S:
+                # Wall-clock bound for a stalled sim and for power loss: flush + fsync.
+                if writer.message_count != self._synced_count:
+                    writer.flush(fsync=True)
+                    self._synced_count = writer.message_count
+                self._last_fsync = now
+        if now - self._last_diag >= DIAGNOSTICS_PERIOD_S:
+            self._last_diag = now
+            self._publish_diagnostics(now)
+
+    def _publish_diagnostics(self, now: float) -> None:
+        writer = self._writer
+        status = DiagnosticStatus(name='recorder', hardware_id='clot_ros')
+        gaps = self.sequence_gaps()
+        if writer is None:
+            status.level = DiagnosticStatus.OK
+            status.message = 'waiting for the first messages'
+        elif gaps:
+            status.level = DiagnosticStatus.WARN
+            status.message = f'recording, {gaps} messages missed by DDS'
+        else:
+            status.level = DiagnosticStatus.OK
+            status.message = 'recording'
+        elapsed = max(now - self._start_wall, 1e-9)
+        values = {
+            'path': self.log_path or '',
+            'messages': self.message_count,
+            'messages_per_s': round(self.message_count / elapsed, 1),
+            'megabytes': round((writer.bytes_written if writer else 0) / 1e6, 3),
+            'topics_with_data': sum(1 for t in self._topics.values() if t.count),
+            'sequence_gaps': gaps,
+        }
+        status.values = [KeyValue(key=k, value=str(v)) for k, v in values.items()]
+        array = DiagnosticArray(status=[status])
+        array.header.stamp = self.get_clock().now().to_msg()
+        self._diag_pub.publish(array)
+
+
+def _to_python(value):
+    result = parameter_value_to_python(value)
+    if isinstance(result, (bytes, bytearray)):
+        return list(result)
+    if hasattr(result, 'tolist'):
+        return result.tolist()
+    if isinstance(result, (list, tuple)):
+        return list(result)
+    return result
+
+
+def main(args=None) -> int:
+    rclpy.init(args=args)
+    node = None
+    code = 0
+    try:
+        node = RecorderNode()
+        rclpy.spin(node)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    except (OSError, ValueError) as exc:
+        print(f'recorder: error: {exc}', file=sys.stderr)
+        code = 1
+    finally:
+        if node is not None:
+            node.close()
+            if node.log_path:
+                print(f'recorder: log {node.log_path}', file=sys.stderr)
+            node.destroy_node()
+        rclpy.try_shutdown()
+    return code
+
+
+if __name__ == '__main__':
+    sys.exit(main())

@@ -1,0 +1,152 @@
+"""Recorder in-process with a rig at full speed: nothing dropped, real readers open the file."""
+
+from pathlib import Path
+
+from fake_rig import DT_NS, IMAGE_EVERY, STREAMS, FakeRig, make_context, spin_until
+from mcap.reader import make_reader
+from mcap_ros2.decoder import DecoderFactory
+import pytest
+import rclpy
+from rclpy.executors import SingleThreadedExecutor
+from rclpy.parameter import Parameter
+from rosbags.highlevel import AnyReader
+
+from clot_ros.log import msgdefs, qos_yaml
+from clot_ros.log.reader import LogReader
+from clot_ros.nodes.recorder_node import RecorderNode
+
+pytestmark = pytest.mark.ros
+DOMAIN_ID = 41
+STEPS = 3000  # 30 s of simulated time
+BURST = 50  # steps per timer callback: a rig running as fast as it can
+
+
+def record_rig(output_dir: Path, steps: int = STEPS, burst: int = BURST,
+               image_size=(64, 48)) -> tuple[str, dict, dict]:
+    """Run the fake rig at full speed with a recorder in the same executor; return the log."""
+    context = make_context(DOMAIN_ID)
+    executor = SingleThreadedExecutor(context=context)
+    try:
+        recorder = RecorderNode(context=context, parameter_overrides=[
+            Parameter('output_dir', value=str(output_dir))])
+        rig = FakeRig(context, image_size=image_size)
+        for node in rig.nodes + [recorder]:
+            executor.add_node(node)
+
+        def tick():
+            for _ in range(min(burst, steps - rig.step_index)):
+                rig.step()
+        rig.sim.create_timer(0.001, tick)
+        assert spin_until(executor, lambda: rig.step_index >= steps, 120.0)
+        expected = dict(rig.published)
+        assert spin_until(executor, lambda: all(
+            recorder.counts().get(t, 0) >= n for t, n in expected.items()), 30.0), \
+            (recorder.counts(), expected)
+        # the parameter services have answered (they are part of the run's record)
+        assert spin_until(executor, lambda: '/robot_sim' in recorder._params, 10.0)
+        gaps = recorder.sequence_gaps()
+        recorder.close()
+        recorder.close()  # idempotent
+        counts = recorder.counts()
+        path = recorder.log_path
+        rig.destroy()
+        recorder.destroy_node()
+    finally:
+        executor.shutdown()
+        rclpy.try_shutdown(context=context)
+    assert gaps == 0
+    return path, expected, counts
+
+
+@pytest.fixture(scope='module')
+def recorded(tmp_path_factory):
+    return record_rig(tmp_path_factory.mktemp('runs'))
+
+
+def test_nothing_dropped_at_full_speed(recorded):
+    path, expected, counts = recorded
+    # /diagnostics also holds the recorder's own status messages
+    assert {t: n for t, n in counts.items() if n and t != '/diagnostics'} == \
+        {t: n for t, n in expected.items() if t != '/diagnostics'}
+    assert Path(path).name.endswith('_35.0Hz.mcap')
+    seen: dict[str, list] = {}
+    with open(path, 'rb') as f:
+        reader = make_reader(f, decoder_factories=[DecoderFactory()])
+        summary = reader.get_summary()
+        assert reader.get_header().profile == 'ros2'
+        for _, channel, message, msg in reader.iter_decoded_messages(log_time_order=False):
+            seen.setdefault(channel.topic, []).append((message.log_time, msg))
+    assert {t: len(v) for t, v in seen.items()} == {t: counts[t] for t in seen}
+    assert set(seen) == set(expected)
+    assert summary.statistics.message_count == sum(counts.values())
+    rig_diagnostics = [m for _, m in seen['/diagnostics'] if m.status[0].name == 'robot_sim']
+    assert [int(m.status[0].values[0].value) for m in rig_diagnostics] == \
+        list(range(0, STEPS, 100))
+    # sequence checks: every step of every stream, in order, none twice
+    steps = sorted(seen['/robot/pose'], key=lambda x: x[0])
+    assert [int(m.pose.position.x) for _, m in steps] == list(range(STEPS))
+    assert [int(m.data) for _, m in seen['/magnets/frequency_hz']] == list(range(STEPS))
+    images = [int.from_bytes(bytes(m.data[:4]), 'little') for _, m in seen['/camera/image_raw']]
+    assert images == list(range(0, STEPS, IMAGE_EVERY))
+    # log time = simulated time: the stamp for stamped messages, /clock for the others
+    assert all(t == k * DT_NS for k, (t, _) in enumerate(steps))
+    clock = [t for t, _ in seen['/clock']]
+    assert clock == [k * DT_NS for k in range(STEPS)]
+    lag = [abs(t - int(m.data) * DT_NS) for t, m in seen['/magnets/frequency_hz']]
+    assert max(lag) <= BURST * DT_NS
+
+
+def test_schemas_and_channel_metadata_are_rosbag2s(recorded):
+    path = recorded[0]
+    with open(path, 'rb') as f:
+        summary = make_reader(f).get_summary()
+    for channel in summary.channels.values():
+        schema = summary.schemas[channel.schema_id]
+        assert channel.message_encoding == 'cdr'
+        assert schema.encoding == 'ros2msg'
+        assert schema.data.decode() == msgdefs.full_definition(schema.name)
+        assert channel.metadata['topic_type_hash'] == msgdefs.type_hash(schema.name)
+        profiles = qos_yaml.parse_profiles(channel.metadata['offered_qos_profiles'])
+        assert profiles and all(p['reliability'] == 'reliable' for p in profiles)
+    latched = [c for c in summary.channels.values() if c.topic == '/rig/markers'][0]
+    assert 'durability: transient_local' in latched.metadata['offered_qos_profiles']
+
+
+def test_rosbags_reads_everything_and_agrees_on_type_hashes(recorded):
+    path, _, expected = recorded
+    expected = {t: n for t, n in expected.items() if n}
+    with AnyReader([Path(path)]) as reader:
+        counts: dict[str, int] = {}
+        for connection, _, raw in reader.messages():
+            reader.deserialize(raw, connection.msgtype)
+            counts[connection.topic] = counts.get(connection.topic, 0) + 1
+        for connection in reader.connections:
+            # rosbags rebuilds the type from the stored definition and hashes it itself
+            assert reader.typestore.hash_rihs01(connection.msgtype) == \
+                msgdefs.type_hash(connection.msgtype)
+    assert counts == expected
+
+
+def test_parameters_and_version_are_in_the_file(recorded):
+    log = LogReader(recorded[0])
+    summary = log.scan()
+    assert summary['complete'] is True
+    params = summary['parameters']
+    assert params['/magnet_driver']['frequency_hz'] == 35.0
+    assert params['/magnet_driver']['magnet_distance_m'] == 0.065
+    assert params['/syringe_pump']['flow_rate_ml_per_h'] == 10.0
+    assert params['/syringe_pump']['agent'] == 'saline'
+    assert params['/robot_sim']['seed'] == 7
+    assert params['/robot_sim']['duration_s'] == 0.0
+    assert params['/recorder']['output_dir']
+    assert log.info()['version']
+    assert summary['duration_s'] == pytest.approx((STEPS - 1) * DT_NS / 1e9)
+
+
+def test_a_second_recorder_never_overwrites(tmp_path):
+    first = record_rig(tmp_path, steps=20, burst=5)[0]
+    second = record_rig(tmp_path, steps=20, burst=5)[0]
+    assert first != second
+    assert sorted(p.name for p in tmp_path.iterdir()) == sorted(
+        [Path(first).name, Path(second).name])
+    assert len(STREAMS) > 0
