@@ -1,0 +1,208 @@
+"""Clot volume from the two views: morphological segmentation, Beer–Lambert integral, calibration.
+
+Per view (:func:`segment_view`):
+
+1. Optical depth against the flat field (back light + walls, no clot): ``τ = ln(F / I)``.
+2. The robot is opaque: ``τ > robot_optical_depth``, grown by ``robot_margin_px`` over its
+   blurred edge.
+3. Clot candidates: ``τ > clot_optical_depth`` outside the robot; a binary opening (noise
+   specks, thin bridges), a binary closing (pinholes), then the largest connected component.
+4. Where the robot hides the clot, τ is filled from the nearest visible pixel (Euclidean
+   distance transform) when that pixel is clot, else left empty (the robot is in fluid).
+5. The clot's optical-depth integral over the mask grown by ``rim_px``: ``Σ τ``. By
+   Beer–Lambert ``Σ τ · s² = μ · V``, whatever the front's shape, concave craters included.
+
+:class:`VolumeEstimator` calibrates ``V = k · Σ τ`` per view on the first frames against the
+clot's known initial volume (as the paper calibrates each clot), then averages both views.
+The ``silhouette`` method instead integrates elliptic disks of the two silhouettes' extents
+per column (the visual hull): exact for a flat front, blind to concavities.
+"""
+
+from dataclasses import dataclass, field
+
+import numpy as np
+import numpy.typing as npt
+from scipy import ndimage
+
+from clot_ros.camera.config import CATHETER_INNER_RADIUS_M, CLOT_LENGTH_M, EstimatorConfig
+
+M3_TO_MM3 = 1e9
+
+
+class NoClotInView(ValueError):
+    """The segmentation found no clot in a view."""
+
+
+@dataclass(frozen=True)
+class ViewMeasurement:
+    """What one view's segmentation measured."""
+
+    optical_depth_sum: float  # Σ τ over the clot (pixels)
+    mask: npt.NDArray[np.bool_]  # the clot (largest component, robot-hidden parts filled)
+    robot_mask: npt.NDArray[np.bool_]
+    filled_px: int  # clot pixels hidden by the robot and filled
+    extent_px: npt.NDArray[np.float64]  # clot extent (pixels) across each column
+
+
+def optical_depth(dn: npt.NDArray[np.uint16],
+                  flat: npt.NDArray[np.float32]) -> npt.NDArray[np.float32]:
+    """``ln(F / I)`` per pixel, with dark pixels clamped to half a digital number."""
+    return np.log(flat / np.maximum(dn.astype(np.float32), np.float32(0.5)))
+
+
+def _grow(mask: npt.NDArray[np.bool_], px: int) -> npt.NDArray[np.bool_]:
+    if px <= 0:
+        return mask
+    return ndimage.maximum_filter(mask, size=2 * px + 1)
+
+
+def _bounding_box(mask: npt.NDArray[np.bool_], pad: int) -> tuple[slice, slice] | None:
+    rows = np.flatnonzero(mask.any(axis=1))
+    if rows.size == 0:
+        return None
+    cols = np.flatnonzero(mask.any(axis=0))
+    return (slice(max(int(rows[0]) - pad, 0), int(rows[-1]) + pad + 1),
+            slice(max(int(cols[0]) - pad, 0), int(cols[-1]) + pad + 1))
+
+
+def _fill_hidden(tau: npt.NDArray[np.float32], robot: npt.NDArray[np.bool_],
+                 clot: npt.NDArray[np.bool_]) -> tuple[npt.NDArray[np.float32],
+                                                       npt.NDArray[np.bool_]]:
+    """τ with robot pixels filled from the nearest visible pixel when that one is clot.
+
+    Returns the filled τ (0 where the robot hides only fluid) and the filled pixels. A
+    column-wise linear interpolation across the robot was tried too; it overestimates more,
+    because the robot sits in the deepest (thinnest) part of the crater it rubs.
+    """
+    tau_used = np.where(robot, np.float32(0.0), tau)
+    filled = np.zeros_like(clot)
+    box = _bounding_box(robot, 1)
+    if box is None:
+        return tau_used, filled
+    hidden = robot[box]
+    # Index of the nearest pixel the robot does not hide, for every hidden pixel.
+    near_r, near_c = ndimage.distance_transform_edt(hidden, return_distances=False,
+                                                    return_indices=True)
+    from_clot = clot[box][near_r, near_c] & hidden
+    filled[box] = from_clot
+    tau_box = tau_used[box]
+    tau_box[from_clot] = tau[box][near_r, near_c][from_clot]
+    return tau_used, filled
+
+
+def segment_view(dn: npt.NDArray[np.uint16], flat: npt.NDArray[np.float32],
+                 cfg: EstimatorConfig) -> ViewMeasurement:
+    """Segment the clot in one image and integrate its optical depth (module docstring)."""
+    tau_full = optical_depth(dn, flat)
+    # Work on the box of everything darker than the fluid (clot and robot), padded so the
+    # morphology sees the same neighbourhood as on the whole image.
+    pad = max(cfg.opening_px, cfg.closing_px) // 2 + cfg.robot_margin_px + cfg.rim_px + 1
+    box = _bounding_box(tau_full > cfg.clot_optical_depth, pad)
+    if box is None:
+        raise NoClotInView('no clot pixels in view')
+    tau = tau_full[box]
+    robot = tau > cfg.robot_optical_depth
+    robot_box = _bounding_box(robot, cfg.robot_margin_px)
+    if robot_box is not None:
+        robot[robot_box] = _grow(robot[robot_box], cfg.robot_margin_px)
+    candidate = (tau > cfg.clot_optical_depth) & ~robot
+    # Opening then closing with square structuring elements (separable 1-D passes).
+    opened = ndimage.maximum_filter(ndimage.minimum_filter(candidate, size=cfg.opening_px),
+                                    size=cfg.opening_px)
+    closed = ndimage.minimum_filter(ndimage.maximum_filter(opened, size=cfg.closing_px),
+                                    size=cfg.closing_px)
+    closed &= ~robot
+    labels, n_labels = ndimage.label(closed)
+    if n_labels == 0:
+        raise NoClotInView('no clot left after morphological filtering')
+    sizes = np.bincount(labels.ravel())
+    sizes[0] = 0
+    clot = labels == int(np.argmax(sizes))
+    tau_used, filled = _fill_hidden(tau, robot, clot)
+    mask = clot | filled
+    # Integrate over the whole box (the blurred rim and sub-threshold edges count; fluid and
+    # walls add only zero-mean noise) except the other components and their rims.
+    if n_labels > 1:
+        tau_used[_grow(closed & ~clot, cfg.rim_px)] = 0.0
+    total = float(np.sum(tau_used, dtype=np.float64))
+    full_mask = np.zeros(dn.shape, dtype=bool)
+    full_mask[box] = mask
+    full_robot = np.zeros(dn.shape, dtype=bool)
+    full_robot[box] = robot
+    return ViewMeasurement(optical_depth_sum=total, mask=full_mask, robot_mask=full_robot,
+                           filled_px=int(filled.sum()),
+                           extent_px=full_mask.sum(axis=0).astype(np.float64))
+
+
+@dataclass
+class Calibration:
+    """Per-clot calibration: gains per view and the measured pixel scale."""
+
+    volume_mm3: float
+    gains: dict[str, float]  # mm³ per unit of Σ τ, per view
+    silhouette_gain: float  # mm³ per unit of the raw visual-hull sum
+    pixel_scale_x_m: float  # from the clot's length in the side view
+    pixel_scale_v_m: dict[str, float]  # from the clot's diameter in each view
+
+
+@dataclass
+class VolumeEstimator:
+    """Segment each frame's two views, calibrate on the first frames, then return volumes."""
+
+    cfg: EstimatorConfig
+    flat: dict[str, npt.NDArray[np.float32]]
+    calibration: Calibration | None = None
+    _pending: list[dict[str, ViewMeasurement]] = field(default_factory=list)
+
+    @staticmethod
+    def flat_field(frames: list[dict[str, npt.NDArray[np.uint16]]]) -> dict[
+            str, npt.NDArray[np.float32]]:
+        """Average frames of the empty catheter into a flat field per view."""
+        return {name: np.mean([f[name] for f in frames], axis=0).astype(np.float32)
+                for name in frames[0]}
+
+    def measure(self, frames: dict[str, npt.NDArray[np.uint16]]) -> dict[str, ViewMeasurement]:
+        """Segment every view of one frame (raises NoClotInView)."""
+        return {name: segment_view(dn, self.flat[name], self.cfg) for name, dn in frames.items()}
+
+    @staticmethod
+    def _visual_hull(meas: dict[str, ViewMeasurement]) -> float:
+        """Σ over columns of π/4 · h · w (pixels³): elliptic disks of the two silhouettes."""
+        side, top = meas['side'].extent_px, meas['top'].extent_px
+        return float(np.sum(0.25 * np.pi * side * top))
+
+    def update(self, frames: dict[str, npt.NDArray[np.uint16]],
+               calibration_volume_mm3: float) -> float | None:
+        """Return the clot volume (mm³) seen in ``frames``; None while calibrating.
+
+        Raises NoClotInView when a view holds no clot (the frame is skipped).
+        """
+        meas = self.measure(frames)
+        if self.calibration is None:
+            self._pending.append(meas)
+            if len(self._pending) < self.cfg.calibration_frames:
+                return None
+            self.calibration = self._calibrate(self._pending, calibration_volume_mm3)
+            self._pending = []
+        return self.volume_mm3(meas)
+
+    def volume_mm3(self, meas: dict[str, ViewMeasurement]) -> float:
+        cal = self.calibration
+        assert cal is not None
+        if self.cfg.method == 'silhouette':
+            return cal.silhouette_gain * self._visual_hull(meas)
+        return float(np.mean([cal.gains[n] * m.optical_depth_sum for n, m in meas.items()]))
+
+    def _calibrate(self, pending: list[dict[str, ViewMeasurement]],
+                   volume_mm3: float) -> Calibration:
+        names = pending[0].keys()
+        gains = {n: volume_mm3 / float(np.mean([m[n].optical_depth_sum for m in pending]))
+                 for n in names}
+        hull = float(np.mean([self._visual_hull(m) for m in pending]))
+        length_px = float(np.mean([np.count_nonzero(m['side'].extent_px) for m in pending]))
+        diam_px = {n: float(np.mean([m[n].extent_px.max() for m in pending])) for n in names}
+        return Calibration(
+            volume_mm3=volume_mm3, gains=gains, silhouette_gain=volume_mm3 / hull,
+            pixel_scale_x_m=CLOT_LENGTH_M / max(length_px, 1.0),
+            pixel_scale_v_m={n: 2.0 * CATHETER_INNER_RADIUS_M / max(d, 1.0)
+                             for n, d in diam_px.items()})

@@ -1,0 +1,283 @@
+"""Render what the two cameras of the rig see: back-lit catheter, translucent clot, opaque robot.
+
+Two orthogonal views share one camera model (:class:`~clot_ros.camera.config.CameraConfig`):
+
+- ``side``: camera on −y looking along +y at the xz-plane (the paper's Basler). Image
+  columns run along +x, rows along −z (row 0 is the top, +z).
+- ``top``: camera on +z looking down (−z) at the xy-plane (the paper's second camera).
+  Columns run along +x, rows along −y (row 0 is +y).
+
+In both, pixel ``(i, j)`` images the point ``x = x_left + (j + ½)·s``,
+``v = v_top − (i + ½)·s`` (``v`` is z for the side view, y for the top view) with ``s`` the
+object-side pixel size of the pinhole model. The projection is orthographic (weak
+perspective, see the config). The signal in electrons is
+
+    S = N · G(x, v) · T_wall(v) · exp(−μ_clot · L(x, v)) · T_robot(x, v)
+
+with ``N`` the back light in the fluid, ``G`` the illumination gradient, ``T_wall`` the
+catheter walls' transmission along the ray, ``L`` the chord length of the ray through the clot
+(projected from the clot's polar grid, sub-pixel exact along x) and ``T_robot`` the robot's
+anti-aliased silhouette. Then the optics blur it (Gaussian PSF), the sensor adds shot and read
+noise and the ADC quantises it.
+"""
+
+from dataclasses import dataclass
+
+import numpy as np
+import numpy.typing as npt
+from scipy import ndimage
+
+from clot_ros.camera.config import CameraConfig
+from clot_ros.physics.clot_geometry import ClotShape
+
+FloatArray = npt.NDArray[np.float64]
+VIEWS = ('side', 'top')
+
+
+@dataclass(frozen=True)
+class RobotPose:
+    """Robot centre (m, frame ``catheter``) and unit vector of its body x axis (toward tail)."""
+
+    position_m: FloatArray
+    axis: FloatArray
+
+    @classmethod
+    def from_quaternion(cls, position_m: npt.ArrayLike, xyzw: npt.ArrayLike) -> 'RobotPose':
+        """Return the pose of a robot at ``position_m`` rotated by quaternion (x, y, z, w)."""
+        x, y, z, w = (float(c) for c in np.asarray(xyzw, dtype=np.float64))
+        norm = np.sqrt(x * x + y * y + z * z + w * w)
+        if not np.isfinite(norm) or norm == 0.0:
+            raise ValueError('robot orientation quaternion is zero or not finite')
+        x, y, z, w = x / norm, y / norm, z / norm, w / norm
+        # First column of the rotation matrix: the body x axis in the catheter frame.
+        axis = np.array([1.0 - 2.0 * (y * y + z * z), 2.0 * (x * y + w * z),
+                         2.0 * (x * z - w * y)])
+        position = np.asarray(position_m, dtype=np.float64)
+        if position.shape != (3,) or not np.all(np.isfinite(position)):
+            raise ValueError('robot position must be 3 finite numbers')
+        return cls(position_m=position, axis=axis)
+
+
+@dataclass(frozen=True)
+class ViewGeometry:
+    """Where the ROI of one view lies in the catheter frame."""
+
+    name: str
+    x_left_m: float  # x of the left edge of column 0
+    v_top_m: float  # transverse coordinate (z or y) of the top edge of row 0
+    pixel_m: float
+    width_px: int
+    height_px: int
+
+    def column_centres_m(self) -> FloatArray:
+        return self.x_left_m + (np.arange(self.width_px) + 0.5) * self.pixel_m
+
+    def row_centres_m(self) -> FloatArray:
+        return self.v_top_m - (np.arange(self.height_px) + 0.5) * self.pixel_m
+
+    def to_pixel(self, x_m: FloatArray, v_m: FloatArray) -> tuple[FloatArray, FloatArray]:
+        """Continuous (column, row) of points, pixel centres at integers."""
+        return ((x_m - self.x_left_m) / self.pixel_m - 0.5,
+                (self.v_top_m - v_m) / self.pixel_m - 0.5)
+
+
+def view_geometries(cfg: CameraConfig, x_left_m: float) -> dict[str, ViewGeometry]:
+    """Both views' ROIs: left edge at ``x_left_m``, centred on the catheter axis."""
+    half_height = 0.5 * cfg.height_px * cfg.pixel_size_m
+    return {name: ViewGeometry(name, float(x_left_m), half_height, cfg.pixel_size_m,
+                               cfg.width_px, cfg.height_px) for name in VIEWS}
+
+
+def roi_left_for_clot(cfg: CameraConfig, x_back_m: float) -> float:
+    """Left edge of the ROI that puts the clot's rear face ``rear_margin_m`` from the right."""
+    return float(x_back_m + cfg.rear_margin_m - cfg.width_px * cfg.pixel_size_m)
+
+
+@dataclass(frozen=True)
+class _RayTable:
+    """Ray samples of one view through the lumen: image row, clot grid cell, length (m)."""
+
+    rows: npt.NDArray[np.intp]
+    cells: npt.NDArray[np.intp]
+    weight_m: FloatArray
+    row_lo: int
+    row_hi: int  # rows row_lo … row_hi − 1 cross the lumen
+
+
+def _ray_table(view: ViewGeometry, edges: FloatArray, n_sectors: int,
+               n_samples: int) -> _RayTable:
+    radius = float(edges[-1])
+    v = view.row_centres_m()
+    in_lumen = np.flatnonzero(np.abs(v) < radius)
+    if in_lumen.size == 0:
+        empty = np.zeros(0, dtype=np.intp)
+        return _RayTable(empty, empty, np.zeros(0), 0, 0)
+    du = 2.0 * radius / n_samples
+    u = -radius + (np.arange(n_samples) + 0.5) * du
+    vv, uu = np.meshgrid(v[in_lumen], u, indexing='ij')
+    rows = np.broadcast_to(in_lumen[:, None], vv.shape)
+    # Side view: ray along y at height z = v. Top view: ray along z at y = v.
+    y, z = (uu, vv) if view.name == 'side' else (vv, uu)
+    r = np.hypot(y, z)
+    inside = r < radius
+    ring = np.clip(np.searchsorted(edges, r[inside], side='right') - 1, 0, edges.size - 2)
+    theta = np.mod(np.arctan2(z[inside], y[inside]), 2.0 * np.pi)
+    sector = np.clip((theta * n_sectors / (2.0 * np.pi)).astype(np.intp), 0, n_sectors - 1)
+    row_lo, row_hi = int(in_lumen[0]), int(in_lumen[-1]) + 1
+    return _RayTable(rows=(rows[inside] - row_lo).astype(np.intp),
+                     cells=(ring * n_sectors + sector).astype(np.intp),
+                     weight_m=np.full(int(inside.sum()), du), row_lo=row_lo, row_hi=row_hi)
+
+
+def clot_chord_m(view: ViewGeometry, table: _RayTable, shape: ClotShape) -> FloatArray:
+    """Chord length (m) through the clot of every ray of rows ``row_lo … row_hi − 1``.
+
+    The clot spans ``[x_front, x_back]`` along x in each grid cell; a pixel column covers
+    ``[x_left + j·s, x_left + (j + 1)·s]``. Each ray sample adds its length, weighted by the
+    covered fraction of each column, through a difference array along x (exact sub-pixel
+    coverage, O(samples + pixels)).
+    """
+    n_rows, width = table.row_hi - table.row_lo, view.width_px
+    stride = width + 2
+    front = shape.x_front_m.ravel()[table.cells]
+    start = np.clip((front - view.x_left_m) / view.pixel_m, 0.0, width)
+    stop = np.clip((shape.x_back_m - view.x_left_m) / view.pixel_m, 0.0, width)
+    weight = table.weight_m * (stop > start)
+    j0 = np.floor(start).astype(np.intp)
+    f0 = start - j0
+    k0 = int(np.floor(stop))
+    g0 = stop - k0
+    base = table.rows * stride
+    index = np.concatenate((base + j0, base + j0 + 1, base + k0, base + k0 + 1))
+    values = np.concatenate((weight * (1.0 - f0), weight * f0,
+                             -weight * (1.0 - g0), -weight * g0))
+    diff = np.bincount(index, values, minlength=n_rows * stride).reshape(n_rows, stride)
+    return np.cumsum(diff, axis=1)[:, :width]
+
+
+def _robot_segments(cfg: CameraConfig, pose: RobotPose) -> list[tuple[FloatArray, FloatArray,
+                                                                       float]]:
+    """3-D segments (start, end, radius) of the robot: head, then connector + tail."""
+    geo = cfg.robot
+    axis = pose.axis / np.linalg.norm(pose.axis)
+    back = pose.position_m - 0.5 * geo.total_length_m * axis
+    head_end = back + geo.head_length_m * axis
+    tip = pose.position_m + 0.5 * geo.total_length_m * axis
+    return [(back, head_end, 0.5 * geo.head_diameter_m),
+            (head_end, tip, 0.5 * geo.tail_diameter_m)]
+
+
+def robot_coverage(view: ViewGeometry, cfg: CameraConfig,
+                   pose: RobotPose) -> tuple[tuple[slice, slice], FloatArray] | None:
+    """Anti-aliased fraction of each pixel covered by the robot, on its bounding box.
+
+    Each cylinder projects to a rectangle (its flat ends are drawn square; the tail is drawn
+    as its opaque helix envelope). Returns ``(rows, cols)`` slices and the coverage in
+    [0, 1], or None when the robot is outside the ROI.
+    """
+    keep = (0, 2) if view.name == 'side' else (0, 1)
+    boxes = []
+    for start, end, radius in _robot_segments(cfg, pose):
+        a = np.array(view.to_pixel(start[keep[0]], start[keep[1]]))
+        b = np.array(view.to_pixel(end[keep[0]], end[keep[1]]))
+        boxes.append((a, b, radius / view.pixel_m))
+    lo = np.min([np.minimum(a, b) - r - 1.0 for a, b, r in boxes], axis=0)
+    hi = np.max([np.maximum(a, b) + r + 1.0 for a, b, r in boxes], axis=0)
+    c0, r0 = max(int(np.floor(lo[0])), 0), max(int(np.floor(lo[1])), 0)
+    c1 = min(int(np.ceil(hi[0])) + 1, view.width_px)
+    r1 = min(int(np.ceil(hi[1])) + 1, view.height_px)
+    if c1 <= c0 or r1 <= r0:
+        return None
+    cols = np.arange(c0, c1, dtype=np.float64)[None, :]
+    rows = np.arange(r0, r1, dtype=np.float64)[:, None]
+    cover = np.zeros((r1 - r0, c1 - c0))
+    for a, b, radius in boxes:
+        d = b - a
+        length = float(np.hypot(*d))
+        t_hat = d / length if length > 1e-9 else np.array([1.0, 0.0])
+        px, py = cols - a[0], rows - a[1]
+        along = px * t_hat[0] + py * t_hat[1]
+        across = np.abs(-px * t_hat[1] + py * t_hat[0])
+        inside = (np.clip(radius - across + 0.5, 0.0, 1.0)
+                  * np.clip(np.minimum(along, length - along) + 0.5, 0.0, 1.0))
+        np.maximum(cover, inside, out=cover)
+    return (slice(r0, r1), slice(c0, c1)), cover
+
+
+class Renderer:
+    """Render both views of the rig with one camera model and one seeded noise stream."""
+
+    def __init__(self, cfg: CameraConfig, x_left_m: float) -> None:
+        self.cfg = cfg
+        self.views = view_geometries(cfg, x_left_m)
+        self._rng = np.random.default_rng(cfg.seed)
+        self._tables: dict[tuple[bytes, int], dict[str, _RayTable]] = {}
+        self._base = {name: self._background_e(view) for name, view in self.views.items()}
+
+    def _background_e(self, view: ViewGeometry) -> npt.NDArray[np.float32]:
+        """Back light through fluid and walls, no clot, no robot (electrons)."""
+        cfg = self.cfg
+        x = view.column_centres_m()
+        v = view.row_centres_m()
+        x_mid = view.x_left_m + 0.5 * view.width_px * view.pixel_m
+        half_w = 0.5 * view.width_px * view.pixel_m
+        half_h = 0.5 * view.height_px * view.pixel_m
+        gain = ((1.0 + 0.5 * cfg.illumination_gradient_v * v / half_h)[:, None]
+                * (1.0 + 0.5 * cfg.illumination_gradient_x * (x - x_mid) / half_w)[None, :])
+        r_in = cfg.catheter_inner_radius_m
+        r_out = r_in + cfg.catheter_wall_thickness_m
+        wall_chord = 2.0 * (np.sqrt(np.clip(r_out ** 2 - v ** 2, 0.0, None))
+                            - np.sqrt(np.clip(r_in ** 2 - v ** 2, 0.0, None)))
+        wall = np.exp(-cfg.wall_attenuation_per_m * wall_chord)[:, None]
+        return (cfg.exposure_fill * cfg.full_well_e * gain * wall).astype(np.float32)
+
+    def _table(self, shape: ClotShape, name: str) -> _RayTable:
+        key = (shape.ring_edges_m.tobytes(), shape.n_sectors)
+        if key not in self._tables:
+            if len(self._tables) > 8:
+                self._tables.clear()
+            self._tables[key] = {
+                n: _ray_table(v, shape.ring_edges_m, shape.n_sectors, self.cfg.ray_samples)
+                for n, v in self.views.items()}
+        return self._tables[key][name]
+
+    def signal_e(self, name: str, shape: ClotShape | None, pose: RobotPose | None,
+                 density: float = 1.0) -> npt.NDArray[np.float32]:
+        """Noise-free, unblurred signal of one view (electrons)."""
+        view = self.views[name]
+        signal = self._base[name].copy()
+        if shape is not None:
+            table = self._table(shape, name)
+            if table.row_hi > table.row_lo:
+                chord = clot_chord_m(view, table, shape)
+                mu = self.cfg.clot_attenuation_per_m * density
+                signal[table.row_lo:table.row_hi] *= np.exp(-mu * chord).astype(np.float32)
+        if pose is not None:
+            covered = robot_coverage(view, self.cfg, pose)
+            if covered is not None:
+                box, cover = covered
+                signal[box] *= (1.0 - cover * (1.0 - self.cfg.robot_transmittance)).astype(
+                    np.float32)
+        return signal
+
+    def render(self, shape: ClotShape | None,
+               pose: RobotPose | None) -> dict[str, npt.NDArray[np.uint16]]:
+        """One frame of both views: blurred, noisy, quantised digital numbers."""
+        cfg = self.cfg
+        density = 1.0
+        if shape is not None and cfg.clot_density_jitter > 0.0 and cfg.noise_scale > 0.0:
+            density = max(0.0, 1.0 + cfg.noise_scale * cfg.clot_density_jitter
+                          * float(self._rng.standard_normal()))
+        frames = {}
+        for name in self.views:
+            signal = self.signal_e(name, shape, pose, density)
+            if cfg.blur_sigma_px > 0.0:
+                signal = ndimage.gaussian_filter(signal, cfg.blur_sigma_px, mode='nearest',
+                                                 truncate=3.0)
+            if cfg.noise_scale > 0.0:
+                sd = np.sqrt(np.maximum(signal, 0.0) + np.float32(cfg.read_noise_e ** 2))
+                noise = self._rng.standard_normal(signal.shape, dtype=np.float32)
+                signal = signal + np.float32(cfg.noise_scale) * sd * noise
+            dn = np.rint(signal * np.float32(1.0 / cfg.electrons_per_dn))
+            frames[name] = np.clip(dn, 0, cfg.max_dn).astype(np.uint16)
+        return frames
