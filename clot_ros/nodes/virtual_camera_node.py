@@ -1,0 +1,380 @@
+"""``virtual_camera``: render the catheter segment, measure the clot, estimate the removal rate.
+
+Subscribes
+    ``/clot/shape`` (sensor_msgs/PointCloud2, latched; :mod:`clot_ros.clot_shape_msg`),
+    ``/robot/pose`` (geometry_msgs/PoseStamped, frame ``catheter``).
+Publishes, once per frame of simulated time (timer on the node's clock, ``use_sim_time``
+defaults to true)
+    ``/camera/image_raw`` + ``/camera/camera_info``: the side view (xz-plane),
+    ``/camera/top/image_raw`` + ``/camera/top/camera_info``: the top view (xy-plane),
+    ``/camera/volume_mm3`` (std_msgs/Float64), once calibrated,
+    ``/camera/removal_rate_mm3_per_min`` (std_msgs/Float64), every ``rate_period_s``,
+    ``/diagnostics``: one status per second of simulated time, and at once for bad input
+    (empty or malformed shape, unusable image settings, no clot in view), which skips
+    the frame.
+Parameters: the fields of :class:`~clot_ros.camera.config.CameraConfig` and
+:class:`~clot_ros.camera.config.EstimatorConfig` (same names and units), each with a
+descriptor and range; all can be changed at run time.
+"""
+
+from dataclasses import fields
+import math
+import sys
+import time
+
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
+from geometry_msgs.msg import PoseStamped
+import numpy as np
+from rcl_interfaces.msg import (
+    FloatingPointRange,
+    IntegerRange,
+    ParameterDescriptor,
+    SetParametersResult,
+)
+import rclpy
+from rclpy.exceptions import InvalidParameterValueException
+from rclpy.executors import ExternalShutdownException
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+from sensor_msgs.msg import CameraInfo, Image, PointCloud2
+from std_msgs.msg import Float64, Header
+
+from clot_ros import qos, topics
+from clot_ros.camera.config import (
+    CAMERA_RANGES,
+    ESTIMATOR_METHODS,
+    ESTIMATOR_RANGES,
+    CameraConfig,
+    EstimatorConfig,
+    robot_geometry_from_rig,
+)
+from clot_ros.camera.pipeline import VirtualCamera
+from clot_ros.camera.render import RobotPose, ViewGeometry
+from clot_ros.clot_shape_msg import from_point_cloud
+from clot_ros.physics.clot_geometry import ClotShape
+
+NODE_NAME = 'virtual_camera'
+TOP_IMAGE = '/camera/top/image_raw'
+TOP_INFO = '/camera/top/camera_info'
+VIEW_TOPICS = {'side': (topics.CAMERA_IMAGE, topics.CAMERA_INFO), 'top': (TOP_IMAGE, TOP_INFO)}
+OPTICAL_FRAMES = {'side': 'camera_side_optical', 'top': 'camera_top_optical'}
+STATUS_PERIOD_S = 1.0  # simulated seconds between routine diagnostics
+
+_DESCRIPTIONS = {
+    'frame_rate_hz': 'Frames per second of simulated time.',
+    'pixel_pitch_m': 'Sensor pixel pitch (m).',
+    'focal_length_m': 'Lens focal length (m); object pixel = pitch * distance / focal length.',
+    'working_distance_m': 'Distance from the lens to the catheter axis (m).',
+    'width_px': 'ROI width (pixels, along x). Below 8 the camera skips frames with a '
+                'diagnostic.',
+    'height_px': 'ROI height (pixels, across the catheter). Below 8 the camera skips frames.',
+    'rear_margin_m': 'Distance from the clot rear face to the ROI right edge (m).',
+    'blur_sigma_px': 'Optical blur, Gaussian sigma (pixels).',
+    'illumination_gradient_x': 'Relative back-light change across the ROI width.',
+    'illumination_gradient_v': 'Relative back-light change across the ROI height.',
+    'exposure_fill': 'Back light in clear fluid as a fraction of the full well.',
+    'full_well_e': 'Full-well capacity (electrons).',
+    'read_noise_e': 'Read noise (electrons rms).',
+    'noise_scale': 'Scale of all noise (1 = sensor model, 0 = noise-free).',
+    'bit_depth': 'ADC bits; above 8 the image is mono16 (MSB-aligned).',
+    'catheter_inner_radius_m': 'Catheter inner radius (m).',
+    'catheter_wall_thickness_m': 'Catheter wall thickness (m).',
+    'wall_attenuation_per_m': 'Catheter wall attenuation coefficient (1/m).',
+    'clot_attenuation_per_m': 'Clot attenuation coefficient, Beer-Lambert (1/m).',
+    'clot_density_jitter': 'Relative frame-to-frame jitter of the clot optical density.',
+    'robot_transmittance': 'Light transmitted by the robot (0 = opaque).',
+    'ray_samples': 'Samples per ray across the lumen when projecting the clot grid.',
+    'seed': 'Seed of the image noise.',
+    'robot_optical_depth': 'Optical depth above which a pixel is the (opaque) robot.',
+    'clot_optical_depth': 'Optical depth above which a pixel is a clot candidate.',
+    'opening_px': 'Size of the square structuring element of the opening (pixels).',
+    'closing_px': 'Size of the square structuring element of the closing (pixels).',
+    'robot_margin_px': 'Pixels around the robot hidden by its blurred edge.',
+    'rim_px': 'Pixels around other components excluded with them.',
+    'calibration_frames': 'Frames averaged to calibrate each clot.',
+    'calibration_volume_mm3': 'Known initial clot volume (mm3); 0 = the first shape received.',
+    'flat_field_frames': 'Empty-catheter frames averaged into the flat field.',
+    'rate_window_s': 'Sliding window of the removal-rate fit (simulated s).',
+    'rate_min_samples': 'Fewest volume samples in the window to give a rate.',
+    'rate_min_span_fraction': 'Fewest fraction of the window the samples must span.',
+    'rate_bins': 'Time bins (medians) the window is reduced to before the Theil-Sen fit.',
+    'rate_period_s': 'How often the removal rate is refitted and published (simulated s).',
+    'method': 'Volume estimator: optical_depth or silhouette.',
+}
+
+
+def _parameter_specs() -> list[tuple[str, object, ParameterDescriptor]]:
+    specs = []
+    for cls, ranges in ((CameraConfig, CAMERA_RANGES), (EstimatorConfig, ESTIMATOR_RANGES)):
+        defaults = cls()
+        for f in fields(cls):
+            if f.name == 'robot':
+                continue
+            value = getattr(defaults, f.name)
+            descriptor = ParameterDescriptor(name=f.name, description=_DESCRIPTIONS[f.name])
+            low_high = ranges.get(f.name)
+            if f.name in ('width_px', 'height_px'):
+                low_high = (0, ranges[f.name][1])  # 0 is accepted and reported, not refused
+            if isinstance(value, int) and low_high is not None:
+                descriptor.integer_range = [IntegerRange(
+                    from_value=int(low_high[0]), to_value=int(low_high[1]), step=0)]
+            elif isinstance(value, float) and low_high is not None:
+                descriptor.floating_point_range = [FloatingPointRange(
+                    from_value=float(low_high[0]), to_value=float(low_high[1]), step=0.0)]
+            elif f.name == 'method':
+                descriptor.additional_constraints = 'one of: ' + ', '.join(ESTIMATOR_METHODS)
+            specs.append((f.name, value, descriptor))
+    return specs
+
+
+def camera_info(view: ViewGeometry, cfg: CameraConfig, header: Header) -> CameraInfo:
+    """CameraInfo of one view's ROI: pinhole intrinsics, principal point at the ROI centre."""
+    info = CameraInfo()
+    info.header = header
+    info.width, info.height = view.width_px, view.height_px
+    f = cfg.focal_length_px
+    cx, cy = 0.5 * (view.width_px - 1), 0.5 * (view.height_px - 1)
+    info.distortion_model = 'plumb_bob'
+    info.d = [0.0] * 5
+    info.k = [f, 0.0, cx, 0.0, f, cy, 0.0, 0.0, 1.0]
+    info.r = [1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0]
+    info.p = [f, 0.0, cx, 0.0, 0.0, f, cy, 0.0, 0.0, 0.0, 1.0, 0.0]
+    return info
+
+
+def image_message(dn: np.ndarray, bit_depth: int, header: Header) -> Image:
+    """sensor_msgs/Image of digital numbers: mono8, or mono16 MSB-aligned above 8 bits."""
+    msg = Image()
+    msg.header = header
+    msg.height, msg.width = int(dn.shape[0]), int(dn.shape[1])
+    msg.is_bigendian = 0
+    if bit_depth <= 8:
+        msg.encoding = 'mono8'
+        msg.step = msg.width
+        msg.data = dn.astype(np.uint8).tobytes()
+    else:
+        msg.encoding = 'mono16'
+        msg.step = 2 * msg.width
+        msg.data = (dn << np.uint16(16 - bit_depth)).astype('<u2').tobytes()
+    return msg
+
+
+class VirtualCameraNode(Node):
+    """The virtual camera volume estimator (module docstring: topics, parameters, QoS)."""
+
+    def __init__(self, **kwargs) -> None:
+        super().__init__(NODE_NAME, **kwargs)
+        if 'use_sim_time' not in self._parameter_overrides:
+            # Frames are triggered on simulated time: robot_sim owns /clock.
+            self.set_parameters([Parameter('use_sim_time', Parameter.Type.BOOL, True)])
+        self._names = []
+        for name, value, descriptor in _parameter_specs():
+            self.declare_parameter(name, value, descriptor)
+            self._names.append(name)
+        self.add_on_set_parameters_callback(self._on_set_parameters)
+        self.add_post_set_parameters_callback(self._on_parameters_set)
+        self._robot = robot_geometry_from_rig()
+        self._config_error: str | None = None
+        camera, estimator = self._configs()
+        self._camera = VirtualCamera(camera or CameraConfig(robot=self._robot),
+                                     estimator or EstimatorConfig())
+        self._shape_msg: PointCloud2 | None = None
+        self._shape: ClotShape | None = None
+        self._shape_error: str | None = 'no clot shape received yet'
+        self._pose: RobotPose | None = None
+        self._frames = 0
+        self._skipped = 0
+        self._cost_s = 0.0
+        self._last_status: float | None = None
+        self._last_problem: tuple[str, float] | None = None
+        self._pub_images = {n: self.create_publisher(Image, t[0], qos.IMAGE_QOS)
+                            for n, t in VIEW_TOPICS.items()}
+        self._pub_infos = {n: self.create_publisher(CameraInfo, t[1], qos.LATCHED_QOS)
+                           for n, t in VIEW_TOPICS.items()}
+        self._pub_volume = self.create_publisher(Float64, topics.CAMERA_VOLUME, qos.STATE_QOS)
+        self._pub_rate = self.create_publisher(Float64, topics.CAMERA_REMOVAL_RATE,
+                                               qos.STATE_QOS)
+        self._pub_diag = self.create_publisher(DiagnosticArray, topics.DIAGNOSTICS,
+                                               qos.DIAGNOSTICS_QOS)
+        self.create_subscription(PointCloud2, topics.CLOT_SHAPE, self._on_shape,
+                                 qos.LATCHED_QOS)
+        self.create_subscription(PoseStamped, topics.ROBOT_POSE, self._on_pose, qos.STATE_QOS)
+        self._timer = self.create_timer(1.0 / self._frame_rate(), self._on_frame)
+
+    # --- parameters ------------------------------------------------------------------
+    def _values(self, overrides: dict[str, object] | None = None) -> dict[str, object]:
+        values = {n: self.get_parameter(n).value for n in self._names}
+        values.update(overrides or {})
+        return values
+
+    def _build(self, values: dict[str, object]) -> tuple[CameraConfig, EstimatorConfig]:
+        cam = {f.name: values[f.name] for f in fields(CameraConfig) if f.name != 'robot'}
+        est = {f.name: values[f.name] for f in fields(EstimatorConfig)}
+        return CameraConfig(robot=self._robot, **cam), EstimatorConfig(**est)
+
+    def _configs(self) -> tuple[CameraConfig | None, EstimatorConfig | None]:
+        try:
+            camera, estimator = self._build(self._values())
+        except ValueError as exc:
+            self._config_error = str(exc)
+            return None, None
+        self._config_error = None
+        return camera, estimator
+
+    def _frame_rate(self) -> float:
+        return float(self.get_parameter('frame_rate_hz').value)
+
+    def _on_set_parameters(self, parameters: list[Parameter]) -> SetParametersResult:
+        # rclpy checks types and ranges; refuse what it lets through: NaN, bad method,
+        # and values no config can be built from (image size excepted: see width_px).
+        result = SetParametersResult(successful=True)
+        mine = {p.name: p.value for p in parameters if p.name in self._names}
+        if not mine:
+            return result
+        for name, value in mine.items():
+            if isinstance(value, float) and not math.isfinite(value):
+                return SetParametersResult(successful=False,
+                                           reason=f'{name} must be finite, got {value}')
+        if 'method' in mine and mine['method'] not in ESTIMATOR_METHODS:
+            return SetParametersResult(
+                successful=False,
+                reason=f'method must be one of {ESTIMATOR_METHODS}, got {mine["method"]!r}')
+        values = self._values(mine)
+        probe = dict(values, width_px=max(int(values['width_px']), 8),
+                     height_px=max(int(values['height_px']), 8))
+        try:
+            self._build(probe)
+        except (ValueError, TypeError) as exc:
+            return SetParametersResult(successful=False, reason=str(exc))
+        return result
+
+    def _on_parameters_set(self, parameters: list[Parameter]) -> None:
+        names = {p.name for p in parameters}
+        if not names & set(self._names):
+            return
+        camera, estimator = self._configs()
+        if camera is not None and estimator is not None:
+            self._camera.reconfigure(camera, estimator)
+        if 'frame_rate_hz' in names:
+            self._timer.cancel()
+            self.destroy_timer(self._timer)
+            self._timer = self.create_timer(1.0 / self._frame_rate(), self._on_frame)
+
+    # --- inputs ----------------------------------------------------------------------
+    def _on_shape(self, msg: PointCloud2) -> None:
+        self._shape_msg = msg  # decoded at the next frame (robot_sim may publish faster)
+
+    def _on_pose(self, msg: PoseStamped) -> None:
+        p, q = msg.pose.position, msg.pose.orientation
+        try:
+            self._pose = RobotPose.from_quaternion((p.x, p.y, p.z), (q.x, q.y, q.z, q.w))
+        except ValueError as exc:
+            self._pose = None
+            self._problem(self.get_clock().now().nanoseconds * 1e-9, DiagnosticStatus.WARN,
+                          f'bad robot pose ignored: {exc}')
+
+    def _current_shape(self) -> ClotShape | None:
+        if self._shape_msg is not None:
+            msg, self._shape_msg = self._shape_msg, None
+            try:
+                self._shape = from_point_cloud(msg)
+                self._shape_error = None
+            except ValueError as exc:
+                self._shape = None
+                self._shape_error = f'bad /clot/shape: {exc}'
+        return self._shape
+
+    # --- frames ----------------------------------------------------------------------
+    def _on_frame(self) -> None:
+        now = self.get_clock().now()
+        time_s = now.nanoseconds * 1e-9
+        started = time.perf_counter()
+        shape = self._current_shape()
+        if self._config_error is not None:
+            return self._skip(time_s, f'unusable camera settings: {self._config_error}')
+        if shape is None:
+            return self._skip(time_s, self._shape_error or 'no clot shape')
+        try:
+            result = self._camera.frame(time_s, shape, self._pose)
+        except ValueError as exc:  # e.g. a clot far outside the ROI geometry
+            return self._skip(time_s, f'frame failed: {exc}')
+        header = Header(stamp=now.to_msg())
+        cfg = self._camera.camera
+        for name, dn in result.images.items():
+            header_view = Header(stamp=header.stamp, frame_id=OPTICAL_FRAMES[name])
+            self._pub_images[name].publish(image_message(dn, cfg.bit_depth, header_view))
+            self._pub_infos[name].publish(camera_info(self._camera.views[name], cfg,
+                                                      header_view))
+        if result.volume_mm3 is not None:
+            self._pub_volume.publish(Float64(data=result.volume_mm3))
+        if result.rate_mm3_per_min is not None:
+            self._pub_rate.publish(Float64(data=result.rate_mm3_per_min))
+        self._frames += 1
+        self._cost_s += time.perf_counter() - started
+        if result.calibrated:
+            cal = self._camera.calibration
+            self._report(DiagnosticStatus.OK, 'calibrated on the initial clot', {
+                'calibration_volume_mm3': f'{cal.volume_mm3:.3f}',
+                'pixel_scale_x_um': f'{cal.pixel_scale_x_m * 1e6:.2f}',
+                'model_pixel_scale_um': f'{cfg.pixel_size_m * 1e6:.2f}'})
+        if result.skipped is not None and result.skipped != 'calibrating':
+            self._skipped += 1
+            self._problem(time_s, DiagnosticStatus.WARN, f'frame skipped: {result.skipped}')
+        self._routine_status(time_s)
+
+    def _skip(self, time_s: float, reason: str) -> None:
+        self._skipped += 1
+        self._problem(time_s, DiagnosticStatus.WARN if 'no clot shape received' in reason
+                      else DiagnosticStatus.ERROR, f'frame skipped: {reason}')
+        self._routine_status(time_s)
+
+    def _problem(self, time_s: float, level: bytes, message: str) -> None:
+        # At once when the problem is new, then at most once per status period.
+        last = self._last_problem
+        if last is None or last[0] != message or not 0.0 <= time_s - last[1] < STATUS_PERIOD_S:
+            self._last_problem = (message, time_s)
+            self._report(level, message)
+
+    def _routine_status(self, time_s: float) -> None:
+        if self._last_status is not None and \
+                0.0 <= time_s - self._last_status < STATUS_PERIOD_S:
+            return
+        self._last_status = time_s
+        cost_ms = 1e3 * self._cost_s / self._frames if self._frames else float('nan')
+        self._report(DiagnosticStatus.OK, 'running', {
+            'frames': str(self._frames), 'skipped_frames': str(self._skipped),
+            'mean_frame_cost_ms': f'{cost_ms:.3f}',
+            'calibrated': str(self._camera.calibration is not None)})
+
+    def _report(self, level: bytes, message: str,
+                values: dict[str, str] | None = None) -> None:
+        status = DiagnosticStatus(level=level, name=f'{NODE_NAME}: camera', message=message,
+                                  hardware_id=NODE_NAME)
+        status.values = [KeyValue(key=k, value=v) for k, v in (values or {}).items()]
+        array = DiagnosticArray(status=[status])
+        array.header.stamp = self.get_clock().now().to_msg()
+        self._pub_diag.publish(array)
+        if level != DiagnosticStatus.OK:
+            self.get_logger().warning(message, throttle_duration_sec=5.0)
+
+
+def main(args: list[str] | None = None) -> None:
+    rclpy.init(args=args)
+    node = None
+    try:
+        node = VirtualCameraNode()
+        rclpy.spin(node)
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    except (InvalidParameterValueException, ValueError) as exc:
+        # A start-up override out of range: one line, no traceback.
+        print(f'{NODE_NAME}: invalid parameter: {exc}', file=sys.stderr)
+        raise SystemExit(2) from None
+    finally:
+        if node is not None:
+            node.destroy_node()
+        rclpy.try_shutdown()
+
+
+if __name__ == '__main__':
+    main()
