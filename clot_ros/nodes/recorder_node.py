@@ -128,6 +128,9 @@ class RecorderNode(Node):
         self._writer: LogWriter | None = None
         self._pending: list[tuple[str, int, bytes, int]] = []
         self._first_wall: float | None = None
+        self._last_open_check = 0.0
+        self.diagnostics_published = 0
+        self._events_sub = None
         self._closed = False
         self._sim_ns = 0
         self._clock_src: list[int] = []
@@ -146,8 +149,9 @@ class RecorderNode(Node):
 
         steady = Clock(clock_type=ClockType.STEADY_TIME)
         self._diag_pub = self.create_publisher(DiagnosticArray, DIAGNOSTICS, DIAGNOSTICS_QOS)
-        self.create_subscription(ParameterEvent, '/parameter_events', self._on_parameter_event,
-                                 qos_profile_parameter_events)
+        self._events_sub = self.create_subscription(
+            ParameterEvent, '/parameter_events', self._on_parameter_event,
+            qos_profile_parameter_events)
         for name in self.topic_names:
             type_name = RIG_TOPIC_TYPES.get(name)
             if type_name is not None:
@@ -244,7 +248,7 @@ class RecorderNode(Node):
                 self._first_wall = time.monotonic()
             self._pending.append((topic.name, t_ns, data, seq))
             if abs(t_ns - self._pending[0][1]) >= self._flush_ns:
-                self._open()
+                self._try_open()
 
     def _on_clock(self, sim_ns: int, source_ns: int) -> None:
         if sim_ns > self._sim_ns:
@@ -289,6 +293,27 @@ class RecorderNode(Node):
     def _frequency_hz(self) -> float | None:
         value = self._params.get(MAGNET_DRIVER, {}).get('frequency_hz')
         return float(value) if isinstance(value, (int, float)) else None
+
+    def _try_open(self) -> None:
+        """Open the file once its name can show the frequency, or no driver will tell it."""
+        now = time.monotonic()
+        if now - self._last_open_check < 0.01:
+            return
+        self._last_open_check = now
+        if self._frequency_hz() is None and self._events_sub is not None:
+            handle = self._events_sub.handle
+            for _ in range(DRAIN_LIMIT):  # declarations may still be queued
+                with handle:
+                    taken = handle.take_message(ParameterEvent, False)
+                if taken is None:
+                    break
+                self._on_parameter_event(taken[0])
+        if self._frequency_hz() is not None or now - self._first_wall >= OPEN_AFTER_WALL_S:
+            self._open()
+            return
+        names = {(ns.rstrip('/') + '/' + n) for n, ns in self.get_node_names_and_namespaces()}
+        if MAGNET_DRIVER not in names:
+            self._open()
 
     def _open(self) -> None:
         if self._writer is not None or self._closed:
@@ -453,6 +478,7 @@ class RecorderNode(Node):
         array = DiagnosticArray(status=[status])
         array.header.stamp = self.get_clock().now().to_msg()
         self._diag_pub.publish(array)
+        self.diagnostics_published += 1
 
 
 def _to_python(value):

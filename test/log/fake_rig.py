@@ -13,12 +13,14 @@ import rclpy
 from rclpy.context import Context
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
+from rclpy.parameter import Parameter
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import CameraInfo, Image, JointState
 from std_msgs.msg import Float64
 from visualization_msgs.msg import Marker, MarkerArray
 
 from clot_ros import qos
+from clot_ros.nodes.recorder_node import RecorderNode
 
 DT_NS = 10_000_000  # 10 ms of simulated time per step
 IMAGE_EVERY = 10  # camera at 10 Hz simulated
@@ -137,3 +139,44 @@ def make_context(domain_id: int) -> Context:
     context = Context()
     rclpy.init(context=context, domain_id=domain_id)
     return context
+
+
+def record_rig(output_dir, domain_id: int, steps: int = 3000, burst: int = 50,
+               image_size=(64, 48)) -> tuple[str, dict, dict]:
+    """Run the fake rig at full speed with a recorder in the same executor; return the log."""
+    context = make_context(domain_id)
+    executor = SingleThreadedExecutor(context=context)
+    try:
+        recorder = RecorderNode(context=context, parameter_overrides=[
+            Parameter('output_dir', value=str(output_dir))])
+        rig = FakeRig(context, image_size=image_size)
+        for node in rig.nodes + [recorder]:
+            executor.add_node(node)
+
+        def tick():
+            for _ in range(min(burst, steps - rig.step_index)):
+                rig.step()
+        rig.sim.create_timer(0.001, tick)
+        assert spin_until(executor, lambda: rig.step_index >= steps, 120.0)
+        expected = dict(rig.published)
+
+        def all_recorded():
+            counts = recorder.counts()
+            own = recorder.diagnostics_published  # /diagnostics also has the recorder's status
+            return all(counts.get(t, 0) >= n + (own if t == '/diagnostics' else 0)
+                       for t, n in expected.items())
+        assert spin_until(executor, all_recorded, 30.0), (recorder.counts(), expected)
+        # the parameter services have answered (they are part of the run's record)
+        assert spin_until(executor, lambda: '/robot_sim' in recorder._params, 10.0)
+        gaps = recorder.sequence_gaps()
+        recorder.close()
+        recorder.close()  # idempotent
+        counts = recorder.counts()
+        path = recorder.log_path
+        rig.destroy()
+        recorder.destroy_node()
+    finally:
+        executor.shutdown()
+        rclpy.try_shutdown(context=context)
+    assert gaps == 0
+    return path, expected, counts

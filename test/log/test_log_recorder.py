@@ -2,18 +2,14 @@
 
 from pathlib import Path
 
-from fake_rig import DT_NS, IMAGE_EVERY, STREAMS, FakeRig, make_context, spin_until
+from fake_rig import DT_NS, IMAGE_EVERY, STREAMS, record_rig
 from mcap.reader import make_reader
 from mcap_ros2.decoder import DecoderFactory
 import pytest
-import rclpy
-from rclpy.executors import SingleThreadedExecutor
-from rclpy.parameter import Parameter
 from rosbags.highlevel import AnyReader
 
 from clot_ros.log import msgdefs, qos_yaml
 from clot_ros.log.reader import LogReader
-from clot_ros.nodes.recorder_node import RecorderNode
 
 pytestmark = pytest.mark.ros
 DOMAIN_ID = 41
@@ -21,46 +17,9 @@ STEPS = 3000  # 30 s of simulated time
 BURST = 50  # steps per timer callback: a rig running as fast as it can
 
 
-def record_rig(output_dir: Path, steps: int = STEPS, burst: int = BURST,
-               image_size=(64, 48)) -> tuple[str, dict, dict]:
-    """Run the fake rig at full speed with a recorder in the same executor; return the log."""
-    context = make_context(DOMAIN_ID)
-    executor = SingleThreadedExecutor(context=context)
-    try:
-        recorder = RecorderNode(context=context, parameter_overrides=[
-            Parameter('output_dir', value=str(output_dir))])
-        rig = FakeRig(context, image_size=image_size)
-        for node in rig.nodes + [recorder]:
-            executor.add_node(node)
-
-        def tick():
-            for _ in range(min(burst, steps - rig.step_index)):
-                rig.step()
-        rig.sim.create_timer(0.001, tick)
-        assert spin_until(executor, lambda: rig.step_index >= steps, 120.0)
-        expected = dict(rig.published)
-        assert spin_until(executor, lambda: all(
-            recorder.counts().get(t, 0) >= n for t, n in expected.items()), 30.0), \
-            (recorder.counts(), expected)
-        # the parameter services have answered (they are part of the run's record)
-        assert spin_until(executor, lambda: '/robot_sim' in recorder._params, 10.0)
-        gaps = recorder.sequence_gaps()
-        recorder.close()
-        recorder.close()  # idempotent
-        counts = recorder.counts()
-        path = recorder.log_path
-        rig.destroy()
-        recorder.destroy_node()
-    finally:
-        executor.shutdown()
-        rclpy.try_shutdown(context=context)
-    assert gaps == 0
-    return path, expected, counts
-
-
 @pytest.fixture(scope='module')
 def recorded(tmp_path_factory):
-    return record_rig(tmp_path_factory.mktemp('runs'))
+    return record_rig(tmp_path_factory.mktemp('runs'), DOMAIN_ID, steps=STEPS, burst=BURST)
 
 
 def test_nothing_dropped_at_full_speed(recorded):
@@ -144,8 +103,8 @@ def test_parameters_and_version_are_in_the_file(recorded):
 
 
 def test_a_second_recorder_never_overwrites(tmp_path):
-    first = record_rig(tmp_path, steps=20, burst=5)[0]
-    second = record_rig(tmp_path, steps=20, burst=5)[0]
+    first = record_rig(tmp_path, DOMAIN_ID, steps=20, burst=5)[0]
+    second = record_rig(tmp_path, DOMAIN_ID, steps=20, burst=5)[0]
     assert first != second
     assert sorted(p.name for p in tmp_path.iterdir()) == sorted(
         [Path(first).name, Path(second).name])

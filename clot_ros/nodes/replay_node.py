@@ -1,0 +1,210 @@
+"""``replay``: republishes an MCAP run log on its original topics, types and QoS.
+
+``ros2 run clot_ros replay --ros-args -p path:=runs/<file>.mcap``
+
+Parameters: ``path`` (the log), ``rate`` (speed factor, 0 = as fast as possible; 1.0),
+``loop`` (false), ``topics`` (subset; empty = all), ``start_offset_s`` (skip this much log
+time; 0.0), ``clock`` (publish /clock from the log times when the log's own /clock is not
+replayed; true), ``delay_s`` (wall seconds between creating the publishers and the first
+message, for subscribers in other processes to match; 0.5).
+
+Messages go out as the recorded bytes (no decoding), in log-time order, paced by log time on
+the wall clock. ``/clock`` carries the log's simulated time, so nodes with ``use_sim_time`` see
+the original timeline. QoS per topic: reliable / transient-local if every recorded publisher
+offered it (rosbag2's rule), keep-last with a queue deep enough for fast replay.
+
+Bad input gives one error line and exit status 2 (missing file, not an MCAP, no ROS 2
+channels, nothing readable); a truncated or damaged log gives a warning and its readable part
+is replayed.
+"""
+
+import sys
+import threading
+import time
+
+from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor
+import rclpy
+from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+from rosgraph_msgs.msg import Clock
+
+from clot_ros.log import msgdefs, qos_yaml
+from clot_ros.log.reader import LogError, LogReader
+from clot_ros.qos import CLOCK_QOS
+from clot_ros.topics import CLOCK
+
+REORDER_WINDOW_NS = 1_000_000_000
+CLOCK_MIN_STEP_NS = 1_000_000  # synthesised /clock: at most one per ms of log time
+
+
+class ReplayError(Exception):
+    """Nothing can be replayed; one line for the user."""
+
+
+def _range(low: float, high: float) -> list[FloatingPointRange]:
+    return [FloatingPointRange(from_value=low, to_value=high, step=0.0)]
+
+
+class ReplayNode(Node):
+    """The log player; see the module docstring. Raises ReplayError from the constructor."""
+
+    def __init__(self, **kwargs) -> None:
+        super().__init__('replay', **kwargs)
+        self.path: str = self.declare_parameter('path', '', ParameterDescriptor(
+            description='MCAP log to replay', read_only=True)).value
+        self.rate: float = self.declare_parameter('rate', 1.0, ParameterDescriptor(
+            description='speed factor (0 = as fast as possible)',
+            floating_point_range=_range(0.0, 1e6), read_only=True)).value
+        self.loop: bool = self.declare_parameter('loop', False, ParameterDescriptor(
+            description='start over at the end', read_only=True)).value
+        # Statically typed string array without a default (unset = every topic of the log).
+        self.topic_subset: list[str] = [t for t in self.declare_parameter(
+            'topics', Parameter.Type.STRING_ARRAY, ParameterDescriptor(
+                description='topics to replay (unset or empty: all)',
+                read_only=True)).value or () if t]
+        self.start_offset_s: float = self.declare_parameter(
+            'start_offset_s', 0.0, ParameterDescriptor(
+                description='skip this much log time from the start (s)',
+                floating_point_range=_range(0.0, 1e9), read_only=True)).value
+        self.publish_clock: bool = self.declare_parameter('clock', True, ParameterDescriptor(
+            description='publish /clock from log times if the log /clock is not replayed',
+            read_only=True)).value
+        self.delay_s: float = self.declare_parameter('delay_s', 0.5, ParameterDescriptor(
+            description='wall seconds between advertising and the first message',
+            floating_point_range=_range(0.0, 60.0), read_only=True)).value
+
+        if not self.path:
+            raise ReplayError('parameter path is not set (--ros-args -p path:=LOG.mcap)')
+        try:
+            self._log = LogReader(self.path)
+            summary = self._log.scan()
+        except LogError as exc:
+            raise ReplayError(str(exc)) from None
+        if not self._log.complete:
+            self.get_logger().warning(
+                f'{self.path} is incomplete ({"; ".join(self._log.problems) or "no footer"}): '
+                f'replaying its readable part')
+        ros_channels = {c.topic: c for c in self._log.channels.values() if c.is_ros2}
+        if not ros_channels:
+            raise ReplayError(f'{self.path}: no ROS 2 channels (cdr with ros2msg/ros2idl '
+                              f'schemas) in this MCAP')
+        wanted = self.topic_subset or sorted(ros_channels)
+        for topic in wanted:
+            if topic not in ros_channels:
+                self.get_logger().warning(f'{topic} is not in {self.path}; skipped')
+        counts = {t['topic']: t['count'] for t in summary['topics']}
+        self._players = {}
+        for topic in wanted:
+            channel = ros_channels.get(topic)
+            if channel is None or not counts.get(topic):
+                continue
+            try:
+                cls = msgdefs.message_class(channel.type)
+            except LookupError as exc:
+                self.get_logger().warning(f'{topic}: {exc}; skipped')
+                continue
+            qos = qos_yaml.replay_qos(channel.qos_profiles())
+            self._players[topic] = self.create_publisher(cls, topic, qos)
+        if not self._players:
+            raise ReplayError(f'{self.path}: no messages to replay on '
+                              f'{", ".join(wanted) or "any topic"}')
+        self.topics = sorted(self._players)
+        self._clock_pub = None
+        if self.publish_clock and CLOCK not in self._players:
+            self._clock_pub = self.create_publisher(Clock, CLOCK, CLOCK_QOS)
+        self.published = 0
+        self.last_log_time_ns: int | None = None
+        self.loops = 0
+        self.error: str | None = None
+        self.done = threading.Event()
+        self._stop = threading.Event()
+        self._thread = threading.Thread(target=self._run, name='replay', daemon=True)
+        self.get_logger().info(
+            f'replaying {sum(counts.get(t, 0) for t in self._players)} messages on '
+            f'{len(self._players)} topics from {self.path} at rate {self.rate:g}')
+        self._thread.start()
+
+    # -- the player thread -----------------------------------------------------------------
+    def _run(self) -> None:
+        try:
+            if self._stop.wait(self.delay_s):
+                return
+            while not self._stop.is_set():
+                self._play_once()
+                self.loops += 1
+                if not self.loop:
+                    break
+            if not self._stop.is_set():
+                self.get_logger().info(f'replay finished: {self.published} messages')
+        except Exception as exc:  # noqa: BLE001 - reported as one line, never a traceback
+            self.error = f'{type(exc).__name__}: {exc}'
+            self.get_logger().error(f'replay stopped: {self.error}')
+        finally:
+            self.done.set()
+
+    def _play_once(self) -> None:
+        start_log = None
+        wall0 = time.monotonic()
+        last_clock = None
+        for msg in self._log.messages(topics=self._players,
+                                      reorder_window_ns=REORDER_WINDOW_NS):
+            if self._stop.is_set():
+                return
+            if start_log is None:
+                start_log = msg.log_time_ns + int(self.start_offset_s * 1e9)
+            if msg.log_time_ns < start_log:
+                continue
+            if self.rate > 0:
+                due = wall0 + (msg.log_time_ns - start_log) / 1e9 / self.rate
+                delay = due - time.monotonic()
+                if delay > 0 and self._stop.wait(delay):
+                    return
+            if self._clock_pub is not None and (
+                    last_clock is None or msg.log_time_ns - last_clock >= CLOCK_MIN_STEP_NS):
+                last_clock = msg.log_time_ns
+                clock = Clock()
+                clock.clock.sec, clock.clock.nanosec = divmod(msg.log_time_ns, 1_000_000_000)
+                self._clock_pub.publish(clock)
+            self._players[msg.channel.topic].publish(msg.data)
+            self.published += 1
+            self.last_log_time_ns = msg.log_time_ns
+
+    def stop(self) -> None:
+        """Stop the player thread (idempotent)."""
+        self._stop.set()
+        if self._thread.is_alive() and threading.current_thread() is not self._thread:
+            self._thread.join(timeout=5.0)
+
+    def destroy_node(self) -> None:
+        if hasattr(self, '_stop'):
+            self.stop()
+        super().destroy_node()
+
+
+def main(args=None) -> int:
+    rclpy.init(args=args)
+    node = None
+    code = 0
+    try:
+        node = ReplayNode()
+        executor = SingleThreadedExecutor()
+        executor.add_node(node)
+        while rclpy.ok() and not node.done.is_set():
+            executor.spin_once(timeout_sec=0.1)
+        if node.error:
+            code = 1
+    except ReplayError as exc:
+        print(f'replay: error: {exc}', file=sys.stderr)
+        code = 2
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    finally:
+        if node is not None:
+            node.destroy_node()
+        rclpy.try_shutdown()
+    return code
+
+
+if __name__ == '__main__':
+    sys.exit(main())
