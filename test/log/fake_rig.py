@@ -8,7 +8,7 @@ import time
 
 from builtin_interfaces.msg import Time
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
-from geometry_msgs.msg import PoseStamped, Vector3Stamped
+from geometry_msgs.msg import PoseStamped, TwistStamped, Vector3Stamped
 import rclpy
 from rclpy.context import Context
 from rclpy.executors import SingleThreadedExecutor
@@ -27,7 +27,7 @@ IMAGE_EVERY = 10  # camera at 10 Hz simulated
 # topic -> steps per message of FakeRig.step (the rates of the fake rig).
 STREAMS = {
     '/clock': 1, '/magnets/frequency_hz': 1, '/magnets/joint_states': 1,
-    '/pump/flow_rate_ml_per_h': 1, '/robot/pose': 1, '/clot/volume_mm3': 1,
+    '/pump/flow_rate_ml_per_h': 1, '/robot/pose': 1, '/robot/twist': 1, '/clot/volume_mm3': 1,
     '/camera/image_raw': IMAGE_EVERY, '/camera/volume_mm3': IMAGE_EVERY,
     '/diagnostics': 100,
 }
@@ -68,6 +68,8 @@ class FakeRig:
             '/pump/flow_rate_ml_per_h': self.pump.create_publisher(
                 Float64, '/pump/flow_rate_ml_per_h', qos.STATE_QOS),
             '/robot/pose': self.sim.create_publisher(PoseStamped, '/robot/pose', qos.STATE_QOS),
+            '/robot/twist': self.sim.create_publisher(
+                TwistStamped, '/robot/twist', qos.STATE_QOS),
             '/clot/volume_mm3': self.sim.create_publisher(
                 Float64, '/clot/volume_mm3', qos.STATE_QOS),
             '/camera/image_raw': self.camera.create_publisher(
@@ -107,6 +109,10 @@ class FakeRig:
         pose.header.frame_id = 'catheter'
         pose.pose.position.x = float(k)
         self._publish('/robot/pose', pose)
+        twist = TwistStamped()
+        twist.header.stamp = t
+        twist.twist.linear.x = 0.015
+        self._publish('/robot/twist', twist)
         self._publish('/clot/volume_mm3', Float64(data=94.25 - 1e-4 * k))
         if k % IMAGE_EVERY == 0:
             img = Image(height=self.height, width=self.width, encoding='mono8', step=self.width)

@@ -1,0 +1,219 @@
+"""``clot-ros report LOG.mcap -o DIR``: lab-notebook plots and a summary of one run log.
+
+Writes into DIR (created if missing):
+
+- ``volume_ratio.png``: clot volume ratio v/v0 over time, true (``/clot/volume_mm3``) and
+  camera-estimated (``/camera/volume_mm3``), each with its least-squares line; the legend gives
+  the fitted removal rate in mm³/min (the paper's Fig. 7).
+- ``removal_rate.png``: removal rate over time (``/clot/removal_rate_mm3_per_min``,
+  ``/camera/removal_rate_mm3_per_min``) and the fitted mean rate.
+- ``speed_frequency.png``: robot speed |v| (``/robot/twist``, mm/s) and magnet rotation
+  frequency (``/magnets/frequency_hz``, Hz) over time.
+- ``summary.txt`` (and ``summary.json``): settings, volumes, fitted rates, mean speed.
+
+Works on damaged logs too (with what could be read); a plot whose topics are missing says so.
+"""
+
+import json
+import math
+from pathlib import Path
+
+from clot_ros.cli import UserError
+from clot_ros.commands.info import contract_json, float64_value, read_log, settings
+
+TOPICS = {
+    'volume': '/clot/volume_mm3',
+    'camera_volume': '/camera/volume_mm3',
+    'rate': '/clot/removal_rate_mm3_per_min',
+    'camera_rate': '/camera/removal_rate_mm3_per_min',
+    'twist': '/robot/twist',
+    'frequency': '/magnets/frequency_hz',
+}
+
+
+def add_arguments(parser) -> None:
+    parser.add_argument('log', metavar='LOG.mcap', help='run log written by the recorder')
+    parser.add_argument('-o', '--output', metavar='DIR', required=True,
+                        help='directory for the PNG plots and summary files')
+
+
+def _series(summary: dict, topic: str):
+    import numpy as np
+
+    msgs = summary['kept'].get(topic, [])
+    t = np.array([m.log_time_ns for m in msgs], dtype=np.float64) / 1e9
+    v = np.array([float64_value(m.data) for m in msgs], dtype=np.float64)
+    order = np.argsort(t, kind='stable')
+    return t[order], v[order]
+
+
+def _speed(summary: dict):
+    from geometry_msgs.msg import TwistStamped
+    import numpy as np
+    from rclpy.serialization import deserialize_message
+
+    t, v = [], []
+    for m in summary['kept'].get(TOPICS['twist'], []):
+        lin = deserialize_message(m.data, TwistStamped).twist.linear
+        t.append(m.log_time_ns / 1e9)
+        v.append(math.sqrt(lin.x ** 2 + lin.y ** 2 + lin.z ** 2) * 1e3)
+    order = np.argsort(t, kind='stable')
+    return np.asarray(t)[order], np.asarray(v)[order]
+
+
+def fit_rate(t_s, volume_mm3):
+    """Least-squares slope of volume over time in mm³/min (None with fewer than 2 points)."""
+    import numpy as np
+
+    ok = np.isfinite(t_s) & np.isfinite(volume_mm3)
+    if ok.sum() < 2 or np.ptp(t_s[ok]) <= 0:
+        return None, None
+    slope, intercept = np.polyfit(t_s[ok] / 60.0, volume_mm3[ok], 1)
+    return float(slope), float(intercept)
+
+
+def _no_data(ax, what: str) -> None:
+    ax.text(0.5, 0.5, f'no {what} in this log', ha='center', va='center',
+            transform=ax.transAxes, color='0.4')
+
+
+def run(args) -> int:
+    log, summary = read_log(args.log, keep_topics=TOPICS.values())
+    out = Path(args.output)
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise UserError(f'cannot create {out}: {exc.strerror}') from None
+
+    import matplotlib
+    matplotlib.use('Agg')
+    import matplotlib.pyplot as plt
+    import numpy as np
+
+    s = settings(summary['parameters'])
+    freq_set = '?' if s['frequency_hz'] is None else f'{s["frequency_hz"]:g}'
+    flow_set = '?' if s['flow_rate_ml_per_h'] is None else f'{s["flow_rate_ml_per_h"]:g}'
+    title = (f'{Path(args.log).name}: {freq_set} Hz, {flow_set} ml/h {s["agent"] or ""}'
+             + ('' if summary['complete'] else ' (incomplete log)'))
+    t_v, vol = _series(summary, TOPICS['volume'])
+    t_c, cam = _series(summary, TOPICS['camera_volume'])
+    v0 = float(vol[0]) if vol.size else (float(cam[0]) if cam.size else None)
+    rate, icpt = fit_rate(t_v, vol)
+    cam_rate, cam_icpt = fit_rate(t_c, cam)
+
+    # 1. volume ratio (Fig. 7)
+    fig, ax = plt.subplots(figsize=(7, 4.5), constrained_layout=True)
+    if v0:
+        if vol.size:
+            ax.plot(t_v / 60, vol / v0, color='C0', lw=1.2, label='true volume (simulator)')
+        if cam.size:
+            ax.plot(t_c / 60, cam / v0, '.', color='C1', ms=3, alpha=0.6,
+                    label='camera estimate')
+        for r, c, color, name in ((rate, icpt, 'C0', 'true'), (cam_rate, cam_icpt, 'C3',
+                                                                 'camera')):
+            if r is not None:
+                tt = np.array([0.0, max(np.max(t_v) if t_v.size else 0,
+                                        np.max(t_c) if t_c.size else 0) / 60])
+                ax.plot(tt, (c + r * tt) / v0, '--', color=color, lw=1,
+                        label=f'fit ({name}): {r:+.3f} mm³/min')
+        ax.legend(loc='best', fontsize=8)
+    else:
+        _no_data(ax, 'clot volume')
+    ax.set_xlabel('simulated time (min)')
+    ax.set_ylabel('clot volume ratio v/v₀ (–)')
+    ax.set_title(title, fontsize=9)
+    ax.grid(alpha=0.3)
+    fig.savefig(out / 'volume_ratio.png', dpi=120)
+    plt.close(fig)
+
+    # 2. removal rate
+    t_r, r_true = _series(summary, TOPICS['rate'])
+    t_rc, r_cam = _series(summary, TOPICS['camera_rate'])
+    fig, ax = plt.subplots(figsize=(7, 4), constrained_layout=True)
+    if r_true.size or r_cam.size or rate is not None:
+        if r_true.size:
+            ax.plot(t_r / 60, r_true, color='C0', lw=1, label='true (smoothed)')
+        if r_cam.size:
+            ax.plot(t_rc / 60, r_cam, color='C1', lw=1, label='camera estimate')
+        if rate is not None:
+            ax.axhline(rate, color='C3', ls='--', lw=1,
+                       label=f'fitted mean {rate:+.3f} mm³/min')
+        ax.axhline(0.0, color='0.5', lw=0.5)
+        ax.legend(loc='best', fontsize=8)
+    else:
+        _no_data(ax, 'removal rate')
+    ax.set_xlabel('simulated time (min)')
+    ax.set_ylabel('removal rate (mm³/min, negative = shrinking)')
+    ax.set_title(title, fontsize=9)
+    ax.grid(alpha=0.3)
+    fig.savefig(out / 'removal_rate.png', dpi=120)
+    plt.close(fig)
+
+    # 3. robot speed and magnet frequency
+    t_s, speed = _speed(summary)
+    t_f, freq = _series(summary, TOPICS['frequency'])
+    fig, (ax1, ax2) = plt.subplots(2, 1, figsize=(7, 5.5), sharex=True, constrained_layout=True)
+    if speed.size:
+        ax1.plot(t_s, speed, color='C2', lw=1, label='robot speed |v|')
+        ax1.legend(loc='best', fontsize=8)
+    else:
+        _no_data(ax1, TOPICS['twist'])
+    ax1.set_ylabel('robot speed (mm/s)')
+    ax1.set_title(title, fontsize=9)
+    ax1.grid(alpha=0.3)
+    if freq.size:
+        ax2.plot(t_f, freq, color='C4', lw=1, label='magnet frequency (actual, ramped)')
+        if s['frequency_hz'] is not None:
+            ax2.axhline(s['frequency_hz'], color='0.5', ls=':', lw=1,
+                        label=f'set point {s["frequency_hz"]:g} Hz')
+        ax2.legend(loc='best', fontsize=8)
+    else:
+        _no_data(ax2, TOPICS['frequency'])
+    ax2.set_xlabel('simulated time (s)')
+    ax2.set_ylabel('rotation frequency (Hz)')
+    ax2.grid(alpha=0.3)
+    fig.savefig(out / 'speed_frequency.png', dpi=120)
+    plt.close(fig)
+
+    result = {
+        'log': str(args.log),
+        'complete': summary['complete'],
+        'start_s': summary['start_s'], 'end_s': summary['end_s'],
+        'duration_s': summary['duration_s'],
+        'settings': s,
+        'initial_volume_mm3': float(vol[0]) if vol.size else None,
+        'final_volume_mm3': float(vol[-1]) if vol.size else None,
+        'fitted_removal_rate_mm3_per_min': rate,
+        'camera_initial_volume_mm3': float(cam[0]) if cam.size else None,
+        'camera_final_volume_mm3': float(cam[-1]) if cam.size else None,
+        'camera_fitted_removal_rate_mm3_per_min': cam_rate,
+        'mean_speed_mm_per_s': float(np.mean(speed)) if speed.size else None,
+        'mean_frequency_hz': float(np.mean(freq)) if freq.size else None,
+        'plots': ['volume_ratio.png', 'removal_rate.png', 'speed_frequency.png'],
+        'topics': contract_json(summary)['topics'],
+    }
+    (out / 'summary.json').write_text(json.dumps(result, indent=2) + '\n')
+
+    def f(value, spec='.3f', unit=''):
+        return 'n/a' if value is None else f'{value:{spec}}{unit}'
+    text = [
+        f'run log          {args.log}' + ('' if summary['complete'] else
+                                           '  (INCOMPLETE: ' + '; '.join(log.problems) + ')'),
+        f'simulated time   {f(summary["start_s"])} s to {f(summary["end_s"])} s '
+        f'({f(summary["duration_s"])} s)',
+        f'frequency        {f(s["frequency_hz"], "g", " Hz")} (set point)',
+        f'flow             {f(s["flow_rate_ml_per_h"], "g", " ml/h")} {s["agent"] or ""}',
+        f'clot volume      {f(result["initial_volume_mm3"])} -> '
+        f'{f(result["final_volume_mm3"])} mm3 (true)',
+        f'camera volume    {f(result["camera_initial_volume_mm3"])} -> '
+        f'{f(result["camera_final_volume_mm3"])} mm3 (estimated)',
+        f'removal rate     {f(rate, "+.4f")} mm3/min (fit, true), '
+        f'{f(cam_rate, "+.4f")} mm3/min (fit, camera)',
+        f'mean speed       {f(result["mean_speed_mm_per_s"])} mm/s',
+        f'mean frequency   {f(result["mean_frequency_hz"])} Hz (actual)',
+        'plots            ' + ', '.join(result['plots']),
+    ]
+    (out / 'summary.txt').write_text('\n'.join(text) + '\n')
+    print('\n'.join(text))
+    print(f'report written to {out}/')
+    return 0
