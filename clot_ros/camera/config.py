@@ -19,29 +19,40 @@ CATHETER_INNER_RADIUS_M = 0.002
 CATHETER_WALL_THICKNESS_M = 0.0005
 # Robot (INTERFACE.md; paper Section III): tail 2.2 mm long, 346 µm outer diameter, pitch
 # 580 µm, total length 4 mm; head: a 1 mm × 1 mm NdFeB cylinder (../shared/research/rft.md,
-# after Khalil et al. 2019). Used when config/rig.yaml does not give them.
+# after Khalil et al. 2019); a 0.8 mm neck makes up the 4 mm. Used when config/rig.yaml
+# cannot be loaded.
 ROBOT_TAIL_LENGTH_M = 2.2e-3
 ROBOT_TAIL_DIAMETER_M = 346e-6
-ROBOT_TOTAL_LENGTH_M = 4.0e-3
 ROBOT_HEAD_LENGTH_M = 1.0e-3
 ROBOT_HEAD_DIAMETER_M = 1.0e-3
+ROBOT_NECK_LENGTH_M = 0.8e-3
 # The paper's clot: 4 mm × 7.5 mm, v0 = 94.25 mm³ (Section III).
 CLOT_LENGTH_M = 7.5e-3
 
 
 @dataclass(frozen=True)
 class RobotGeometry:
-    """Robot silhouette: head cylinder, a connector of tail diameter, helical tail (metres).
+    """Robot silhouette: head cylinder, then neck and helical tail of tail diameter (metres).
 
-    The pose on ``/robot/pose`` is taken at the robot's geometric centre (half its total
-    length), body +x pointing from the head to the tail tip (the tail leads into the clot).
+    As in the physics (``clot_ros.physics.model.helix``): the pose on ``/robot/pose`` is the
+    head's centre, body +x points from the head to the tail (the tail leads into the clot),
+    the tail starts ``head_length/2 + neck_length`` ahead of the head's centre.
     """
 
     tail_length_m: float = ROBOT_TAIL_LENGTH_M
     tail_diameter_m: float = ROBOT_TAIL_DIAMETER_M
-    total_length_m: float = ROBOT_TOTAL_LENGTH_M
     head_length_m: float = ROBOT_HEAD_LENGTH_M
     head_diameter_m: float = ROBOT_HEAD_DIAMETER_M
+    neck_length_m: float = ROBOT_NECK_LENGTH_M
+
+    @property
+    def total_length_m(self) -> float:
+        return self.head_length_m + self.neck_length_m + self.tail_length_m
+
+    @property
+    def tip_offset_m(self) -> float:
+        """Distance from the head's centre to the tail tip along body x."""
+        return 0.5 * self.head_length_m + self.neck_length_m + self.tail_length_m
 
 
 @dataclass(frozen=True)
@@ -107,7 +118,7 @@ class CameraConfig:
     # The robot (NdFeB head, aluminium tail) is opaque.
     robot_transmittance: float = 0.0
     # Ray samples across the lumen when projecting the polar clot grid (~1 per pixel).
-    ray_samples: int = 64
+    ray_samples: int = 50
     robot: RobotGeometry = field(default_factory=RobotGeometry)
     seed: int = 0
 
@@ -145,9 +156,12 @@ class EstimatorConfig:
     # lumen-edge row (≈0.6 mm) gives ≈0.18, ten times the per-pixel noise (~0.015).
     clot_optical_depth: float = 0.06
     # Square structuring elements of the opening (drops noise specks, thin bridges) and the
-    # closing (fills pinholes), pixels.
+    # closing (fills pinholes), pixels; 0 or 1 skips the operation. The closing is off by
+    # default: pinholes change neither the optical-depth integral (taken over the clot's
+    # box) nor the silhouette extents (first to last pixel per column), and it costs
+    # ~0.13 ms per view.
     opening_px: int = 3
-    closing_px: int = 3
+    closing_px: int = 0
     # Extra pixels around the robot mask that its blurred edge contaminates (≈3 σ_blur).
     robot_margin_px: int = 2
     # Pixels added around the clot mask before integrating, so the blurred rim is counted.
@@ -213,8 +227,8 @@ CAMERA_RANGES: dict[str, tuple[float, float]] = {
 ESTIMATOR_RANGES: dict[str, tuple[float, float]] = {
     'robot_optical_depth': (0.1, 20.0),
     'clot_optical_depth': (0.0, 10.0),
-    'opening_px': (1, 15),
-    'closing_px': (1, 15),
+    'opening_px': (0, 15),
+    'closing_px': (0, 15),
     'robot_margin_px': (0, 20),
     'rim_px': (0, 20),
     'calibration_frames': (1, 10000),
@@ -282,9 +296,8 @@ def robot_geometry_from_rig() -> RobotGeometry:
         return RobotGeometry(
             tail_length_m=float(robot.tail_length_m),
             tail_diameter_m=float(robot.tail_outer_diameter_m),
-            total_length_m=float(robot.head_length_m + robot.neck_length_m
-                                 + robot.tail_length_m),
             head_length_m=float(robot.head_length_m),
-            head_diameter_m=float(robot.head_diameter_m))
+            head_diameter_m=float(robot.head_diameter_m),
+            neck_length_m=float(robot.neck_length_m))
     except (ImportError, OSError, ValueError, AttributeError, TypeError):
         return RobotGeometry()

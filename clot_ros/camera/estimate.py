@@ -6,7 +6,8 @@ Per view (:func:`segment_view`):
 2. The robot is opaque: ``τ > robot_optical_depth``, grown by ``robot_margin_px`` over its
    blurred edge.
 3. Clot candidates: ``τ > clot_optical_depth`` outside the robot; a binary opening (noise
-   specks, thin bridges), a binary closing (pinholes), then the largest connected component.
+   specks, thin bridges), optionally a binary closing (pinholes), then the largest
+   connected component.
 4. Where the robot hides the clot, τ is filled from the nearest visible pixel (Euclidean
    distance transform) when that pixel is clot, else left empty (the robot is in fluid).
 5. The clot's optical-depth integral over the mask grown by ``rim_px``: ``Σ τ``. By
@@ -107,11 +108,14 @@ def segment_view(dn: npt.NDArray[np.uint16], flat: npt.NDArray[np.float32],
         robot[robot_box] = _grow(robot[robot_box], cfg.robot_margin_px)
     candidate = (tau > cfg.clot_optical_depth) & ~robot
     # Opening then closing with square structuring elements (separable 1-D passes).
-    opened = ndimage.maximum_filter(ndimage.minimum_filter(candidate, size=cfg.opening_px),
-                                    size=cfg.opening_px)
-    closed = ndimage.minimum_filter(ndimage.maximum_filter(opened, size=cfg.closing_px),
-                                    size=cfg.closing_px)
-    closed &= ~robot
+    closed = candidate
+    if cfg.opening_px > 1:
+        closed = ndimage.maximum_filter(ndimage.minimum_filter(closed, size=cfg.opening_px),
+                                        size=cfg.opening_px)
+    if cfg.closing_px > 1:
+        closed = ndimage.minimum_filter(ndimage.maximum_filter(closed, size=cfg.closing_px),
+                                        size=cfg.closing_px)
+        closed &= ~robot
     labels, n_labels = ndimage.label(closed)
     if n_labels == 0:
         raise NoClotInView('no clot left after morphological filtering')
@@ -129,9 +133,14 @@ def segment_view(dn: npt.NDArray[np.uint16], flat: npt.NDArray[np.float32],
     full_mask[box] = mask
     full_robot = np.zeros(dn.shape, dtype=bool)
     full_robot[box] = robot
+    # Extent across each column: first to last clot pixel (pinholes do not shorten it).
+    present = mask.any(axis=0)
+    first = np.argmax(mask, axis=0)
+    last = mask.shape[0] - np.argmax(mask[::-1], axis=0)
+    extent = np.zeros(dn.shape[1])
+    extent[box[1]] = np.where(present, last - first, 0)
     return ViewMeasurement(optical_depth_sum=total, mask=full_mask, robot_mask=full_robot,
-                           filled_px=int(filled.sum()),
-                           extent_px=full_mask.sum(axis=0).astype(np.float64))
+                           filled_px=int(filled.sum()), extent_px=extent)
 
 
 @dataclass

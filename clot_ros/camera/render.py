@@ -36,7 +36,7 @@ VIEWS = ('side', 'top')
 
 @dataclass(frozen=True)
 class RobotPose:
-    """Robot centre (m, frame ``catheter``) and unit vector of its body x axis (toward tail)."""
+    """Head centre (m, frame ``catheter``) and unit vector of the body x axis (toward tail)."""
 
     position_m: FloatArray
     axis: FloatArray
@@ -157,12 +157,12 @@ def clot_chord_m(view: ViewGeometry, table: _RayTable, shape: ClotShape) -> Floa
 
 def _robot_segments(cfg: CameraConfig, pose: RobotPose) -> list[tuple[FloatArray, FloatArray,
                                                                        float]]:
-    """3-D segments (start, end, radius) of the robot: head, then connector + tail."""
+    """3-D segments (start, end, radius) of the robot: head, then neck + tail."""
     geo = cfg.robot
     axis = pose.axis / np.linalg.norm(pose.axis)
-    back = pose.position_m - 0.5 * geo.total_length_m * axis
-    head_end = back + geo.head_length_m * axis
-    tip = pose.position_m + 0.5 * geo.total_length_m * axis
+    back = pose.position_m - 0.5 * geo.head_length_m * axis
+    head_end = pose.position_m + 0.5 * geo.head_length_m * axis
+    tip = pose.position_m + geo.tip_offset_m * axis
     return [(back, head_end, 0.5 * geo.head_diameter_m),
             (head_end, tip, 0.5 * geo.tail_diameter_m)]
 

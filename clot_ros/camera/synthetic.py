@@ -12,7 +12,7 @@ from dataclasses import dataclass
 import numpy as np
 from scipy import optimize
 
-from clot_ros.camera.config import ROBOT_TOTAL_LENGTH_M
+from clot_ros.camera.config import RobotGeometry
 from clot_ros.camera.render import RobotPose
 from clot_ros.physics.clot_geometry import M3_TO_MM3, ClotShape
 
@@ -28,7 +28,7 @@ class ErosionScenario:
     length_m: float = 0.0075
     n_rings: int = 12
     n_sectors: int = 24
-    robot_length_m: float = ROBOT_TOTAL_LENGTH_M
+    robot: RobotGeometry = RobotGeometry()
 
 
 def _erode(shape: ClotShape, centre_yz: tuple[float, float], footprint_m: float,
@@ -73,7 +73,7 @@ def eroding_clot(scenario: ErosionScenario, dt_s: float,
         nearest = np.argmin((y - centre[0]) ** 2 + (z - centre[1]) ** 2)
         tip_x = float(shape.x_front_m.ravel()[nearest])
         wobble = 0.1e-3 * np.sin(2.0 * np.pi * 0.7 * t)
-        pose = RobotPose(np.array([tip_x - 0.5 * sc.robot_length_m, centre[0] + wobble,
+        pose = RobotPose(np.array([tip_x - sc.robot.tip_offset_m, centre[0] + wobble,
                                    centre[1] - wobble]),
                          np.array([1.0, 0.0, 0.0]))
         yield t, shape, pose

@@ -5,7 +5,7 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-from clot_ros.camera.config import CameraConfig, EstimatorConfig
+from clot_ros.camera.config import CameraConfig, EstimatorConfig, RobotGeometry
 from clot_ros.camera.estimate import NoClotInView, VolumeEstimator, segment_view
 from clot_ros.camera.pipeline import VirtualCamera
 from clot_ros.camera.rate import RemovalRateEstimator
@@ -29,7 +29,8 @@ def robot_in(shape: ClotShape, centre_yz=(0.5e-3, -0.3e-3)) -> RobotPose:
     """Robot with its tail tip at the bottom of ``shape``'s front near ``centre_yz``."""
     y, z = shape.cell_centres_yz_m()
     tip = shape.x_front_m.ravel()[np.argmin((y - centre_yz[0]) ** 2 + (z - centre_yz[1]) ** 2)]
-    return RobotPose(np.array([tip - 2e-3, *centre_yz]), np.array([1.0, 0.0, 0.0]))
+    return RobotPose(np.array([tip - RobotGeometry().tip_offset_m, *centre_yz]),
+                     np.array([1.0, 0.0, 0.0]))
 
 
 def calibrated(cfg: CameraConfig | None = None, est: EstimatorConfig | None = None,
@@ -78,7 +79,7 @@ def test_same_seed_same_images_and_noise_is_present():
 def test_image_shows_walls_clot_robot_and_gradient():
     cfg = CameraConfig(noise_scale=0.0)
     renderer = Renderer(cfg, roi_left_for_clot(cfg, INTACT.x_back_m))
-    pose = RobotPose(np.array([FRONT_M - 2.2e-3, 0.0, 0.0]), np.array([1.0, 0.0, 0.0]))
+    pose = RobotPose(np.array([FRONT_M - 3.5e-3, 0.0, 0.0]), np.array([1.0, 0.0, 0.0]))
     side = renderer.render(INTACT, pose)['side'].astype(float)
     view = renderer.views['side']
     col = lambda x: int((x - view.x_left_m) / view.pixel_m)  # noqa: E731

@@ -62,7 +62,7 @@ class Rig(Node):
         msg.clock.sec, msg.clock.nanosec = divmod(self.sim_ns, 1_000_000_000)
         self.clock_pub.publish(msg)
 
-    def publish_pose(self, x: float = 0.0035) -> None:
+    def publish_pose(self, x: float = 0.002) -> None:
         msg = PoseStamped()
         msg.header.frame_id = 'catheter'
         msg.pose.position.x = x
