@@ -52,6 +52,7 @@ def optical_depth(dn: npt.NDArray[np.uint16],
 
 
 def _grow(mask: npt.NDArray[np.bool_], px: int) -> npt.NDArray[np.bool_]:
+    """Dilate ``mask`` by ``px`` pixels (square structuring element)."""
     if px <= 0:
         return mask
     return ndimage.maximum_filter(mask, size=2 * px + 1)
@@ -91,56 +92,78 @@ def _fill_hidden(tau: npt.NDArray[np.float32], robot: npt.NDArray[np.bool_],
     return tau_used, filled
 
 
+# Connectivity inside each view of a (views, rows, cols) stack, none across views.
+_IN_VIEW = np.zeros((3, 3, 3), dtype=bool)
+_IN_VIEW[1] = ndimage.generate_binary_structure(2, 1)
+
+
+def segment_views(dn: npt.NDArray[np.uint16], flat: npt.NDArray[np.float32],
+                  cfg: EstimatorConfig) -> list[ViewMeasurement]:
+    """Segment the clot in a (views, rows, cols) stack of images (module docstring).
+
+    Every operation runs once on the whole stack; structuring elements and connectivity are
+    confined to each view. Raises NoClotInView naming the first view without a clot.
+    """
+    n_views = dn.shape[0]
+    tau_full = optical_depth(dn, flat)
+    dark = tau_full > cfg.clot_optical_depth
+    for i in range(n_views):
+        if not dark[i].any():
+            raise NoClotInView(f'no clot pixels in view {i}')
+    # Work on the box of everything darker than the fluid (clot and robot) in any view,
+    # padded so the morphology sees the same neighbourhood as on the whole image.
+    pad = max(cfg.opening_px, cfg.closing_px) // 2 + cfg.robot_margin_px + cfg.rim_px + 1
+    box = _bounding_box(dark.any(axis=0), pad)
+    assert box is not None
+    tau = tau_full[:, box[0], box[1]]
+    robot = tau > cfg.robot_optical_depth
+    robot_box = _bounding_box(robot.any(axis=0), cfg.robot_margin_px)
+    if robot_box is not None and cfg.robot_margin_px > 0:
+        grow = (1, 2 * cfg.robot_margin_px + 1, 2 * cfg.robot_margin_px + 1)
+        region = (slice(None), *robot_box)
+        robot[region] = ndimage.maximum_filter(robot[region], size=grow)
+    kept = (tau > cfg.clot_optical_depth) & ~robot
+    # Opening then closing with square structuring elements (separable 1-D passes).
+    if cfg.opening_px > 1:
+        size = (1, cfg.opening_px, cfg.opening_px)
+        kept = ndimage.maximum_filter(ndimage.minimum_filter(kept, size=size), size=size)
+    if cfg.closing_px > 1:
+        size = (1, cfg.closing_px, cfg.closing_px)
+        kept = ndimage.minimum_filter(ndimage.maximum_filter(kept, size=size), size=size)
+        kept &= ~robot
+    labels, n_labels = ndimage.label(kept, structure=_IN_VIEW)
+    out = []
+    for i in range(n_views):
+        sizes = np.bincount(labels[i].ravel(), minlength=n_labels + 1)
+        sizes[0] = 0
+        if not sizes.any():
+            raise NoClotInView(f'no clot left in view {i} after morphological filtering')
+        clot = labels[i] == int(np.argmax(sizes))
+        tau_used, filled = _fill_hidden(tau[i], robot[i], clot)
+        mask = clot | filled
+        # Integrate over the whole box (the blurred rim and sub-threshold edges count; fluid
+        # and walls add only zero-mean noise) except the other components and their rims.
+        if np.count_nonzero(sizes) > 1:
+            tau_used[_grow(kept[i] & ~clot, cfg.rim_px)] = 0.0
+        full_mask = np.zeros(dn.shape[1:], dtype=bool)
+        full_mask[box] = mask
+        full_robot = np.zeros(dn.shape[1:], dtype=bool)
+        full_robot[box] = robot[i]
+        # Extent across each column: first to last clot pixel (pinholes do not shorten it).
+        first = np.argmax(mask, axis=0)
+        last = mask.shape[0] - np.argmax(mask[::-1], axis=0)
+        extent = np.zeros(dn.shape[2])
+        extent[box[1]] = np.where(mask.any(axis=0), last - first, 0)
+        out.append(ViewMeasurement(optical_depth_sum=float(tau_used.sum()), mask=full_mask,
+                                   robot_mask=full_robot, filled_px=int(filled.sum()),
+                                   extent_px=extent))
+    return out
+
+
 def segment_view(dn: npt.NDArray[np.uint16], flat: npt.NDArray[np.float32],
                  cfg: EstimatorConfig) -> ViewMeasurement:
-    """Segment the clot in one image and integrate its optical depth (module docstring)."""
-    tau_full = optical_depth(dn, flat)
-    # Work on the box of everything darker than the fluid (clot and robot), padded so the
-    # morphology sees the same neighbourhood as on the whole image.
-    pad = max(cfg.opening_px, cfg.closing_px) // 2 + cfg.robot_margin_px + cfg.rim_px + 1
-    box = _bounding_box(tau_full > cfg.clot_optical_depth, pad)
-    if box is None:
-        raise NoClotInView('no clot pixels in view')
-    tau = tau_full[box]
-    robot = tau > cfg.robot_optical_depth
-    robot_box = _bounding_box(robot, cfg.robot_margin_px)
-    if robot_box is not None:
-        robot[robot_box] = _grow(robot[robot_box], cfg.robot_margin_px)
-    candidate = (tau > cfg.clot_optical_depth) & ~robot
-    # Opening then closing with square structuring elements (separable 1-D passes).
-    closed = candidate
-    if cfg.opening_px > 1:
-        closed = ndimage.maximum_filter(ndimage.minimum_filter(closed, size=cfg.opening_px),
-                                        size=cfg.opening_px)
-    if cfg.closing_px > 1:
-        closed = ndimage.minimum_filter(ndimage.maximum_filter(closed, size=cfg.closing_px),
-                                        size=cfg.closing_px)
-        closed &= ~robot
-    labels, n_labels = ndimage.label(closed)
-    if n_labels == 0:
-        raise NoClotInView('no clot left after morphological filtering')
-    sizes = np.bincount(labels.ravel())
-    sizes[0] = 0
-    clot = labels == int(np.argmax(sizes))
-    tau_used, filled = _fill_hidden(tau, robot, clot)
-    mask = clot | filled
-    # Integrate over the whole box (the blurred rim and sub-threshold edges count; fluid and
-    # walls add only zero-mean noise) except the other components and their rims.
-    if n_labels > 1:
-        tau_used[_grow(closed & ~clot, cfg.rim_px)] = 0.0
-    total = float(np.sum(tau_used, dtype=np.float64))
-    full_mask = np.zeros(dn.shape, dtype=bool)
-    full_mask[box] = mask
-    full_robot = np.zeros(dn.shape, dtype=bool)
-    full_robot[box] = robot
-    # Extent across each column: first to last clot pixel (pinholes do not shorten it).
-    present = mask.any(axis=0)
-    first = np.argmax(mask, axis=0)
-    last = mask.shape[0] - np.argmax(mask[::-1], axis=0)
-    extent = np.zeros(dn.shape[1])
-    extent[box[1]] = np.where(present, last - first, 0)
-    return ViewMeasurement(optical_depth_sum=total, mask=full_mask, robot_mask=full_robot,
-                           filled_px=int(filled.sum()), extent_px=extent)
+    """Segment the clot in one image (see :func:`segment_views`)."""
+    return segment_views(dn[None], flat[None], cfg)[0]
 
 
 @dataclass
@@ -162,6 +185,8 @@ class VolumeEstimator:
     flat: dict[str, npt.NDArray[np.float32]]
     calibration: Calibration | None = None
     _pending: list[dict[str, ViewMeasurement]] = field(default_factory=list)
+    _flat_stack: npt.NDArray[np.float32] | None = None
+    _flat_names: list[str] | None = None
 
     @staticmethod
     def flat_field(frames: list[dict[str, npt.NDArray[np.uint16]]]) -> dict[
@@ -172,7 +197,12 @@ class VolumeEstimator:
 
     def measure(self, frames: dict[str, npt.NDArray[np.uint16]]) -> dict[str, ViewMeasurement]:
         """Segment every view of one frame (raises NoClotInView)."""
-        return {name: segment_view(dn, self.flat[name], self.cfg) for name, dn in frames.items()}
+        names = list(frames)
+        if self._flat_stack is None or self._flat_names != names:
+            self._flat_stack = np.stack([self.flat[n] for n in names])
+            self._flat_names = names
+        meas = segment_views(np.stack([frames[n] for n in names]), self._flat_stack, self.cfg)
+        return dict(zip(names, meas))
 
     @staticmethod
     def _visual_hull(meas: dict[str, ViewMeasurement]) -> float:

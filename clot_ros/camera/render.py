@@ -168,40 +168,46 @@ def _robot_segments(cfg: CameraConfig, pose: RobotPose) -> list[tuple[FloatArray
 
 
 def robot_coverage(view: ViewGeometry, cfg: CameraConfig,
-                   pose: RobotPose) -> tuple[tuple[slice, slice], FloatArray] | None:
-    """Anti-aliased fraction of each pixel covered by the robot, on its bounding box.
+                   pose: RobotPose) -> list[tuple[tuple[slice, slice], FloatArray]]:
+    """Anti-aliased fraction of each pixel covered by each part of the robot, on its box.
 
-    Each cylinder projects to a rectangle (its flat ends are drawn square; the tail is drawn
-    as its opaque helix envelope). Returns ``(rows, cols)`` slices and the coverage in
-    [0, 1], or None when the robot is outside the ROI.
+    Each cylinder projects to a rectangle (flat ends drawn square; the tail drawn as its
+    opaque helix envelope). Returns ``((rows, cols), coverage in [0, 1])`` for the parts
+    inside the ROI.
     """
     keep = (0, 2) if view.name == 'side' else (0, 1)
-    boxes = []
-    for start, end, radius in _robot_segments(cfg, pose):
+    parts = []
+    for start, end, radius_m in _robot_segments(cfg, pose):
         a = np.array(view.to_pixel(start[keep[0]], start[keep[1]]))
         b = np.array(view.to_pixel(end[keep[0]], end[keep[1]]))
-        boxes.append((a, b, radius / view.pixel_m))
-    lo = np.min([np.minimum(a, b) - r - 1.0 for a, b, r in boxes], axis=0)
-    hi = np.max([np.maximum(a, b) + r + 1.0 for a, b, r in boxes], axis=0)
-    c0, r0 = max(int(np.floor(lo[0])), 0), max(int(np.floor(lo[1])), 0)
-    c1 = min(int(np.ceil(hi[0])) + 1, view.width_px)
-    r1 = min(int(np.ceil(hi[1])) + 1, view.height_px)
-    if c1 <= c0 or r1 <= r0:
-        return None
-    cols = np.arange(c0, c1, dtype=np.float64)[None, :]
-    rows = np.arange(r0, r1, dtype=np.float64)[:, None]
-    cover = np.zeros((r1 - r0, c1 - c0))
-    for a, b, radius in boxes:
+        radius = radius_m / view.pixel_m
+        lo, hi = np.minimum(a, b) - radius - 1.0, np.maximum(a, b) + radius + 1.0
+        c0, r0 = max(int(lo[0]), 0), max(int(lo[1]), 0)
+        c1, r1 = min(int(hi[0]) + 2, view.width_px), min(int(hi[1]) + 2, view.height_px)
+        if c1 <= c0 or r1 <= r0:
+            continue
         d = b - a
-        length = float(np.hypot(*d))
-        t_hat = d / length if length > 1e-9 else np.array([1.0, 0.0])
-        px, py = cols - a[0], rows - a[1]
-        along = px * t_hat[0] + py * t_hat[1]
-        across = np.abs(-px * t_hat[1] + py * t_hat[0])
-        inside = (np.clip(radius - across + 0.5, 0.0, 1.0)
-                  * np.clip(np.minimum(along, length - along) + 0.5, 0.0, 1.0))
-        np.maximum(cover, inside, out=cover)
-    return (slice(r0, r1), slice(c0, c1)), cover
+        length = float(np.hypot(d[0], d[1]))
+        tx, ty = (d / length) if length > 1e-9 else (1.0, 0.0)
+        px = np.arange(c0, c1, dtype=np.float64)[None, :] - a[0]
+        py = np.arange(r0, r1, dtype=np.float64)[:, None] - a[1]
+        along = px * tx + py * ty
+        across = np.abs(py * tx - px * ty)
+        cover = (np.clip(radius + 0.5 - across, 0.0, 1.0)
+                 * np.clip(np.minimum(along, length - along) + 0.5, 0.0, 1.0))
+        parts.append(((slice(r0, r1), slice(c0, c1)), cover))
+    return parts
+
+
+def gaussian_kernel(sigma_px: float,
+                    truncate: float = 3.0) -> npt.NDArray[np.float32] | None:
+    """Normalised 1-D Gaussian PSF sampled at whole pixels (None for no blur)."""
+    if sigma_px <= 0.0:
+        return None
+    radius = max(int(truncate * sigma_px + 0.5), 1)
+    x = np.arange(-radius, radius + 1, dtype=np.float64)
+    kernel = np.exp(-0.5 * (x / sigma_px) ** 2)
+    return (kernel / kernel.sum()).astype(np.float32)
 
 
 class Renderer:
@@ -213,6 +219,7 @@ class Renderer:
         self._rng = np.random.default_rng(cfg.seed)
         self._tables: dict[tuple[bytes, int], dict[str, _RayTable]] = {}
         self._base = {name: self._background_e(view) for name, view in self.views.items()}
+        self._kernel = gaussian_kernel(cfg.blur_sigma_px)
 
     def _background_e(self, view: ViewGeometry) -> npt.NDArray[np.float32]:
         """Back light through fluid and walls, no clot, no robot (electrons)."""
@@ -253,31 +260,32 @@ class Renderer:
                 mu = self.cfg.clot_attenuation_per_m * density
                 signal[table.row_lo:table.row_hi] *= np.exp(-mu * chord).astype(np.float32)
         if pose is not None:
-            covered = robot_coverage(view, self.cfg, pose)
-            if covered is not None:
-                box, cover = covered
-                signal[box] *= (1.0 - cover * (1.0 - self.cfg.robot_transmittance)).astype(
-                    np.float32)
+            opacity = 1.0 - self.cfg.robot_transmittance
+            for box, cover in robot_coverage(view, self.cfg, pose):
+                signal[box] *= (1.0 - opacity * cover).astype(np.float32)
         return signal
 
     def render(self, shape: ClotShape | None,
                pose: RobotPose | None) -> dict[str, npt.NDArray[np.uint16]]:
-        """One frame of both views: blurred, noisy, quantised digital numbers."""
+        """One frame of both views: blurred, noisy, quantised digital numbers.
+
+        Both views are processed as one (2, height, width) stack (one call per operation;
+        the blur runs along each view's own rows and columns, never across views).
+        """
         cfg = self.cfg
         density = 1.0
         if shape is not None and cfg.clot_density_jitter > 0.0 and cfg.noise_scale > 0.0:
             density = max(0.0, 1.0 + cfg.noise_scale * cfg.clot_density_jitter
                           * float(self._rng.standard_normal()))
-        frames = {}
-        for name in self.views:
-            signal = self.signal_e(name, shape, pose, density)
-            if cfg.blur_sigma_px > 0.0:
-                signal = ndimage.gaussian_filter(signal, cfg.blur_sigma_px, mode='nearest',
-                                                 truncate=3.0)
-            if cfg.noise_scale > 0.0:
-                sd = np.sqrt(np.maximum(signal, 0.0) + np.float32(cfg.read_noise_e ** 2))
-                noise = self._rng.standard_normal(signal.shape, dtype=np.float32)
-                signal = signal + np.float32(cfg.noise_scale) * sd * noise
-            dn = np.rint(signal * np.float32(1.0 / cfg.electrons_per_dn))
-            frames[name] = np.clip(dn, 0, cfg.max_dn).astype(np.uint16)
-        return frames
+        stack = np.stack([self.signal_e(name, shape, pose, density) for name in self.views])
+        if self._kernel is not None:
+            stack = ndimage.correlate1d(stack, self._kernel, axis=1, mode='nearest')
+            stack = ndimage.correlate1d(stack, self._kernel, axis=2, mode='nearest')
+        if cfg.noise_scale > 0.0:
+            sd = np.sqrt(np.maximum(stack, 0.0) + np.float32(cfg.read_noise_e ** 2))
+            sd *= self._rng.standard_normal(stack.shape, dtype=np.float32)
+            sd *= np.float32(cfg.noise_scale)
+            stack += sd
+        stack *= np.float32(1.0 / cfg.electrons_per_dn)
+        dn = np.clip(np.rint(stack, out=stack), 0, cfg.max_dn).astype(np.uint16)
+        return {name: dn[i] for i, name in enumerate(self.views)}
