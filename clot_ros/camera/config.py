@@ -173,8 +173,11 @@ class EstimatorConfig:
     calibration_volume_mm3: float = 0.0
     # Frames averaged into the flat field (back light + walls, no clot) at start-up.
     flat_field_frames: int = 16
-    # Removal rate: robust (Theil–Sen) slope over a sliding window of simulated time.
-    rate_window_s: float = 120.0
+    # Removal rate: robust (Theil–Sen) slope over a sliding window of simulated time. The
+    # paper fits whole 40-minute trials; 5 minutes at 10 frames/s puts the slope's
+    # statistical error near 1 % of the 35 Hz rate at the default noise (bench_camera.py)
+    # while still following a change of frequency within minutes.
+    rate_window_s: float = 300.0
     # Publish a rate only when the window holds this many volume samples ...
     rate_min_samples: int = 50
     # ... spanning at least this fraction of the window.

@@ -77,3 +77,26 @@ def eroding_clot(scenario: ErosionScenario, dt_s: float,
                                    centre[1] - wobble]),
                          np.array([1.0, 0.0, 0.0]))
         yield t, shape, pose
+
+
+def rig_simulation_frames(frequency_hz: float, duration_s: float, frame_dt_s: float,
+                          flow_rate_ml_per_h: float = 10.0,
+                          seed: int = 0) -> Iterator[tuple[float, ClotShape, RobotPose]]:
+    """Yield (time, shape, robot pose) every ``frame_dt_s`` from the rig physics.
+
+    The physics (:class:`clot_ros.physics.simulation.RigSimulation`, default config) runs the
+    magnets at ``frequency_hz`` against the pump's flow; the camera sees only its outputs,
+    exactly what ``robot_sim`` publishes on ``/clot/shape`` and ``/robot/pose``.
+    """
+    from clot_ros.physics.config import load_rig_config
+    from clot_ros.physics.simulation import RigInputs, RigSimulation
+
+    sim = RigSimulation(load_rig_config(), seed=seed)
+    inputs = RigInputs.constant(frequency_hz, flow_rate_ml_per_h)
+    steps = int(round(duration_s / frame_dt_s))
+    for k in range(steps + 1):
+        if k > 0:
+            sim.advance(frame_dt_s, inputs)
+        state = sim.state
+        yield (k * frame_dt_s, sim.clot_shape(),
+               RobotPose.from_quaternion(state.position_m, state.orientation_xyzw))
