@@ -36,13 +36,37 @@ class NoClotInView(ValueError):
 
 @dataclass(frozen=True)
 class ViewMeasurement:
-    """What one view's segmentation measured."""
+    """What one view's segmentation measured (masks kept on the clot's box)."""
 
     optical_depth_sum: float  # Σ τ over the clot (pixels)
-    mask: npt.NDArray[np.bool_]  # the clot (largest component, robot-hidden parts filled)
-    robot_mask: npt.NDArray[np.bool_]
+    box: tuple[slice, slice]  # where the masks lie in the image
+    shape: tuple[int, int]  # image size
+    clot_box: npt.NDArray[np.bool_]  # the clot (largest component, hidden parts filled)
+    robot_box: npt.NDArray[np.bool_]
     filled_px: int  # clot pixels hidden by the robot and filled
-    extent_px: npt.NDArray[np.float64]  # clot extent (pixels) across each column
+
+    def _full(self, part: npt.NDArray[np.bool_]) -> npt.NDArray[np.bool_]:
+        full = np.zeros(self.shape, dtype=bool)
+        full[self.box] = part
+        return full
+
+    @property
+    def mask(self) -> npt.NDArray[np.bool_]:
+        return self._full(self.clot_box)
+
+    @property
+    def robot_mask(self) -> npt.NDArray[np.bool_]:
+        return self._full(self.robot_box)
+
+    @property
+    def extent_px(self) -> npt.NDArray[np.float64]:
+        """Clot extent across each column: first to last clot pixel (pinholes don't count)."""
+        m = self.clot_box
+        first = np.argmax(m, axis=0)
+        last = m.shape[0] - np.argmax(m[::-1], axis=0)
+        extent = np.zeros(self.shape[1])
+        extent[self.box[1]] = np.where(m.any(axis=0), last - first, 0)
+        return extent
 
 
 def optical_depth(dn: npt.NDArray[np.uint16],
@@ -145,18 +169,9 @@ def segment_views(dn: npt.NDArray[np.uint16], flat: npt.NDArray[np.float32],
         # and walls add only zero-mean noise) except the other components and their rims.
         if np.count_nonzero(sizes) > 1:
             tau_used[_grow(kept[i] & ~clot, cfg.rim_px)] = 0.0
-        full_mask = np.zeros(dn.shape[1:], dtype=bool)
-        full_mask[box] = mask
-        full_robot = np.zeros(dn.shape[1:], dtype=bool)
-        full_robot[box] = robot[i]
-        # Extent across each column: first to last clot pixel (pinholes do not shorten it).
-        first = np.argmax(mask, axis=0)
-        last = mask.shape[0] - np.argmax(mask[::-1], axis=0)
-        extent = np.zeros(dn.shape[2])
-        extent[box[1]] = np.where(mask.any(axis=0), last - first, 0)
-        out.append(ViewMeasurement(optical_depth_sum=float(tau_used.sum()), mask=full_mask,
-                                   robot_mask=full_robot, filled_px=int(filled.sum()),
-                                   extent_px=extent))
+        out.append(ViewMeasurement(
+            optical_depth_sum=float(tau_used.sum()), box=box, shape=dn.shape[1:],
+            clot_box=mask, robot_box=robot[i], filled_px=int(np.count_nonzero(filled))))
     return out
 
 

@@ -218,6 +218,7 @@ class Renderer:
         self.views = view_geometries(cfg, x_left_m)
         self._rng = np.random.default_rng(cfg.seed)
         self._tables: dict[tuple[bytes, int], dict[str, _RayTable]] = {}
+        self._merged: dict[tuple[bytes, int, str], _RayTable | None] = {}
         self._base = {name: self._background_e(view) for name, view in self.views.items()}
         self._kernel = gaussian_kernel(cfg.blur_sigma_px)
 
@@ -243,22 +244,53 @@ class Renderer:
         if key not in self._tables:
             if len(self._tables) > 8:
                 self._tables.clear()
+                self._merged.clear()
             self._tables[key] = {
                 n: _ray_table(v, shape.ring_edges_m, shape.n_sectors, self.cfg.ray_samples)
                 for n, v in self.views.items()}
         return self._tables[key][name]
 
+    def _chords(self, shape: ClotShape) -> dict[str, FloatArray]:
+        """Chords of both views from one projection (the views share their row range)."""
+        key = (shape.ring_edges_m.tobytes(), shape.n_sectors, 'merged')
+        if key not in self._merged:
+            tables = [self._table(shape, name) for name in self.views]
+            first = tables[0]
+            if any((t.row_lo, t.row_hi) != (first.row_lo, first.row_hi) for t in tables) \
+                    or first.row_hi <= first.row_lo:
+                self._merged[key] = None
+            else:
+                rows = first.row_hi - first.row_lo
+                self._merged[key] = _RayTable(
+                    rows=np.concatenate([t.rows + k * rows for k, t in enumerate(tables)]),
+                    cells=np.concatenate([t.cells for t in tables]),
+                    weight_m=np.concatenate([t.weight_m for t in tables]),
+                    row_lo=0, row_hi=rows * len(tables))
+        merged = self._merged[key]
+        if merged is None:
+            return {}
+        n_rows = merged.row_hi // len(self.views)
+        view = next(iter(self.views.values()))
+        chord = clot_chord_m(view, merged, shape)
+        return {name: chord[k * n_rows:(k + 1) * n_rows] for k, name in enumerate(self.views)}
+
     def signal_e(self, name: str, shape: ClotShape | None, pose: RobotPose | None,
-                 density: float = 1.0) -> npt.NDArray[np.float32]:
-        """Noise-free, unblurred signal of one view (electrons)."""
+                 density: float = 1.0,
+                 chord: FloatArray | None = None) -> npt.NDArray[np.float32]:
+        """Noise-free, unblurred signal of one view (electrons).
+
+        ``chord`` (rows ``row_lo … row_hi − 1`` of the view) saves projecting ``shape``
+        again when the caller already did.
+        """
         view = self.views[name]
         signal = self._base[name].copy()
         if shape is not None:
             table = self._table(shape, name)
             if table.row_hi > table.row_lo:
-                chord = clot_chord_m(view, table, shape)
-                mu = self.cfg.clot_attenuation_per_m * density
-                signal[table.row_lo:table.row_hi] *= np.exp(-mu * chord).astype(np.float32)
+                if chord is None:
+                    chord = clot_chord_m(view, table, shape)
+                mu = np.float32(-self.cfg.clot_attenuation_per_m * density)
+                signal[table.row_lo:table.row_hi] *= np.exp(mu * chord.astype(np.float32))
         if pose is not None:
             opacity = 1.0 - self.cfg.robot_transmittance
             for box, cover in robot_coverage(view, self.cfg, pose):
@@ -277,7 +309,9 @@ class Renderer:
         if shape is not None and cfg.clot_density_jitter > 0.0 and cfg.noise_scale > 0.0:
             density = max(0.0, 1.0 + cfg.noise_scale * cfg.clot_density_jitter
                           * float(self._rng.standard_normal()))
-        stack = np.stack([self.signal_e(name, shape, pose, density) for name in self.views])
+        chords = self._chords(shape) if shape is not None else {}
+        stack = np.stack([self.signal_e(name, shape, pose, density, chords.get(name))
+                          for name in self.views])
         if self._kernel is not None:
             stack = ndimage.correlate1d(stack, self._kernel, axis=1, mode='nearest')
             stack = ndimage.correlate1d(stack, self._kernel, axis=2, mode='nearest')
