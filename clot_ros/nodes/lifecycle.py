@@ -1,0 +1,168 @@
+"""The Jazzy-correct ``main()`` of every rig executable: start, spin, shut down cleanly.
+
+- ``rclpy.init(args=...)`` installs rclpy's handlers for SIGINT and SIGTERM; Ctrl-C arrives
+  as ``KeyboardInterrupt``, SIGTERM as ``ExternalShutdownException``. Both end the run
+  normally: nodes are closed (``close()`` when they have one, e.g. the recorder finalising its
+  MCAP file), destroyed, and the process exits 0 without a traceback.
+- A bad start-up parameter (:class:`~clot_ros.nodes.parameters.ParameterError`, or one of
+  rclpy's parameter exceptions) or a bad configuration prints one line and exits 2.
+- Executor: ``rclpy.experimental.EventsExecutor`` (5× cheaper per message than the
+  SingleThreadedExecutor here, and it handles simulated-time timers). Its ``spin()`` does not
+  return when a signal shuts the context down, so we spin with ``spin_once`` in a loop that
+  checks the context, which reacts to both signals within ``SPIN_PERIOD_S``.
+"""
+
+from collections.abc import Callable, Sequence
+import os
+import sys
+import time
+
+import rclpy
+from rclpy.context import Context
+from rclpy.exceptions import ParameterException
+from rclpy.executors import Executor, ExternalShutdownException, SingleThreadedExecutor
+from rclpy.node import Node
+from rclpy.subscription import Subscription
+
+from clot_ros.nodes.parameters import ParameterError
+
+SPIN_PERIOD_S = 0.1
+DRAIN_IDLE_S = 0.02
+DRAIN_LIMIT_S = 3.0
+# CLOT_ROS_EXECUTOR=single selects rclpy's SingleThreadedExecutor (for comparisons).
+EXECUTOR_ENV = 'CLOT_ROS_EXECUTOR'
+
+
+class StartupError(Exception):
+    """The node cannot start (bad configuration); the message is one line for the user."""
+
+
+def make_executor(context: Context | None = None) -> Executor:
+    """Return the executor the rig runs on (EventsExecutor unless CLOT_ROS_EXECUTOR=single)."""
+    if os.environ.get(EXECUTOR_ENV, 'events') == 'single':
+        return SingleThreadedExecutor(context=context)
+    from rclpy.experimental import EventsExecutor
+    return EventsExecutor(context=context)
+
+
+# What a subscription callback that wants message info gets under the EventsExecutor, which
+# takes messages without it (rclpy 7.1: a two-argument callback fails there with
+# "SystemError: null argument to internal routine"). Zero means unknown.
+UNKNOWN_MESSAGE_INFO = {'source_timestamp': 0, 'received_timestamp': 0,
+                        'publication_sequence_number': 0, 'reception_sequence_number': 0}
+
+
+def _message_only(callback: Callable) -> Callable:
+    def adapted(msg):
+        return callback(msg, dict(UNKNOWN_MESSAGE_INFO))
+    return adapted
+
+
+def adapt_message_info_callbacks(node: Node) -> None:
+    """Make ``node``'s (msg, info) subscription callbacks run under the EventsExecutor.
+
+    Existing subscriptions get a one-argument callback that passes
+    :data:`UNKNOWN_MESSAGE_INFO`; so do those the node creates later.
+    """
+    for sub in node.subscriptions:
+        if sub._callback_type == Subscription.CallbackType.WithMessageInfo:
+            sub.callback = _message_only(sub.callback)
+    create = node.create_subscription
+
+    def create_subscription(msg_type, topic, callback, qos_profile, **kwargs):
+        sub = create(msg_type, topic, callback, qos_profile, **kwargs)
+        if sub._callback_type == Subscription.CallbackType.WithMessageInfo:
+            sub.callback = _message_only(sub.callback)
+        return sub
+    node.create_subscription = create_subscription
+
+
+def uses_events_executor(executor: Executor) -> bool:
+    return not isinstance(executor, SingleThreadedExecutor)
+
+
+def spin_until(executor: Executor, context: Context,
+               done: Callable[[], bool] = lambda: False) -> None:
+    """Spin ``executor`` until ``done()`` is true or ``context`` is shut down."""
+    while context.ok() and not done():
+        executor.spin_once(timeout_sec=SPIN_PERIOD_S)
+    if not context.ok():
+        raise ExternalShutdownException()
+
+
+def drain(executor: Executor, context: Context, limit_s: float = DRAIN_LIMIT_S) -> None:
+    """Spin until no callback is pending (one idle ``DRAIN_IDLE_S``) or ``limit_s`` passed.
+
+    After the run's end, so that the last messages reach their subscribers (the recorder)
+    before the nodes are closed.
+    """
+    end = time.monotonic() + limit_s
+    while context.ok() and time.monotonic() < end:
+        start = time.monotonic()
+        executor.spin_once(timeout_sec=DRAIN_IDLE_S)
+        if time.monotonic() - start >= 0.9 * DRAIN_IDLE_S:
+            return
+
+
+def run_nodes(program: str, build: Callable[[Context], Sequence[Node]],
+              args: Sequence[str] | None = None,
+              done: Callable[[Sequence[Node]], bool] | None = None,
+              finish: Callable[[Sequence[Node], bool], None] | None = None) -> int:
+    """Init rclpy, build the nodes, spin them on one executor, shut down; return the exit code.
+
+    ``done(nodes)`` ends the run normally when it returns True (sim_node's ``duration_s``);
+    ``finish(nodes, completed)`` runs after the nodes are closed and before they are destroyed
+    (the summary line); ``completed`` is False after Ctrl-C / SIGTERM.
+    """
+    context = Context()
+    rclpy.init(args=list(args) if args is not None else None, context=context)
+    nodes: list[Node] = []
+    code = 0
+    completed = False
+    try:
+        nodes = list(build(context))
+        executor = make_executor(context)
+        for node in nodes:
+            if uses_events_executor(executor):
+                adapt_message_info_callbacks(node)
+            executor.add_node(node)
+        spin_until(executor, context, (lambda: done(nodes)) if done else (lambda: False))
+        drain(executor, context)
+        completed = True
+    except (KeyboardInterrupt, ExternalShutdownException):
+        pass
+    except (ParameterError, StartupError) as exc:
+        print(f'{program}: error: {exc}', file=sys.stderr)
+        code = 2
+    except ParameterException as exc:
+        print(f'{program}: error: invalid parameter: {exc}', file=sys.stderr)
+        code = 2
+    except (OSError, ValueError) as exc:
+        if nodes:
+            raise  # not a start-up problem: a bug, keep its traceback
+        print(f'{program}: error: {exc}', file=sys.stderr)
+        code = 2
+    finally:
+        try:
+            for node in reversed(nodes):
+                close = getattr(node, 'close', None)
+                if callable(close):
+                    try:
+                        close()
+                    except Exception as exc:  # report it, go on with the others
+                        print(f'{node.get_name()}: error while closing: {exc}',
+                              file=sys.stderr)
+            if finish is not None and nodes and code == 0:
+                finish(nodes, completed)
+        except KeyboardInterrupt:
+            pass  # a second Ctrl-C while finalising: still exit cleanly
+        finally:
+            for node in reversed(nodes):
+                node.destroy_node()
+            rclpy.try_shutdown(context=context)
+    return code
+
+
+def run_single(program: str, node_class: type, args: Sequence[str] | None = None) -> int:
+    """Run the one-node executable ``program`` (its ``main()``); return the exit code."""
+    return run_nodes(program, lambda context: [node_class(context=context)], args)

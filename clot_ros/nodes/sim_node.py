@@ -1,0 +1,112 @@
+"""``sim_node``: the whole rig in one process.
+
+magnet_driver, syringe_pump, robot_sim, and — when their modules are present — virtual_camera
+and recorder, each its own Node in one rclpy context, on one executor (EventsExecutor),
+talking only over topics, exactly as when they run as separate processes
+(``launch/rig.launch.py``). Parameters given with ``--ros-args -p name:=value`` reach every
+node that declares ``name`` (``-p frequency_hz:=40.0`` sets the driver's set point,
+``-p seed:=3`` robot_sim's and the camera's seed); ``-p magnet_driver:frequency_hz:=40.0``
+addresses one node.
+
+robot_sim starts the clock once every node's publishers and subscriptions are matched. When
+``duration_s`` (> 0) of simulated time has passed, sim_node lets the last messages arrive,
+closes the recorder (finalising the MCAP log), prints one summary line on stdout and exits 0;
+Ctrl-C and SIGTERM do the same (the summary then says where the run stopped).
+"""
+
+from collections.abc import Sequence
+import importlib
+import sys
+
+from rclpy.context import Context
+from rclpy.node import Node
+
+from clot_ros.nodes.lifecycle import run_nodes
+from clot_ros.nodes.magnet_driver_node import MagnetDriverNode
+from clot_ros.nodes.robot_sim_node import RobotSimNode
+from clot_ros.nodes.syringe_pump_node import SyringePumpNode
+
+PROGRAM = 'sim_node'
+# Nodes that join sim_node when their modules are installed: (module, class).
+OPTIONAL_NODES = (
+    ('clot_ros.nodes.virtual_camera_node', 'VirtualCameraNode'),
+    ('clot_ros.nodes.recorder_node', 'RecorderNode'),
+)
+MATCH_CHECK_NODES = ('magnet_driver', 'syringe_pump', 'robot_sim', 'virtual_camera', 'recorder')
+
+
+def optional_node_classes() -> list[type]:
+    """Return the classes of the optional nodes whose modules can be imported."""
+    classes = []
+    for module_name, class_name in OPTIONAL_NODES:
+        try:
+            module = importlib.import_module(module_name)
+        except ModuleNotFoundError as exc:
+            if exc.name != module_name:
+                raise
+            continue
+        classes.append(getattr(module, class_name))
+    return classes
+
+
+def all_matched(nodes: Sequence[Node]) -> bool:
+    """Return whether every publisher and subscription of ``nodes`` is matched."""
+    for node in nodes:
+        for pub in node.publishers:
+            if pub.get_subscription_count() < node.count_subscribers(pub.topic_name):
+                return False
+        for sub in node.subscriptions:
+            if sub.get_publisher_count() < node.count_publishers(sub.topic_name):
+                return False
+    return True
+
+
+def build(context: Context) -> list[Node]:
+    nodes: list[Node] = []
+    try:
+        nodes.append(MagnetDriverNode(context=context))
+        nodes.append(SyringePumpNode(context=context))
+        robot = RobotSimNode(autostart=False, context=context)
+        nodes.append(robot)
+        for cls in optional_node_classes():
+            nodes.append(cls(context=context))
+    except BaseException:
+        for node in reversed(nodes):
+            node.destroy_node()
+        raise
+    robot.start(ready=lambda: all_matched(nodes))
+    return nodes
+
+
+def robot_of(nodes: Sequence[Node]) -> RobotSimNode:
+    return next(n for n in nodes if isinstance(n, RobotSimNode))
+
+
+def summary_line(nodes: Sequence[Node], completed: bool) -> str:
+    """Return the one-line summary of a run (volumes, mean removal rate, log path)."""
+    robot = robot_of(nodes)
+    log_path = next((getattr(n, 'log_path', None) for n in nodes
+                     if hasattr(n, 'log_path')), None)
+    sim_s = robot.sim_time_s
+    wall_s = robot.wall_time_s
+    initial = robot.initial_volume_mm3
+    final = robot.state.clot_volume_mm3
+    rate = (final - initial) / (sim_s / 60.0) if sim_s > 0.0 else 0.0
+    factor = f'{sim_s / wall_s:.1f}x real time' if wall_s > 0.0 else 'not started'
+    how = 'done' if completed else 'interrupted'
+    return (f'{PROGRAM}: {how}: {sim_s:.2f} s simulated in {wall_s:.2f} s ({factor}); '
+            f'clot volume {initial:.3f} -> {final:.3f} mm3; mean removal rate '
+            f'{rate:.4f} mm3/min; log {log_path or "none"}')
+
+
+def main(args: list[str] | None = None) -> None:
+    def finish(nodes: Sequence[Node], completed: bool) -> None:
+        print(summary_line(nodes, completed), flush=True)
+
+    sys.exit(run_nodes(PROGRAM, build, args, done=lambda nodes: robot_of(nodes).finished,
+                       finish=finish))
+
+
+if __name__ == '__main__':
+    main()
+
