@@ -1,0 +1,128 @@
+"""``clot-ros calibrate``: fit the model's free coefficients to measured data.
+
+Fits ζ_x to a step-out frequency and the clot-contact coefficients (placement, k_bc, χ0, χ1,
+κ) to removal rates at several frequencies (clot_ros.physics.calibration). Targets default to
+the paper's (config ``calibration``); ``--targets FILE`` (YAML or JSON) gives a lab's own:
+
+    frequencies_hz: [20, 25, 30, 35, 40, 45]
+    removal_rate_mm3_per_min: [0, 0, -0.23, -0.834, -0.315, 0]
+    weights: [1, 1, 1, 1, 1, 1]        # optional
+    step_out_hz: 67.3                  # optional (omit to keep zeta_x)
+
+Prints the fitted values (JSON with ``--json``); ``--output RIG_YAML`` writes a copy of the
+input configuration with them (comments kept). The shipped config/rig.yaml is the output of
+``clot-ros calibrate --output config/rig.yaml`` on the paper's data.
+"""
+
+import argparse
+import json
+import math
+from pathlib import Path
+
+from clot_ros.cli import UserError
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument('--config', default=None, metavar='RIG_YAML',
+                        help='starting configuration (default: config/rig.yaml)')
+    parser.add_argument('--targets', default=None, metavar='FILE',
+                        help="target data (YAML/JSON); default: the paper's")
+    parser.add_argument('--duration-s', type=float, default=None, metavar='T',
+                        help='simulated seconds per removal trial (default: config)')
+    parser.add_argument('--max-evaluations', type=int, default=None, metavar='N',
+                        help='objective evaluations of the removal fit (default: config)')
+    parser.add_argument('--output', default=None, metavar='RIG_YAML',
+                        help='write the calibrated configuration here')
+    parser.add_argument('--json', action='store_true', help='print one JSON object')
+    parser.add_argument('--quiet', action='store_true', help='no progress output')
+
+
+def _load_targets(path: str | None, config):
+    import yaml
+
+    from clot_ros.physics.calibration import CalibrationTargets
+
+    base = CalibrationTargets.from_config(config)
+    if path is None:
+        return base, True
+    try:
+        raw = yaml.safe_load(Path(path).read_text())
+    except OSError as exc:
+        raise UserError(f'cannot read {path}: {exc.strerror}') from exc
+    except yaml.YAMLError as exc:
+        raise UserError(f'{path}: not valid YAML/JSON') from exc
+    if not isinstance(raw, dict):
+        raise UserError(f'{path}: expected a mapping')
+    known = {'frequencies_hz', 'removal_rate_mm3_per_min', 'weights', 'step_out_hz'}
+    unknown = set(raw) - known
+    if unknown:
+        raise UserError(f'{path}: unknown key {sorted(unknown)[0]}')
+    try:
+        freqs = tuple(float(v) for v in raw['frequencies_hz'])
+        rates = tuple(float(v) for v in raw['removal_rate_mm3_per_min'])
+        weights = tuple(float(v) for v in raw.get('weights', [1.0] * len(freqs)))
+        step_out = raw.get('step_out_hz')
+        step_out_hz = base.step_out_hz if step_out is None else float(step_out)
+        targets = CalibrationTargets(freqs, rates, weights, step_out_hz)
+    except (KeyError, TypeError, ValueError) as exc:
+        raise UserError(f'{path}: {exc}') from exc
+    return targets, step_out is not None
+
+
+def run(args: argparse.Namespace) -> int:
+    import sys
+
+    from clot_ros.physics import calibration
+    from clot_ros.physics.config import ConfigError, default_config_path, load_rig_config
+
+    try:
+        config = load_rig_config(args.config)
+    except ConfigError as exc:
+        raise UserError(str(exc)) from exc
+    targets, fit_step_out = _load_targets(args.targets, config)
+    duration = config.calibration.duration_s if args.duration_s is None else args.duration_s
+    evaluations = (config.calibration.max_evaluations if args.max_evaluations is None
+                   else args.max_evaluations)
+    if not (math.isfinite(duration) and duration > 0):
+        raise UserError('--duration-s must be > 0')
+    if evaluations < 1:
+        raise UserError('--max-evaluations must be >= 1')
+
+    def progress(count: int, value: float) -> None:
+        if not args.quiet:
+            sys.stderr.write(f'\rcalibrate: evaluation {count}/{evaluations}, '
+                             f'objective {value:.4g}   ')
+            sys.stderr.flush()
+
+    result = calibration.calibrate(config, targets, duration, evaluations,
+                                   fit_step_out=fit_step_out, progress=progress)
+    if not args.quiet:
+        sys.stderr.write('\n')
+    report = {
+        'values': result.values,
+        'step_out_hz': result.step_out_hz,
+        'rates': [{'frequency_hz': f, 'target_mm3_per_min': t, 'model_mm3_per_min': m}
+                  for f, t, m in zip(targets.frequencies_hz, targets.removal_rate_mm3_per_min,
+                                     result.rates_mm3_per_min)],
+        'residual': result.residual,
+        'evaluations': result.evaluations,
+        'duration_s': duration,
+    }
+    if args.output:
+        source = Path(args.config) if args.config else default_config_path()
+        text = calibration.write_values(source.read_text(), result.values)
+        try:
+            Path(args.output).write_text(text)
+        except OSError as exc:
+            raise UserError(f'cannot write {args.output}: {exc.strerror}') from exc
+        report['output'] = args.output
+    if args.json:
+        print(json.dumps(report))
+    else:
+        for key, value in result.values.items():
+            print(f'{key}: {value:.6g}')
+        print(f'step-out: {result.step_out_hz:.2f} Hz')
+        for row in report['rates']:
+            print(f'{row["frequency_hz"]:6.1f} Hz  target {row["target_mm3_per_min"]:8.3f}  '
+                  f'model {row["model_mm3_per_min"]:8.3f} mm3/min')
+    return 0

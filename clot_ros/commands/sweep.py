@@ -1,0 +1,131 @@
+"""``clot-ros sweep``: removal rate vs actuation frequency (the paper's Fig. 9).
+
+``clot-ros sweep --freqs 20:45:1 --duration-s 8 --trials 6 --json`` prints one JSON object
+``{"points": [{"frequency_hz", "removal_rate_mm3_per_min", "removal_rate_sd"}, ...], ...}``
+(rate negative = clot shrinking; sd over the trials, 0 for one trial). Trial k of every
+frequency uses the clot drawn from seed S + k. ``--plot PNG`` draws the curve with error bars.
+"""
+
+import argparse
+import json
+import math
+import sys
+
+from clot_ros.cli import UserError
+
+# Removal rates the paper measured (Section III, Figs. 6-8), drawn on the plot for comparison.
+PAPER_EXPERIMENT_HZ = (30.0, 35.0, 40.0)
+PAPER_EXPERIMENT_MM3_PER_MIN = (-0.230, -0.885, -0.315)
+PAPER_SIMULATION_PEAK = (35.0, -0.834)
+PLOT_DPI = 150
+
+
+def parse_frequencies(text: str) -> list[float]:
+    """``A:B:STEP`` (inclusive) or a comma-separated list of frequencies in Hz."""
+    try:
+        if ':' in text:
+            parts = [float(p) for p in text.split(':')]
+            if len(parts) != 3:
+                raise ValueError
+            start, stop, step = parts
+            if not (step > 0 and stop >= start and all(math.isfinite(v) for v in parts)):
+                raise UserError(f'--freqs {text!r}: need START <= STOP and STEP > 0')
+            from clot_ros.physics.experiments import frequency_grid
+            return frequency_grid(start, stop, step)
+        values = [float(p) for p in text.split(',') if p.strip()]
+    except ValueError as exc:
+        raise UserError(f'--freqs {text!r}: expected A:B:STEP or f1,f2,... (Hz)') from exc
+    if not values or not all(math.isfinite(v) for v in values):
+        raise UserError(f'--freqs {text!r}: no valid frequencies')
+    return values
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument('--freqs', required=True, metavar='A:B:STEP',
+                        help='frequencies in Hz: START:STOP:STEP (inclusive) or f1,f2,...')
+    parser.add_argument('--duration-s', type=float, required=True, metavar='T',
+                        help='simulated seconds per trial')
+    parser.add_argument('--trials', type=int, default=1, metavar='N',
+                        help='trials (clots) per frequency (default 1)')
+    parser.add_argument('--seed', type=int, default=0, metavar='S',
+                        help='seed of the first trial (default 0)')
+    parser.add_argument('--flow-rate-ml-per-h', type=float, default=None, metavar='Q',
+                        help="pump flow (default: the paper's, config validation)")
+    parser.add_argument('--lytic-concentration-iu-per-ml', type=float, default=0.0,
+                        metavar='C', help='streptokinase in the flow (default 0: saline)')
+    parser.add_argument('--config', default=None, metavar='RIG_YAML',
+                        help='rig model file (default: config/rig.yaml)')
+    parser.add_argument('--json', action='store_true', help='print one JSON object')
+    parser.add_argument('--plot', default=None, metavar='PNG', help='write a Fig. 9-like plot')
+    parser.add_argument('--quiet', action='store_true', help='no progress bar')
+
+
+def run(args: argparse.Namespace) -> int:
+    from clot_ros.commands._progress import ProgressBar
+    from clot_ros.physics import experiments
+    from clot_ros.physics.config import ConfigError, load_rig_config
+
+    frequencies = parse_frequencies(args.freqs)
+    if not (math.isfinite(args.duration_s) and args.duration_s > 0):
+        raise UserError('--duration-s must be > 0')
+    if args.trials < 1:
+        raise UserError('--trials must be >= 1')
+    try:
+        config = load_rig_config(args.config)
+    except ConfigError as exc:
+        raise UserError(str(exc)) from exc
+    flow = (config.validation.flow_rate_ml_per_h if args.flow_rate_ml_per_h is None
+            else args.flow_rate_ml_per_h)
+    if not (math.isfinite(flow) and flow >= 0):
+        raise UserError('--flow-rate-ml-per-h must be >= 0')
+    if not (math.isfinite(args.lytic_concentration_iu_per_ml)
+            and args.lytic_concentration_iu_per_ml >= 0):
+        raise UserError('--lytic-concentration-iu-per-ml must be >= 0')
+    bar = ProgressBar('sweep', enabled=not args.quiet)
+    points = experiments.sweep(config, frequencies, args.duration_s, args.trials, args.seed,
+                               flow, args.lytic_concentration_iu_per_ml, progress=bar)
+    bar.close()
+    result = {'points': [p.as_json() for p in points], 'duration_s': args.duration_s,
+              'trials': args.trials, 'seed': args.seed, 'flow_rate_ml_per_h': flow,
+              'lytic_concentration_iu_per_ml': args.lytic_concentration_iu_per_ml}
+    if args.plot:
+        _plot(points, args, flow)
+        result['plot'] = args.plot
+    if args.json:
+        print(json.dumps(result))
+    else:
+        print(f'{"frequency_hz":>12} {"removal_mm3_per_min":>20} {"sd":>8}')
+        for p in points:
+            print(f'{p.frequency_hz:12.2f} {p.removal_rate_mm3_per_min:20.4f} '
+                  f'{p.removal_rate_sd:8.4f}')
+        if args.plot:
+            print(f'plot: {args.plot}', file=sys.stderr)
+    return 0
+
+
+def _plot(points: list, args: argparse.Namespace, flow: float) -> None:
+    import matplotlib
+    matplotlib.use('Agg')
+    import matplotlib.pyplot as plt
+
+    fig, ax = plt.subplots(figsize=(6.4, 4.0))
+    ax.errorbar([p.frequency_hz for p in points], [p.removal_rate_mm3_per_min for p in points],
+                yerr=[p.removal_rate_sd for p in points], fmt='o-', capsize=3,
+                label=f'model ({args.trials} trial{"s" if args.trials > 1 else ""}, '
+                      f'{args.duration_s:g} s each)')
+    ax.plot(PAPER_EXPERIMENT_HZ, PAPER_EXPERIMENT_MM3_PER_MIN, 's', color='tab:red',
+            label='paper, experiments')
+    ax.plot(*PAPER_SIMULATION_PEAK, '*', markersize=12, color='tab:green',
+            label='paper, simulation peak')
+    ax.axhline(0.0, color='0.6', linewidth=0.8)
+    ax.set_xlabel('actuation frequency (Hz)')
+    ax.set_ylabel('removal rate (mm³/min)')
+    ax.set_title(f'Removal rate vs frequency, flow {flow:g} ml/h')
+    ax.legend(fontsize=8)
+    fig.tight_layout()
+    try:
+        fig.savefig(args.plot, dpi=PLOT_DPI)
+    except OSError as exc:
+        raise UserError(f'cannot write {args.plot}: {exc.strerror}') from exc
+    finally:
+        plt.close(fig)

@@ -1,0 +1,162 @@
+"""The paper's experiments run on the model: removal-rate sweep, swimming, step-out, lysis.
+
+These are the measurements behind ``clot-ros sweep``, ``clot-ros validate`` and
+``clot-ros calibrate``. Each one is a plain simulation of the rig, measured the way the paper
+measures it (volume change over the trial, speed in still fluid, loss of synchrony).
+"""
+
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass
+import math
+
+import numpy as np
+
+from clot_ros.physics import kernels as kn
+from clot_ros.physics import magnets, model
+from clot_ros.physics.config import RigConfig
+from clot_ros.physics.simulation import RigInputs, RigSimulation
+
+Progress = Callable[[int, int], None]
+# Time the robot gets to settle on the wall and lock to the field before a free-swimming
+# measurement starts, as a number of turns of the magnets.
+SETTLE_TURNS = 10
+# Bisection resolution of the step-out search (Hz).
+STEP_OUT_RESOLUTION_HZ = 0.05
+# Mean rotation rate / field rate above which the robot counts as synchronous.
+SYNCHRONY_RATIO = 0.98
+STEP_OUT_SEARCH_HZ = (1.0, 400.0)
+
+
+@dataclass(frozen=True)
+class SweepPoint:
+    frequency_hz: float
+    removal_rate_mm3_per_min: float
+    removal_rate_sd: float
+    trial_rates_mm3_per_min: tuple[float, ...]
+
+    def as_json(self) -> dict[str, float]:
+        return {'frequency_hz': self.frequency_hz,
+                'removal_rate_mm3_per_min': self.removal_rate_mm3_per_min,
+                'removal_rate_sd': self.removal_rate_sd}
+
+
+def trial_removal_rate(config: RigConfig, frequency_hz: float, duration_s: float, seed: int,
+                       flow_rate_ml_per_h: float, concentration_iu_per_ml: float = 0.0,
+                       clot_sample: model.ClotSample | None = None) -> float:
+    """Mean removal rate (mm³/min, negative = shrinking) of one trial from t = 0."""
+    sim = RigSimulation(config, seed=seed, clot_sample=clot_sample)
+    start = sim.state.clot_volume_mm3
+    sim.advance(duration_s, RigInputs.constant(frequency_hz, flow_rate_ml_per_h,
+                                               concentration_iu_per_ml))
+    return (sim.state.clot_volume_mm3 - start) / duration_s * model.SECONDS_PER_MINUTE
+
+
+def _mean_sd(values: Sequence[float]) -> tuple[float, float]:
+    arr = np.asarray(values, dtype=np.float64)
+    sd = float(np.std(arr, ddof=1)) if arr.size > 1 else 0.0
+    return float(np.mean(arr)), sd
+
+
+def sweep(config: RigConfig, frequencies_hz: Sequence[float], duration_s: float, trials: int,
+          seed: int, flow_rate_ml_per_h: float, concentration_iu_per_ml: float = 0.0,
+          progress: Progress | None = None) -> list[SweepPoint]:
+    """Sweep the removal rate over frequency; trial k of each frequency uses seed + k."""
+    points = []
+    total = len(frequencies_hz) * trials
+    done = 0
+    for frequency in frequencies_hz:
+        rates = []
+        for trial in range(trials):
+            rates.append(trial_removal_rate(config, float(frequency), duration_s, seed + trial,
+                                            flow_rate_ml_per_h, concentration_iu_per_ml))
+            done += 1
+            if progress is not None:
+                progress(done, total)
+        mean, sd = _mean_sd(rates)
+        points.append(SweepPoint(float(frequency), mean, sd, tuple(rates)))
+    return points
+
+
+def nominal_removal_rates(config: RigConfig, frequencies_hz: Sequence[float],
+                          duration_s: float, flow_rate_ml_per_h: float) -> np.ndarray:
+    """Return the removal rates (mm³/min) of the nominal clot (no variability)."""
+    return np.array([trial_removal_rate(config, float(f), duration_s, 0, flow_rate_ml_per_h,
+                                        clot_sample=model.ClotSample())
+                     for f in frequencies_hz])
+
+
+def mean_field_at_origin_t(config: RigConfig) -> float:
+    return magnets.mean_field_magnitude_t(model.magnet_pair(config))
+
+
+def _free_swimmer(config: RigConfig, frequency_hz: float, duration_s: float) -> RigSimulation:
+    """Return a robot in still fluid, without clot, at the rig centre."""
+    sim = RigSimulation(config, clot_enabled=False, clot_sample=model.ClotSample())
+    sim.place_robot((0.0, 0.0, 0.0))
+    return sim
+
+
+def swimming_speed_m_per_s(config: RigConfig, frequency_hz: float) -> float:
+    """Mean axial speed in still fluid, after the robot has locked to the field."""
+    duration = config.validation.swim_duration_s
+    sim = _free_swimmer(config, frequency_hz, duration)
+    inputs = RigInputs.constant(frequency_hz)
+    sim.advance(SETTLE_TURNS / frequency_hz, inputs)
+    start = sim.state.position_m[0]
+    sim.advance(duration, inputs)
+    return float((sim.state.position_m[0] - start) / duration)
+
+
+def rotation_ratio(config: RigConfig, frequency_hz: float) -> float:
+    """Mean |Ω_x| of the free robot divided by the field's rotation rate."""
+    sim = _free_swimmer(config, frequency_hz, config.validation.swim_duration_s)
+    inputs = RigInputs.constant(frequency_hz)
+    sim.advance(SETTLE_TURNS / frequency_hz, inputs)
+    q0 = sim.state.orientation_xyzw
+    turns = 0.0
+    duration = config.validation.swim_duration_s
+    n_chunks = max(1, int(math.ceil(duration * frequency_hz * 4)))
+    previous = _roll_angle(q0)
+    for _ in range(n_chunks):
+        sim.advance(duration / n_chunks, inputs)
+        angle = _roll_angle(sim.state.orientation_xyzw)
+        step = (angle - previous + math.pi) % (2.0 * math.pi) - math.pi
+        turns += step
+        previous = angle
+    return abs(turns) / (2.0 * math.pi * frequency_hz * duration)
+
+
+def _roll_angle(q: np.ndarray) -> float:
+    """Angle of the body y axis (the head's moment) about lab x."""
+    rot = np.empty((3, 3))
+    kn.quat_to_matrix(np.asarray(q, dtype=np.float64), rot)
+    return math.atan2(rot[2, 1], rot[1, 1])
+
+
+def step_out_frequency_hz(config: RigConfig) -> float:
+    """Lowest frequency at which the free robot no longer follows the field (bisection)."""
+    low, high = STEP_OUT_SEARCH_HZ
+    if rotation_ratio(config, high) >= SYNCHRONY_RATIO:
+        return high
+    while high - low > STEP_OUT_RESOLUTION_HZ:
+        mid = 0.5 * (low + high)
+        if rotation_ratio(config, mid) >= SYNCHRONY_RATIO:
+            low = mid
+        else:
+            high = mid
+    return 0.5 * (low + high)
+
+
+def lysis_rates(config: RigConfig, trials: int, seed: int,
+                duration_s: float) -> list[float]:
+    """Group 1: full-dose streptokinase at the reference flow, magnets still (mm³/min)."""
+    lys = config.lysis
+    return [trial_removal_rate(config, 0.0, duration_s, seed + k,
+                               lys.reference_flow_rate_ml_per_h,
+                               lys.reference_concentration_iu_per_ml) for k in range(trials)]
+
+
+def frequency_grid(start_hz: float, stop_hz: float, step_hz: float) -> list[float]:
+    """start, start + step, ... up to stop inclusive (robust to rounding)."""
+    count = int(math.floor((stop_hz - start_hz) / step_hz + 1e-9)) + 1
+    return [round(start_hz + k * step_hz, 9) for k in range(max(count, 0))]

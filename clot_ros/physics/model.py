@@ -1,0 +1,230 @@
+"""From :class:`RigConfig` to the numbers the kernel uses: robot geometry, mass, drag, clot.
+
+Everything derived here is a closed form of the configured values (docs/model.md); the
+kernel (:mod:`clot_ros.physics.kernels`) only sees the flat parameter vector built by
+:func:`kernel_parameters`.
+"""
+
+from dataclasses import dataclass
+import math
+
+import numpy as np
+import numpy.typing as npt
+from scipy import constants
+
+from clot_ros.physics import kernels as kn
+from clot_ros.physics import rft
+from clot_ros.physics.config import RigConfig
+from clot_ros.physics.magnets import MagnetPairConfig, remanence_from_pole_face_field
+
+FloatArray = npt.NDArray[np.float64]
+MM3_PER_M3 = 1e9
+SECONDS_PER_MINUTE = 60.0
+SECONDS_PER_HOUR = 3600.0
+M3_PER_ML = 1e-6
+
+
+@dataclass(frozen=True)
+class ClotSample:
+    """Clot-to-clot variability of one trial: multipliers of the nominal clot (mean 1)."""
+
+    stiffness: float = 1.0
+    damping: float = 1.0
+    removal: float = 1.0
+    lysis: float = 1.0
+    roughness_seed: int = 0
+
+
+def lognormal_multiplier(rng: np.random.Generator, cv: float) -> float:
+    """Draw a lognormal multiplier with mean 1 and coefficient of variation ``cv``."""
+    if cv <= 0.0:
+        return 1.0
+    s2 = math.log1p(cv * cv)
+    return float(math.exp(rng.normal(-0.5 * s2, math.sqrt(s2))))
+
+
+def draw_clot(config: RigConfig, seed: int) -> ClotSample:
+    """Return the clot of trial ``seed`` (deterministic)."""
+    rng = np.random.default_rng(np.random.SeedSequence([seed]))
+    v = config.variability
+    return ClotSample(stiffness=lognormal_multiplier(rng, v.stiffness_cv),
+                      damping=lognormal_multiplier(rng, v.damping_cv),
+                      removal=lognormal_multiplier(rng, v.removal_cv),
+                      lysis=lognormal_multiplier(rng, v.lysis_cv),
+                      roughness_seed=int(rng.integers(0, 2 ** 31 - 1)))
+
+
+def magnet_pair(config: RigConfig, distance_m: float | None = None) -> MagnetPairConfig:
+    m = config.magnets
+    remanence = remanence_from_pole_face_field(m.pole_face_field_t, m.diameter_m, m.length_m)
+    return MagnetPairConfig(m.diameter_m, m.length_m, remanence,
+                            m.distance_m if distance_m is None else distance_m, m.model)
+
+
+def helix(config: RigConfig) -> rft.HelixGeometry:
+    r = config.robot
+    wire_radius = 0.5 * r.tail_wire_diameter_m
+    return rft.HelixGeometry(
+        start_x_m=0.5 * r.head_length_m + r.neck_length_m,
+        axial_length_m=r.tail_length_m,
+        helix_radius_m=0.5 * r.tail_outer_diameter_m - wire_radius,
+        pitch_m=r.tail_pitch_m, wire_radius_m=wire_radius, handedness=r.tail_handedness)
+
+
+@dataclass(frozen=True)
+class RobotProperties:
+    head_volume_m3: float
+    head_mass_kg: float
+    tail_volume_m3: float
+    tail_mass_kg: float
+    moment_a_m2: float
+    com_x_m: float
+    cov_x_m: float
+    head_equivalent_radius_m: float
+
+    @property
+    def mass_kg(self) -> float:
+        return self.head_mass_kg + self.tail_mass_kg
+
+    @property
+    def volume_m3(self) -> float:
+        return self.head_volume_m3 + self.tail_volume_m3
+
+
+def robot_properties(config: RigConfig) -> RobotProperties:
+    r = config.robot
+    geometry = helix(config)
+    head_volume = math.pi * (0.5 * r.head_diameter_m) ** 2 * r.head_length_m
+    tail_volume = math.pi * geometry.wire_radius_m ** 2 * geometry.wire_length_m
+    head_mass = head_volume * r.head_density_kg_per_m3
+    tail_mass = tail_volume * r.tail_density_kg_per_m3
+    tail_centre_x = geometry.start_x_m + 0.5 * geometry.axial_length_m
+    return RobotProperties(
+        head_volume_m3=head_volume, head_mass_kg=head_mass, tail_volume_m3=tail_volume,
+        tail_mass_kg=tail_mass,
+        moment_a_m2=r.head_remanence_t * head_volume / constants.mu_0,
+        com_x_m=tail_mass * tail_centre_x / (head_mass + tail_mass),
+        cov_x_m=tail_volume * tail_centre_x / (head_volume + tail_volume),
+        head_equivalent_radius_m=(3.0 * head_volume / (4.0 * math.pi)) ** (1.0 / 3.0))
+
+
+def tail_resistance_matrix(config: RigConfig) -> FloatArray:
+    geometry = helix(config)
+    coefficients = rft.local_coefficients(geometry, config.fluid.viscosity_pa_s,
+                                          config.hydrodynamics.tail_coefficients)
+    return rft.tail_resistance(geometry, coefficients,
+                               config.hydrodynamics.tail_quadrature_points)
+
+
+def head_rotation_matrix(config: RigConfig) -> FloatArray:
+    h = config.hydrodynamics
+    return rft.head_rotation_drag(config.fluid.viscosity_pa_s, 0.5 * config.robot.head_diameter_m,
+                                  config.robot.head_length_m, (h.zeta_x, h.zeta_y, h.zeta_z))
+
+
+def wall_penalty(config: RigConfig) -> tuple[float, float]:
+    """Eq. (10) with |F_c| = the robot's buoyant weight: (k, b) of the wall contact."""
+    props = robot_properties(config)
+    load = ((props.mass_kg - config.fluid.density_kg_per_m3 * props.volume_m3)
+            * config.fluid.gravity_m_per_s2)
+    load = max(abs(load), np.finfo(float).tiny)
+    w = config.wall_contact
+    return (w.weighting_w * load / w.reference_penetration_m,
+            (1.0 - w.weighting_w) * load / w.reference_speed_m_per_s)
+
+
+def kernel_parameters(config: RigConfig, sample: ClotSample | None = None,
+                      distance_m: float | None = None, clot_enabled: bool = True) -> FloatArray:
+    """Flat parameter vector (``kernels.N_PARAMS``,) for :func:`kernels.run_steps`."""
+    sample = ClotSample() if sample is None else sample
+    pair = magnet_pair(config, distance_m)
+    props = robot_properties(config)
+    geometry = helix(config)
+    h = config.hydrodynamics
+    c = config.clot
+    head_rot = head_rotation_matrix(config)
+    wall_k, wall_b = wall_penalty(config)
+    tip = geometry.tip_point()
+    rc = config.catheter.radius_m
+    p = np.zeros(kn.N_PARAMS)
+    p[kn.P_VISCOSITY] = config.fluid.viscosity_pa_s
+    p[kn.P_FLUID_DENSITY] = config.fluid.density_kg_per_m3
+    p[kn.P_GRAVITY] = config.fluid.gravity_m_per_s2
+    p[kn.P_CATHETER_RADIUS] = rc
+    p[kn.P_MAG_DISTANCE] = pair.magnet_distance_m
+    p[kn.P_MAG_RADIUS] = pair.magnet_radius_m
+    p[kn.P_MAG_LENGTH] = pair.magnet_length_m
+    p[kn.P_MAG_REMANENCE] = pair.remanence_t
+    p[kn.P_USE_DIPOLE] = 1.0 if pair.use_dipole else 0.0
+    p[kn.P_MOMENT] = props.moment_a_m2
+    p[kn.P_HEAD_EQ_RADIUS] = props.head_equivalent_radius_m
+    p[kn.P_HEAD_RADIUS] = 0.5 * config.robot.head_diameter_m
+    p[kn.P_HEAD_HALF_LENGTH] = 0.5 * config.robot.head_length_m
+    p[kn.P_UPSILON_X] = h.upsilon_x
+    p[kn.P_UPSILON_RT] = h.upsilon_r_theta
+    p[kn.P_INTERACTION_ANGLE] = h.interaction_angle_rad
+    p[kn.P_MIN_GAP] = h.minimum_wall_gap_m
+    p[kn.P_WALL_CORRECTIONS] = 1.0 if h.wall_corrections else 0.0
+    p[kn.P_HS_FACTOR] = rft.haberman_sayre_factor(props.head_equivalent_radius_m / rc)
+    p[kn.P_E_X], p[kn.P_E_Y], p[kn.P_E_Z] = np.diag(head_rot)
+    p[kn.P_TIP_X], p[kn.P_TIP_Y], p[kn.P_TIP_Z] = tip
+    p[kn.P_WIRE_RADIUS] = geometry.wire_radius_m
+    p[kn.P_HELIX_RADIUS] = geometry.helix_radius_m
+    p[kn.P_TAIL_ENVELOPE_RADIUS] = geometry.helix_radius_m + geometry.wire_radius_m
+    p[kn.P_TAIL_START_X] = geometry.start_x_m
+    p[kn.P_MASS] = props.mass_kg
+    p[kn.P_VOLUME] = props.volume_m3
+    p[kn.P_COM_X] = props.com_x_m
+    p[kn.P_COV_X] = props.cov_x_m
+    p[kn.P_WALL_K] = wall_k
+    p[kn.P_WALL_B] = wall_b
+    p[kn.P_CLOT_ENABLED] = 1.0 if clot_enabled else 0.0
+    p[kn.P_TENSILE] = c.tensile_strength_pa
+    p[kn.P_CLOT_K] = c.contact_stiffness_n_per_m * sample.stiffness
+    p[kn.P_CHI0] = c.damping_chi0
+    p[kn.P_CHI1] = c.damping_chi1_s
+    p[kn.P_DAMPING_SCALE] = sample.damping
+    p[kn.P_CUT_CAP] = 0.5 * geometry.wire_radius_m
+    p[kn.P_SIGMA] = c.removal_sigma
+    p[kn.P_ETA] = c.removal_eta
+    p[kn.P_KAPPA] = c.removal_kappa * sample.removal
+    weights = np.asarray(c.quadrant_weights, dtype=np.float64)
+    total = weights.sum()
+    p[kn.P_QUAD_W0:kn.P_QUAD_W0 + 4] = 4.0 * weights / total if total > 0.0 else 0.0
+    p[kn.P_CLOT_BACK_X] = c.front_x_m + c.length_m
+    p[kn.P_FRONT_INTERVAL] = config.simulation.front_update_interval_steps
+    p[kn.P_CACHE_TOL] = config.simulation.field_cache_tolerance_m
+    p[kn.P_RATE_TAU] = config.simulation.removal_rate_time_constant_s
+    p[kn.P_STEPOUT_TAU] = config.simulation.step_out_time_constant_s
+    p[kn.P_HARMONICS] = config.simulation.field_harmonics
+    return p
+
+
+def poiseuille_mean_speed_m_per_s(config: RigConfig, flow_rate_ml_per_h: float) -> float:
+    """Mean axial speed Q / (π R²) of the pump's flow (m/s); centreline is twice this."""
+    area = math.pi * config.catheter.radius_m ** 2
+    return flow_rate_ml_per_h * M3_PER_ML / SECONDS_PER_HOUR / area
+
+
+def lysis_speed_m_per_s(config: RigConfig, flow_rate_ml_per_h: float,
+                        concentration_iu_per_ml: float, multiplier: float = 1.0) -> float:
+    """Recession speed of exposed clot front under streptokinase (m/s, >= 0).
+
+    Michaelis-Menten in the delivered concentration and saturating in the delivery flow,
+    scaled so that the reference dose (1.5e6 IU in 10 ml at 10 ml/h) recedes a flat front of
+    the full catheter cross-section at the reference rate (-0.17 mm³/min, Group 1). Zero
+    concentration or zero flow gives zero.
+    """
+    lys = config.lysis
+    if concentration_iu_per_ml <= 0.0 or flow_rate_ml_per_h <= 0.0:
+        return 0.0
+    c_ref = lys.reference_concentration_iu_per_ml
+    k_c = lys.half_saturation_concentration_iu_per_ml
+    q_ref = lys.reference_flow_rate_ml_per_h
+    k_q = lys.half_saturation_flow_rate_ml_per_h
+    shape = ((concentration_iu_per_ml / (k_c + concentration_iu_per_ml)) / (c_ref / (k_c + c_ref))
+             * (flow_rate_ml_per_h / (k_q + flow_rate_ml_per_h)) / (q_ref / (k_q + q_ref)))
+    area_m2 = math.pi * config.catheter.radius_m ** 2
+    reference_speed = (-lys.reference_rate_mm3_per_min / MM3_PER_M3 / SECONDS_PER_MINUTE
+                       / area_m2)
+    return reference_speed * shape * multiplier

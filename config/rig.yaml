@@ -1,0 +1,115 @@
+# clot_ros rig model: every value the physics assumes (SI units unless the key says otherwise).
+# Sources and reasoning for each value: docs/model.md. Values marked "calibrated" are the output
+# of `clot-ros calibrate` on the paper's data (Khalil et al., Fig. 9 and Section III).
+
+fluid:
+  viscosity_pa_s: 0.8882          # paper, Section II
+  density_kg_per_m3: 995.0        # paper, Section II
+  gravity_m_per_s2: 9.80665       # standard gravity, along -z of frame catheter
+
+catheter:
+  inner_diameter_m: 4.0e-3        # clot diameter (paper III); v0 = 94.25 mm^3 check
+
+magnets:
+  model: cylinder                 # exact Derby-Olbert cylinder ('dipole' for the point dipole)
+  diameter_m: 0.019               # R750F, paper III
+  length_m: 0.019                 # R750F, paper III
+  pole_face_field_t: 0.552        # paper III; gives Br = 1.234 T (docs/model.md)
+  target_mean_field_t: 5.5e-3     # paper III: field at the robot
+  distance_m: 0.06674             # derived: mean |B| over a turn at the origin = 5.5 mT
+
+robot:
+  head_diameter_m: 1.0e-3         # assumption (APL Bioeng. 2019: 1 mm robot)
+  head_length_m: 1.0e-3           # assumption
+  head_density_kg_per_m3: 7500.0  # sintered NdFeB
+  head_remanence_t: 1.3           # N40-N42 grade, assumption
+  neck_length_m: 0.8e-3           # makes the total length 4 mm (paper)
+  tail_length_m: 2.2e-3           # paper III
+  tail_outer_diameter_m: 346.0e-6 # paper III
+  tail_pitch_m: 580.0e-6          # paper III
+  tail_wire_diameter_m: 50.0e-6   # assumption (research/rft.md: 30-100 um)
+  tail_density_kg_per_m3: 2700.0  # aluminium
+  tail_handedness: -1             # chirality sign; -1 swims toward +x for positive frequency
+
+hydrodynamics:
+  tail_coefficients: lighthill    # Lighthill 1976 (alternative: gray_hancock)
+  tail_quadrature_points: 256     # Frenet-Serret quadrature nodes along the tail
+  zeta_x: 0.853953  # eq. 8 tuning, calibrated to step-out 67.3 Hz
+  zeta_y: 1.0                     # eq. 8 tuning, assumption zeta_y = zeta_z = 1
+  zeta_z: 1.0
+  upsilon_x: 1.0                  # eq. 7 interaction terms (Tabak & Yesilyurt): not available
+  upsilon_r_theta: 1.0
+  interaction_angle_rad: 0.0
+  minimum_wall_gap_m: 1.0e-6      # floor of the lubrication gap in the wall factors
+  wall_corrections: true          # Haberman-Sayre / Brenner / Goldman-Cox-Brenner head factors
+
+wall_contact:                     # eqs. 9-10 penalty
+  weighting_w: 0.5                # spring share of the reaction (0 <= w <= 1)
+  reference_penetration_m: 2.0e-6 # penetration at which the spring carries w x robot weight
+  reference_speed_m_per_s: 1.0e-3 # approach speed at which the damper carries (1-w) x weight
+
+clot:
+  length_m: 7.5e-3                # paper III
+  front_x_m: 0.02118  # clot front position along x (calibrated placement)
+  tensile_strength_pa: 1.0e3      # paper III (tau in eqs. 11, 12, 14)
+  contact_stiffness_n_per_m: 50.8975  # k_bc of eqs. 13, 16 (calibrated)
+  damping_chi0: -78.3457  # chi = chi0 + exp(chi1 |Omega_x|) (calibrated)
+  damping_chi1_s: 0.0175353  # (calibrated)
+  removal_sigma: 0.5              # psi of eq. 18, assumption
+  removal_eta: 0.0                # psi centre: channel centre (paper)
+  removal_kappa: 365.451  # psi weight (calibrated)
+  quadrant_weights: [1.0, 1.0, 1.0, 1.0]  # kappa per quadrant of the tip's position
+  n_rings: 12                     # clot front grid (area-uniform rings)
+  n_sectors: 24                   # multiple of 4 (quadrants)
+
+lysis:                            # Group 1 of paper III
+  reference_rate_mm3_per_min: -0.17
+  reference_dose_iu: 1.5e6
+  reference_dose_volume_ml: 10.0
+  reference_flow_rate_ml_per_h: 10.0
+  half_saturation_concentration_iu_per_ml: 1.5e5  # assumption: half rate at 1/2 ... see docs
+  half_saturation_flow_rate_ml_per_h: 1.0         # assumption
+
+variability:                      # clot-to-clot, lognormal multipliers (mean 1)
+  stiffness_cv: 0.1
+  damping_cv: 0.1
+  removal_cv: 0.3
+  lysis_cv: 0.188                 # paper: 0.032 / 0.17
+  front_roughness_m: 20.0e-6
+
+simulation:
+  steps_per_revolution: 64
+  max_time_step_s: 5.0e-4
+  front_update_interval_steps: 16
+  field_harmonics: 8
+  field_cache_tolerance_m: 2.0e-5
+  initial_gap_m: 2.0e-4           # tail tip to clot front at t = 0
+  removal_rate_time_constant_s: 5.0
+  step_out_time_constant_s: 0.2
+  step_out_tolerance: 0.05
+
+validation:
+  duration_s: 8.0
+  trials: 6
+  seed: 0
+  flow_rate_ml_per_h: 10.0        # paper: every trial at 10 ml/h
+  sweep_start_hz: 20.0
+  sweep_stop_hz: 45.0
+  sweep_step_hz: 1.0
+  swim_duration_s: 1.0
+  lysis_duration_s: 60.0          # the lysis front recedes uniformly: the 40-min rate
+  field_tolerance_t: 0.1e-3
+  step_out_tolerance_hz: 2.0
+  swim_speed_tolerance_m_per_s: 2.0e-3
+  removal_tolerance_mm3_per_min: 0.1
+  peak_tolerance_hz: 1.5
+  negligible_removal_mm3_per_min: 0.05
+  lysis_tolerance_mm3_per_min: 0.032
+
+calibration:
+  duration_s: 8.0
+  target_frequencies_hz: [20.0, 25.0, 30.0, 35.0, 40.0, 45.0]
+  target_removal_mm3_per_min: [0.0, 0.0, -0.230, -0.834, -0.315, 0.0]
+  target_step_out_hz: 67.3
+  target_weights: [1.0, 1.0, 1.0, 1.0, 1.0, 1.0]
+  max_evaluations: 200

@@ -1,0 +1,66 @@
+"""Rig configuration: the default file loads, and bad values are rejected naming the key."""
+
+from pathlib import Path
+
+import pytest
+import yaml
+
+from clot_ros.physics.config import ConfigError, default_config_path, load_rig_config
+
+
+def test_default_file_loads_into_frozen_config():
+    config = load_rig_config()
+    assert config.catheter.inner_diameter_m == pytest.approx(4e-3)
+    assert config.fluid.viscosity_pa_s == pytest.approx(0.8882)
+    with pytest.raises(AttributeError):
+        config.fluid.viscosity_pa_s = 1.0  # frozen
+
+
+def test_overrides_accept_dotted_and_nested_keys():
+    config = load_rig_config(overrides={'clot.tensile_strength_pa': 2e3,
+                                        'fluid': {'density_kg_per_m3': 1000.0}})
+    assert config.clot.tensile_strength_pa == 2e3
+    assert config.fluid.density_kg_per_m3 == 1000.0
+    assert config.replace_values({'clot.length_m': 5e-3}).clot.length_m == 5e-3
+
+
+def _write_modified(tmp_path: Path, section: str, key: str, value) -> Path:
+    raw = yaml.safe_load(default_config_path().read_text())
+    raw[section][key] = value
+    path = tmp_path / 'rig.yaml'
+    path.write_text(yaml.safe_dump(raw))
+    return path
+
+
+@pytest.mark.parametrize(('section', 'key', 'value', 'fragment'), [
+    ('robot', 'tail_length_m', -2.2e-3, 'robot.tail_length_m: must be >'),
+    ('fluid', 'viscosity_pa_s', float('nan'), 'fluid.viscosity_pa_s: must be finite'),
+    ('clot', 'n_rings', 2.5, 'clot.n_rings: expected an integer'),
+    ('magnets', 'model', 'quadrupole', 'magnets.model: must be one of'),
+    ('wall_contact', 'weighting_w', 1.5, 'wall_contact.weighting_w: must be <='),
+])
+def test_bad_values_are_rejected_with_the_key(tmp_path, section, key, value, fragment):
+    path = _write_modified(tmp_path, section, key, value)
+    with pytest.raises(ConfigError) as info:
+        load_rig_config(path)
+    message = str(info.value)
+    assert fragment in message
+    assert '\n' not in message
+
+
+def test_unknown_and_missing_keys_are_rejected(tmp_path):
+    path = _write_modified(tmp_path, 'clot', 'colour', 'red')
+    with pytest.raises(ConfigError, match=r'^clot\.colour: unknown key$'):
+        load_rig_config(path)
+    raw = yaml.safe_load(default_config_path().read_text())
+    del raw['robot']['tail_pitch_m']
+    path.write_text(yaml.safe_dump(raw))
+    with pytest.raises(ConfigError, match=r'^robot\.tail_pitch_m: missing$'):
+        load_rig_config(path)
+
+
+def test_override_errors_name_the_key():
+    with pytest.raises(ConfigError, match='catheter.inner_diameter_m'):
+        load_rig_config(overrides={'catheter.inner_diameter_m': 0.0})
+    with pytest.raises(ConfigError, match='simulation.nonsense'):
+        load_rig_config(overrides={'simulation.nonsense': 1})
