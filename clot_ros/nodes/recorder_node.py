@@ -15,8 +15,13 @@ deep queue (1000) so that bursts of a rig running as fast as possible are never 
 
 Log time (and MCAP publish time) is simulated time in ns: the message's own stamp when its
 first field is a std_msgs/Header or a Time (``/clock``, stamped messages), otherwise the latest
-``/clock`` the recorder has seen (or the node's clock with ``use_sim_time`` when ``/clock`` is
-not recorded). MCAP ``sequence`` is the publisher's DDS sequence number.
+``/clock`` the recorder has handled (or the node's clock with ``use_sim_time`` when ``/clock``
+is not recorded). MCAP ``sequence`` is 0, as in rosbag2.
+
+Executors: under rclpy's EventsExecutor (sim_node) messages arrive in publication order. Under
+the Single/MultiThreadedExecutor, which take one message per subscription per wait, each
+callback drains its subscription's queue, so a rig bursting in the same executor overflows
+nothing.
 
 The file is opened once the magnet driver's ``frequency_hz`` is known (its name shows it), at
 the latest after ~0.5 s of simulated or 2 s of wall time; messages until then are held in
@@ -39,7 +44,7 @@ from rcl_interfaces.msg import (
 from rcl_interfaces.srv import GetParameters, ListParameters
 import rclpy
 from rclpy.clock import Clock, ClockType
-from rclpy.executors import ExternalShutdownException
+from rclpy.executors import Executor, ExternalShutdownException
 from rclpy.node import Node
 from rclpy.parameter import Parameter, parameter_value_to_python
 from rclpy.qos import (
@@ -77,8 +82,7 @@ def _qos_for_offers(offers: list) -> QoSProfile:
 
 
 class _Topic:
-    __slots__ = ('name', 'type', 'cls', 'stamped', 'subscription', 'qos', 'count', 'last_seq',
-                 'gaps', 'publishers')
+    __slots__ = ('name', 'type', 'cls', 'stamped', 'subscription', 'qos', 'count', 'publishers')
 
     def __init__(self, name: str, type_name: str) -> None:
         self.name = name
@@ -88,8 +92,6 @@ class _Topic:
         self.subscription = None
         self.qos: QoSProfile | None = None
         self.count = 0
-        self.last_seq = 0
-        self.gaps = 0
         self.publishers = 0
 
 
@@ -178,7 +180,7 @@ class RecorderNode(Node):
         topic.publishers = len(offers)
         topic.subscription = self.create_subscription(
             msgdefs.message_class(type_name), name,
-            lambda data, info, _t=topic: self._on_message(_t, data, info), qos, raw=True)
+            lambda data, _t=topic: self._on_message(_t, data), qos, raw=True)
 
     def _check_qos(self) -> None:
         for name in self.topic_names:
@@ -204,14 +206,23 @@ class RecorderNode(Node):
                 self._subscribe(name, topic.type)
 
     # -- messages --------------------------------------------------------------------------
-    def _on_message(self, topic: _Topic, data: bytes, info: dict) -> None:
-        self._handle(topic, data, info)
-        self._drain(topic)
+    def _on_message(self, topic: _Topic, data: bytes) -> None:
+        # One-argument callback: rclpy's EventsExecutor (sim_node's) takes no MessageInfo.
+        self._handle(topic, data, None)
+        if self._drains():
+            self._drain(topic)
+
+    def _drains(self) -> bool:
+        """Whether to drain queues: only under rclpy's wait-set executors.
+
+        rclpy's Single/MultiThreadedExecutor hand a subscription one message per wait, so a rig
+        running as fast as it can in the same executor (a burst per timer call) would overflow
+        the queues; the EventsExecutor hands over every message in arrival order (draining
+        there would only break that order).
+        """
+        return isinstance(self.executor, Executor)
 
     def _drain(self, topic: _Topic) -> None:
-        # The executor hands a subscription one message per wait; a rig running as fast as it
-        # can in the same executor publishes a burst per timer call. Drain the queue here so
-        # the recorder keeps up (this is what the executor's own take does; bounded).
         handle = getattr(topic.subscription, 'handle', None)
         if handle is None:
             return
@@ -225,21 +236,19 @@ class RecorderNode(Node):
                 return
             self._handle(topic, taken[0], taken[1])
 
-    def _handle(self, topic: _Topic, data: bytes, info: dict) -> None:
+    def _handle(self, topic: _Topic, data: bytes, info: dict | None) -> None:
         if self._closed:
             return
+        source_ns = (info or {}).get('source_timestamp') or 0
         t_ns = 0
         if topic.stamped and len(data) >= 12:
             sec, nsec = struct.unpack_from('<iI' if data[1] == 1 else '>iI', data, 4)
             t_ns = sec * 1_000_000_000 + nsec
             if topic.name == CLOCK:
-                self._on_clock(t_ns, info.get('source_timestamp') or 0)
+                self._on_clock(t_ns, source_ns)
         if t_ns <= 0 and topic.name != CLOCK:
-            t_ns = self._sim_time_of(info.get('source_timestamp') or 0)
-        seq = info.get('publication_sequence_number') or 0
-        if topic.publishers <= 1 and topic.last_seq and seq > topic.last_seq + 1:
-            topic.gaps += seq - topic.last_seq - 1
-        topic.last_seq = seq
+            t_ns = self._sim_time_of(source_ns)
+        seq = 0  # rosbag2 writes 0; the EventsExecutor gives no publisher sequence numbers
         topic.count += 1
         if self._writer is not None:
             self._write(topic.name, t_ns, data, seq)
@@ -263,9 +272,10 @@ class RecorderNode(Node):
     def _sim_time_of(self, source_ns: int) -> int:
         """Return the simulated time at which a message without a stamp was published.
 
-        The /clock message published last before it (by DDS source timestamp, the same host
-        clock for every publisher of the rig): exact for a rig that publishes /clock first in
-        each step, whatever the order in which the executor hands messages over.
+        The latest /clock handled: exact under the EventsExecutor (messages come in arrival
+        order) for a rig that publishes /clock first in each step. Messages taken while
+        draining carry their DDS source timestamp, matched to the /clock published last before
+        it (the same host clock for every publisher of the rig).
         """
         if not self._have_clock:
             return self.get_clock().now().nanoseconds
@@ -300,7 +310,7 @@ class RecorderNode(Node):
         if now - self._last_open_check < 0.01:
             return
         self._last_open_check = now
-        if self._frequency_hz() is None and self._events_sub is not None:
+        if self._frequency_hz() is None and self._events_sub is not None and self._drains():
             handle = self._events_sub.handle
             for _ in range(DRAIN_LIMIT):  # declarations may still be queued
                 with handle:
@@ -362,10 +372,6 @@ class RecorderNode(Node):
     def counts(self) -> dict[str, int]:
         """Messages received per topic so far."""
         return {name: t.count for name, t in self._topics.items()}
-
-    def sequence_gaps(self) -> int:
-        """Count publisher sequence numbers missed on single-publisher topics (0: none)."""
-        return sum(t.gaps for t in self._topics.values())
 
     # -- parameters ------------------------------------------------------------------------
     def _on_parameter_event(self, event: ParameterEvent) -> None:
@@ -455,13 +461,9 @@ class RecorderNode(Node):
     def _publish_diagnostics(self, now: float) -> None:
         writer = self._writer
         status = DiagnosticStatus(name='recorder', hardware_id='clot_ros')
-        gaps = self.sequence_gaps()
         if writer is None:
             status.level = DiagnosticStatus.OK
             status.message = 'waiting for the first messages'
-        elif gaps:
-            status.level = DiagnosticStatus.WARN
-            status.message = f'recording, {gaps} messages missed by DDS'
         else:
             status.level = DiagnosticStatus.OK
             status.message = 'recording'
@@ -472,7 +474,6 @@ class RecorderNode(Node):
             'messages_per_s': round(self.message_count / elapsed, 1),
             'megabytes': round((writer.bytes_written if writer else 0) / 1e6, 3),
             'topics_with_data': sum(1 for t in self._topics.values() if t.count),
-            'sequence_gaps': gaps,
         }
         status.values = [KeyValue(key=k, value=str(v)) for k, v in values.items()]
         array = DiagnosticArray(status=[status])

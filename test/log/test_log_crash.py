@@ -54,6 +54,7 @@ def test_sigkill_loses_at_most_about_a_second(tmp_path):
     counts = {t['topic']: t['count'] for t in summary['topics']}
     assert counts['/clock'] > 0
     lost_s = (int(last_ns) / 1e9) - summary['end_s']
+    print(f'SIGKILL lost {lost_s:.3f} s of simulated data')
     assert lost_s <= 1.0, f'{lost_s:.3f} s of simulated data lost'
     assert summary['parameters']['/magnet_driver']['frequency_hz'] == 35.0
     # the CLI reads it too, and says it is incomplete

@@ -109,3 +109,15 @@ def test_a_second_recorder_never_overwrites(tmp_path):
     assert sorted(p.name for p in tmp_path.iterdir()) == sorted(
         [Path(first).name, Path(second).name])
     assert len(STREAMS) > 0
+
+
+def test_nothing_dropped_under_the_single_threaded_executor(tmp_path):
+    # rclpy's wait-set executor hands one message per subscription per wait: the recorder
+    # drains its queues so that a bursting rig in the same executor overflows nothing.
+    path, expected, counts = record_rig(tmp_path, DOMAIN_ID, steps=2000, burst=100,
+                                        executor='single')
+    assert {t: n for t, n in counts.items() if n and t != '/diagnostics'} == \
+        {t: n for t, n in expected.items() if t != '/diagnostics'}
+    poses = list(LogReader(path).messages(topics={'/robot/pose'}))
+    # stamped messages are logged at their stamp (step 0's zero stamp falls back to /clock)
+    assert [m.log_time_ns for m in poses[1:]] == [k * DT_NS for k in range(1, 2000)]
