@@ -28,6 +28,7 @@ import numpy.typing as npt
 from scipy import ndimage
 
 from clot_ros.camera.config import CameraConfig
+from clot_ros.camera.raster import rasterise
 from clot_ros.physics.clot_geometry import ClotShape
 
 FloatArray = npt.NDArray[np.float64]
@@ -220,6 +221,7 @@ class Renderer:
         self._tables: dict[tuple[bytes, int], dict[str, _RayTable]] = {}
         self._merged: dict[tuple[bytes, int, str], _RayTable | None] = {}
         self._base = {name: self._background_e(view) for name, view in self.views.items()}
+        self._base_stack = np.stack(list(self._base.values()))
         self._kernel = gaussian_kernel(cfg.blur_sigma_px)
 
     def _background_e(self, view: ViewGeometry) -> npt.NDArray[np.float32]:
@@ -250,8 +252,8 @@ class Renderer:
                 for n, v in self.views.items()}
         return self._tables[key][name]
 
-    def _chords(self, shape: ClotShape) -> dict[str, FloatArray]:
-        """Chords of both views from one projection (the views share their row range)."""
+    def _merged_table(self, shape: ClotShape) -> _RayTable | None:
+        """Both views' ray tables stacked (view k's rows from k·n_rows); None if unusable."""
         key = (shape.ring_edges_m.tobytes(), shape.n_sectors, 'merged')
         if key not in self._merged:
             tables = [self._table(shape, name) for name in self.views]
@@ -265,30 +267,58 @@ class Renderer:
                     rows=np.concatenate([t.rows + k * rows for k, t in enumerate(tables)]),
                     cells=np.concatenate([t.cells for t in tables]),
                     weight_m=np.concatenate([t.weight_m for t in tables]),
-                    row_lo=0, row_hi=rows * len(tables))
-        merged = self._merged[key]
-        if merged is None:
-            return {}
-        n_rows = merged.row_hi // len(self.views)
+                    row_lo=first.row_lo, row_hi=first.row_hi)
+        return self._merged[key]
+
+    def _segments(self, pose: RobotPose | None) -> FloatArray:
+        """Robot parts per view in pixels: (views, parts, [c0, r0, c1, r1, radius])."""
+        if pose is None:
+            return np.zeros((len(self.views), 0, 5))
+        parts = _robot_segments(self.cfg, pose)
+        out = np.zeros((len(self.views), len(parts), 5))
+        for v, view in enumerate(self.views.values()):
+            keep = (0, 2) if view.name == 'side' else (0, 1)
+            for p, (start, end, radius_m) in enumerate(parts):
+                out[v, p, 0:2] = view.to_pixel(start[keep[0]], start[keep[1]])
+                out[v, p, 2:4] = view.to_pixel(end[keep[0]], end[keep[1]])
+                out[v, p, 4] = radius_m / view.pixel_m
+        return out
+
+    def scene_e(self, shape: ClotShape | None, pose: RobotPose | None,
+                density: float = 1.0) -> npt.NDArray[np.float32]:
+        """Noise-free, unblurred signal of both views, (views, rows, cols), electrons.
+
+        One compiled call (:func:`clot_ros.camera.raster.rasterise`); the numpy path
+        (:meth:`signal_e`) gives the same result and serves unusual grids.
+        """
+        table = None if shape is None else self._merged_table(shape)
+        if shape is not None and table is None:
+            return np.stack([self.signal_e(name, shape, pose, density) for name in self.views])
         view = next(iter(self.views.values()))
-        chord = clot_chord_m(view, merged, shape)
-        return {name: chord[k * n_rows:(k + 1) * n_rows] for k, name in enumerate(self.views)}
+        out = np.empty_like(self._base_stack)
+        if table is None:
+            empty = np.zeros(0, dtype=np.intp)
+            rows, cells, weights, row_lo, n_rows = empty, empty, np.zeros(0), 0, 1
+            front, x_back = np.zeros(1), 0.0
+        else:
+            rows, cells, weights = table.rows, table.cells, table.weight_m
+            row_lo, n_rows = table.row_lo, table.row_hi - table.row_lo
+            front, x_back = shape.x_front_m.ravel(), shape.x_back_m
+        rasterise(self._base_stack, front, float(x_back), rows, cells, weights, row_lo,
+                  n_rows, view.x_left_m, view.pixel_m,
+                  self.cfg.clot_attenuation_per_m * density, self._segments(pose),
+                  1.0 - self.cfg.robot_transmittance, out)
+        return out
 
     def signal_e(self, name: str, shape: ClotShape | None, pose: RobotPose | None,
-                 density: float = 1.0,
-                 chord: FloatArray | None = None) -> npt.NDArray[np.float32]:
-        """Noise-free, unblurred signal of one view (electrons).
-
-        ``chord`` (rows ``row_lo … row_hi − 1`` of the view) saves projecting ``shape``
-        again when the caller already did.
-        """
+                 density: float = 1.0) -> npt.NDArray[np.float32]:
+        """Noise-free, unblurred signal of one view (electrons), numpy path."""
         view = self.views[name]
         signal = self._base[name].copy()
         if shape is not None:
             table = self._table(shape, name)
             if table.row_hi > table.row_lo:
-                if chord is None:
-                    chord = clot_chord_m(view, table, shape)
+                chord = clot_chord_m(view, table, shape)
                 mu = np.float32(-self.cfg.clot_attenuation_per_m * density)
                 signal[table.row_lo:table.row_hi] *= np.exp(mu * chord.astype(np.float32))
         if pose is not None:
@@ -309,9 +339,7 @@ class Renderer:
         if shape is not None and cfg.clot_density_jitter > 0.0 and cfg.noise_scale > 0.0:
             density = max(0.0, 1.0 + cfg.noise_scale * cfg.clot_density_jitter
                           * float(self._rng.standard_normal()))
-        chords = self._chords(shape) if shape is not None else {}
-        stack = np.stack([self.signal_e(name, shape, pose, density, chords.get(name))
-                          for name in self.views])
+        stack = self.scene_e(shape, pose, density)
         if self._kernel is not None:
             stack = ndimage.correlate1d(stack, self._kernel, axis=1, mode='nearest')
             stack = ndimage.correlate1d(stack, self._kernel, axis=2, mode='nearest')

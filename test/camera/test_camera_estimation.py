@@ -65,6 +65,17 @@ def test_projected_chords_integrate_to_the_clot_volume(shape):
         assert volume_mm3 == pytest.approx(shape.volume_mm3(), rel=0.01), name
 
 
+def test_compiled_rasteriser_matches_the_numpy_path():
+    shape = crater()
+    cfg = CameraConfig()
+    renderer = Renderer(cfg, roi_left_for_clot(cfg, shape.x_back_m))
+    pose = robot_in(shape)
+    compiled = renderer.scene_e(shape, pose, density=1.01)
+    numpy_path = np.stack([renderer.signal_e(n, shape, pose, density=1.01)
+                           for n in renderer.views])
+    np.testing.assert_allclose(compiled, numpy_path, rtol=1e-5, atol=1e-2)
+
+
 def test_same_seed_same_images_and_noise_is_present():
     cfg = CameraConfig(seed=7)
     pose = robot_in(INTACT)
