@@ -5,6 +5,10 @@ clot_ros README documents, with the same arguments and behaviour as ros2cli:
 
 - ``ros2 run PKG EXE [args...]``: resolves ``EXE`` through the ament index like ros2run
   (``<prefix>/lib/<pkg>/`` of the first prefix in AMENT_PREFIX_PATH that has the package).
+- ``ros2 param set/get/list`` and ``ros2 topic list/echo`` (:mod:`clot_ros.ros2_graph_verbs`):
+  same arguments and output as ros2cli Jazzy. There is no daemon: each call is a short-lived
+  DDS participant that waits for discovery until what it needs shows up, at most
+  ``--spin-time`` / ``--timeout`` seconds.
 
 Whenever the real ros2cli is importable, the installed ``ros2`` script runs it instead.
 """
@@ -14,10 +18,13 @@ import os
 import stat
 import sys
 
+from clot_ros.ros2_graph_verbs import VerbError, add_verbs
+
 DESCRIPTION = (
     'clot_ros stand-in for the ROS 2 command line (ros2cli is not installed here). '
-    'It implements only: run. Install ROS 2 Jazzy for the full `ros2` tool; '
-    'this front end then steps aside.')
+    'It implements only: run, param (set/get/list) and topic (list/echo), with the '
+    'arguments and output of ros2cli; no daemon (each call discovers the graph itself). '
+    'Install ROS 2 Jazzy for the full `ros2` tool; this front end then steps aside.')
 
 WRAPPER_TEMPLATE = """#!/bin/sh
 # Installed by clot_ros (python -m clot_ros.ros2_frontend --install). Uses the real ros2cli
@@ -94,6 +101,7 @@ def build_parser() -> argparse.ArgumentParser:
     run.add_argument('executable_name', help='Name of the executable')
     run.add_argument('argv', nargs=argparse.REMAINDER, help='Pass arbitrary arguments')
     run.set_defaults(func=_cmd_run)
+    add_verbs(verbs)
     return parser
 
 
@@ -104,13 +112,18 @@ def main(argv: list[str] | None = None) -> int:
         print(install_wrapper(args.install), file=sys.stderr)
         return 0
     if not getattr(args, 'func', None):
-        parser.print_help()
+        (getattr(args, 'verb_parser', None) or parser).print_help()
         return 0
     try:
         return int(args.func(args) or 0)
-    except Ros2Error as exc:
+    except (Ros2Error, VerbError) as exc:
         print(exc, file=sys.stderr)
         return 1
+    except KeyboardInterrupt:
+        return 0
+    except BrokenPipeError:  # `ros2 topic list | head`
+        os.dup2(os.open(os.devnull, os.O_WRONLY), sys.stdout.fileno())
+        return 0
 
 
 if __name__ == '__main__':

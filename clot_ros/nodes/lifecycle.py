@@ -1,9 +1,11 @@
 """The Jazzy-correct ``main()`` of every rig executable: start, spin, shut down cleanly.
 
-- ``rclpy.init(args=...)`` installs rclpy's handlers for SIGINT and SIGTERM; Ctrl-C arrives
-  as ``KeyboardInterrupt``, SIGTERM as ``ExternalShutdownException``. Both end the run
-  normally: nodes are closed (``close()`` when they have one, e.g. the recorder finalising its
-  MCAP file), destroyed, and the process exits 0 without a traceback.
+- SIGINT (Ctrl-C) and SIGTERM end the run normally: nodes are closed (``close()`` when they
+  have one, e.g. the recorder finalising its MCAP file), destroyed, and the process exits 0
+  without a traceback. rclpy's own handlers are off (``SignalHandlerOptions.NO``): they
+  raise ``KeyboardInterrupt`` inside whatever callback runs, which the EventsExecutor reports
+  as a FATAL log with a stack. Ours only set a flag that the spin loop checks; a second
+  signal while finalising is ignored.
 - A bad start-up parameter (:class:`~clot_ros.nodes.parameters.ParameterError`, or one of
   rclpy's parameter exceptions) or a bad configuration prints one line and exits 2.
 - Executor: ``rclpy.experimental.EventsExecutor`` (5× cheaper per message than the
@@ -14,6 +16,7 @@
 
 from collections.abc import Callable, Sequence
 import os
+import signal
 import sys
 import time
 
@@ -22,6 +25,7 @@ from rclpy.context import Context
 from rclpy.exceptions import ParameterException
 from rclpy.executors import Executor, ExternalShutdownException, SingleThreadedExecutor
 from rclpy.node import Node
+from rclpy.signals import SignalHandlerOptions
 from rclpy.subscription import Subscription
 
 from clot_ros.nodes.parameters import ParameterError
@@ -81,10 +85,34 @@ def uses_events_executor(executor: Executor) -> bool:
     return not isinstance(executor, SingleThreadedExecutor)
 
 
+class StopRequested(Exception):
+    """SIGINT or SIGTERM arrived: end the run normally."""
+
+
+_stop_signal: list[int] = []
+
+
+def _on_signal(signum: int, frame) -> None:
+    _stop_signal.append(signum)
+
+
+def install_signal_handlers() -> None:
+    """Route SIGINT and SIGTERM to a flag that :func:`spin_until` checks."""
+    _stop_signal.clear()
+    signal.signal(signal.SIGINT, _on_signal)
+    signal.signal(signal.SIGTERM, _on_signal)
+
+
+def stop_requested() -> bool:
+    return bool(_stop_signal)
+
+
 def spin_until(executor: Executor, context: Context,
                done: Callable[[], bool] = lambda: False) -> None:
-    """Spin ``executor`` until ``done()`` is true or ``context`` is shut down."""
+    """Spin ``executor`` until ``done()``, a stop signal, or ``context`` shutdown."""
     while context.ok() and not done():
+        if _stop_signal:
+            raise StopRequested()
         executor.spin_once(timeout_sec=SPIN_PERIOD_S)
     if not context.ok():
         raise ExternalShutdownException()
@@ -115,7 +143,9 @@ def run_nodes(program: str, build: Callable[[Context], Sequence[Node]],
     (the summary line); ``completed`` is False after Ctrl-C / SIGTERM.
     """
     context = Context()
-    rclpy.init(args=list(args) if args is not None else None, context=context)
+    rclpy.init(args=list(args) if args is not None else None, context=context,
+               signal_handler_options=SignalHandlerOptions.NO)
+    install_signal_handlers()
     nodes: list[Node] = []
     code = 0
     completed = False
@@ -129,7 +159,7 @@ def run_nodes(program: str, build: Callable[[Context], Sequence[Node]],
         spin_until(executor, context, (lambda: done(nodes)) if done else (lambda: False))
         drain(executor, context)
         completed = True
-    except (KeyboardInterrupt, ExternalShutdownException):
+    except (KeyboardInterrupt, ExternalShutdownException, StopRequested):
         pass
     except (ParameterError, StartupError) as exc:
         print(f'{program}: error: {exc}', file=sys.stderr)

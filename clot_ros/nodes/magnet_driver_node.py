@@ -6,7 +6,7 @@ simulated time (``use_sim_time`` defaults to true; robot_sim owns ``/clock``):
 
 - ``/magnets/joint_states`` (sensor_msgs/JointState): 50 Hz (every tick), QoS STATE
   (reliable, volatile, depth 50);
-- ``/magnets/field`` (geometry_msgs/Vector3Stamped): 50 Hz, STATE;
+- ``/magnets/field`` (geometry_msgs/Vector3Stamped): 10 Hz, STATE;
 - ``/magnets/frequency_hz`` (std_msgs/Float64): 10 Hz and on a change of set point, STATE;
 - ``/diagnostics`` (diagnostic_msgs/DiagnosticArray): 1 Hz, DIAGNOSTICS (reliable, depth 10).
 
@@ -43,6 +43,7 @@ from clot_ros.physics.model import magnet_pair
 NODE_NAME = 'magnet_driver'
 JOINT_NAMES = ['magnet_1', 'magnet_2']
 FREQUENCY_EVERY_TICKS = TICK_HZ // 10  # 10 Hz
+FIELD_EVERY_TICKS = TICK_HZ // 10  # 10 Hz: the field turns at 35 Hz, any rate aliases it
 DIAGNOSTICS_EVERY_TICKS = TICK_HZ  # 1 Hz
 ORIGIN = np.zeros((1, 3))
 MAGNET_DISTANCE_RANGE_M = (0.0095, 1.0)
@@ -127,11 +128,12 @@ class MagnetDriverNode(Node):
         msg.position = [angle, angle]
         msg.velocity = [omega, omega]
         self._pub_joints.publish(msg)
-        field = self._field_msg
-        field.header.stamp = stamp
-        bx, by, bz = (float(v) for v in _field_at_origin(angle, self._pair))
-        field.vector.x, field.vector.y, field.vector.z = bx, by, bz
-        self._pub_field.publish(field)
+        if self._ticks % FIELD_EVERY_TICKS == 0:
+            field = self._field_msg
+            field.header.stamp = stamp
+            bx, by, bz = (float(v) for v in _field_at_origin(angle, self._pair))
+            field.vector.x, field.vector.y, field.vector.z = bx, by, bz
+            self._pub_field.publish(field)
         if self._ticks % FREQUENCY_EVERY_TICKS == 0 or self._frequency_changed:
             self._pub_frequency.publish(Float64(data=self.drive.frequency_hz))
             self._frequency_changed = False

@@ -1,0 +1,109 @@
+"""Benchmark: achieved real-time factor of sim_node at real_time_factor 0 (as fast as possible).
+
+Runs the rig in this process exactly as ``ros2 run clot_ros sim_node`` does (same nodes, same
+executor), for ``--duration-s`` of simulated time after a short warm-up, and reports the ratio
+simulated time / wall time — for the full rig and, with ``--compare``, without the camera,
+without the recorder, and with neither, so the cost of each part shows as a ratio.
+
+    python bench/bench_sim_node.py                 # full rig (camera + recorder), 60 s
+    python bench/bench_sim_node.py --compare       # the four configurations
+    python bench/bench_sim_node.py --profile       # cProfile of the full rig, top 25
+
+Uses a private ROS_DOMAIN_ID (default 9) on loopback and writes logs to a temporary folder.
+"""
+
+import argparse
+import cProfile
+import json
+import os
+import pstats
+import sys
+import tempfile
+import time
+
+os.environ.setdefault('ROS_DOMAIN_ID', '9')
+os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
+
+import rclpy  # noqa: E402
+from rclpy.context import Context  # noqa: E402
+
+from clot_ros.nodes import lifecycle, sim_node  # noqa: E402
+
+
+def run_once(duration_s: float, camera: bool, recorder: bool, profile: bool = False) -> dict:
+    excluded = set()
+    if not camera:
+        excluded.add('VirtualCameraNode')
+    if not recorder:
+        excluded.add('RecorderNode')
+    saved = sim_node.OPTIONAL_NODES
+    sim_node.OPTIONAL_NODES = tuple(o for o in saved if o[1] not in excluded)
+    out_dir = tempfile.mkdtemp(prefix='bench_sim_node_')
+    context = Context()
+    rclpy.init(args=['--ros-args', '-p', f'duration_s:={duration_s}',
+                     '-p', 'real_time_factor:=0.0', '-p', f'output_dir:={out_dir}'],
+               context=context)
+    nodes = []
+    try:
+        nodes = sim_node.build(context)
+        executor = lifecycle.make_executor(context)
+        for node in nodes:
+            if lifecycle.uses_events_executor(executor):
+                lifecycle.adapt_message_info_callbacks(node)
+            executor.add_node(node)
+        robot = sim_node.robot_of(nodes)
+        profiler = cProfile.Profile() if profile else None
+        if profiler:
+            profiler.enable()
+        lifecycle.spin_until(executor, context, lambda: robot.finished)
+        if profiler:
+            profiler.disable()
+        result = {
+            'camera': camera, 'recorder': recorder,
+            'nodes': [n.get_name() for n in nodes],
+            'sim_s': robot.sim_time_s, 'wall_s': round(robot.wall_time_s, 3),
+            'real_time_factor': round(robot.sim_time_s / robot.wall_time_s, 2),
+            'executor': type(executor).__name__,
+        }
+        lifecycle.drain(executor, context)
+        for node in nodes:
+            if hasattr(node, 'close'):
+                node.close()
+        if profiler:
+            stats = pstats.Stats(profiler, stream=sys.stderr)
+            stats.sort_stats('tottime').print_stats(25)
+            stats.sort_stats('cumulative').print_stats(25)
+        return result
+    finally:
+        for node in reversed(nodes):
+            node.destroy_node()
+        rclpy.try_shutdown(context=context)
+        sim_node.OPTIONAL_NODES = saved
+
+
+def main() -> int:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument('--duration-s', type=float, default=60.0)
+    parser.add_argument('--compare', action='store_true',
+                        help='also without camera / recorder / both')
+    parser.add_argument('--profile', action='store_true', help='cProfile the full rig')
+    args = parser.parse_args()
+    configs = [(True, True)]
+    if args.compare:
+        configs += [(False, True), (True, False), (False, False)]
+    run_once(2.0, True, True)  # warm-up: numba caches, imports, DDS
+    results = []
+    for camera, recorder in configs:
+        start = time.monotonic()
+        result = run_once(args.duration_s, camera, recorder, args.profile)
+        result['process_wall_s'] = round(time.monotonic() - start, 2)
+        results.append(result)
+        print(f"camera={camera!s:5} recorder={recorder!s:5} {result['sim_s']:.0f} s simulated "
+              f"in {result['wall_s']:.2f} s: {result['real_time_factor']:.1f}x real time",
+              file=sys.stderr)
+    print(json.dumps({'benchmark': 'sim_node', 'results': results}, indent=1))
+    return 0
+
+
+if __name__ == '__main__':
+    sys.exit(main())
