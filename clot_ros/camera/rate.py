@@ -16,7 +16,7 @@ from collections import deque
 from dataclasses import dataclass, field
 
 import numpy as np
-from scipy import stats
+from scipy import ndimage, stats
 
 SECONDS_PER_MINUTE = 60.0
 
@@ -63,13 +63,8 @@ class RemovalRateEstimator:
         if n > self.bins:
             edges = np.linspace(t[0], t[-1], self.bins + 1)
             which = np.clip(np.searchsorted(edges, t, side='right') - 1, 0, self.bins - 1)
-            order = np.argsort(which, kind='stable')
-            counts = np.bincount(which, minlength=self.bins)
-            starts = np.concatenate(([0], np.cumsum(counts)[:-1]))
-            keep = counts > 0
-            t = np.array([np.median(t[order[s:s + c]]) for s, c in
-                          zip(starts[keep], counts[keep])])
-            v = np.array([np.median(v[order[s:s + c]]) for s, c in
-                          zip(starts[keep], counts[keep])])
+            index = np.flatnonzero(np.bincount(which, minlength=self.bins))
+            t = np.asarray(ndimage.median(t, labels=which, index=index))
+            v = np.asarray(ndimage.median(v, labels=which, index=index))
         slope = stats.theilslopes(v, t).slope
         return float(slope * SECONDS_PER_MINUTE)

@@ -184,7 +184,9 @@ class VirtualCameraNode(Node):
         self._pose: RobotPose | None = None
         self._frames = 0
         self._skipped = 0
-        self._cost_s = 0.0
+        self._cost_s = 0.0  # wall time spent in frames after the first
+        self._startup_s = 0.0  # wall time of the first frame
+        self._infos: dict[str, tuple[tuple[ViewGeometry, CameraConfig], CameraInfo]] = {}
         self._last_status: float | None = None
         self._last_problem: tuple[str, float] | None = None
         self._pub_images = {n: self.create_publisher(Image, t[0], qos.IMAGE_QOS)
@@ -303,14 +305,17 @@ class VirtualCameraNode(Node):
         for name, dn in result.images.items():
             header_view = Header(stamp=header.stamp, frame_id=OPTICAL_FRAMES[name])
             self._pub_images[name].publish(image_message(dn, cfg.bit_depth, header_view))
-            self._pub_infos[name].publish(camera_info(self._camera.views[name], cfg,
-                                                      header_view))
+            self._pub_infos[name].publish(self._camera_info(name, header_view))
         if result.volume_mm3 is not None:
             self._pub_volume.publish(Float64(data=result.volume_mm3))
         if result.rate_mm3_per_min is not None:
             self._pub_rate.publish(Float64(data=result.rate_mm3_per_min))
+        cost_s = time.perf_counter() - started
+        if self._frames == 0:
+            self._startup_s = cost_s  # flat field, compiled-kernel load: once
+        else:
+            self._cost_s += cost_s
         self._frames += 1
-        self._cost_s += time.perf_counter() - started
         if result.calibrated:
             cal = self._camera.calibration
             self._report(DiagnosticStatus.OK, 'calibrated on the initial clot', {
@@ -321,6 +326,21 @@ class VirtualCameraNode(Node):
             self._skipped += 1
             self._problem(time_s, DiagnosticStatus.WARN, f'frame skipped: {result.skipped}')
         self._routine_status(time_s)
+
+    def _camera_info(self, name: str, header: Header) -> CameraInfo:
+        """Return the view's CameraInfo, rebuilt only when the camera or its ROI changes."""
+        view, cfg = self._camera.views[name], self._camera.camera
+        cached = self._infos.get(name)
+        if cached is None or cached[0] != (view, cfg):
+            cached = ((view, cfg), camera_info(view, cfg, header))
+            self._infos[name] = cached
+        cached[1].header = header
+        return cached[1]
+
+    @property
+    def mean_frame_cost_ms(self) -> float:
+        """Mean wall time of a frame after the first (render, estimate, publish), ms."""
+        return 1e3 * self._cost_s / (self._frames - 1) if self._frames > 1 else float('nan')
 
     def _skip(self, time_s: float, reason: str) -> None:
         self._skipped += 1
@@ -340,10 +360,10 @@ class VirtualCameraNode(Node):
                 0.0 <= time_s - self._last_status < STATUS_PERIOD_S:
             return
         self._last_status = time_s
-        cost_ms = 1e3 * self._cost_s / self._frames if self._frames else float('nan')
         self._report(DiagnosticStatus.OK, 'running', {
             'frames': str(self._frames), 'skipped_frames': str(self._skipped),
-            'mean_frame_cost_ms': f'{cost_ms:.3f}',
+            'mean_frame_cost_ms': f'{self.mean_frame_cost_ms:.3f}',
+            'first_frame_cost_ms': f'{1e3 * self._startup_s:.1f}',
             'calibrated': str(self._camera.calibration is not None)})
 
     def _report(self, level: bytes, message: str,
