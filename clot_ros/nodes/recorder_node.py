@@ -14,7 +14,8 @@ subscribes reliable + volatile, which matches the rig's publishers. History is k
 deep queue (1000) so that bursts of a rig running as fast as possible are never overwritten.
 
 Log time (and MCAP publish time) is simulated time in ns: the message's own stamp when its
-first field is a std_msgs/Header or a Time (``/clock``, stamped messages), otherwise the latest
+first field is a std_msgs/Header or a Time (``/clock``, stamped messages; a zero stamp more
+than 1 s into the run counts as no stamp), otherwise the latest
 ``/clock`` the recorder has handled (or the node's clock with ``use_sim_time`` when ``/clock``
 is not recorded). MCAP ``sequence`` is 0, as in rosbag2.
 
@@ -63,6 +64,7 @@ from clot_ros.topics import CLOCK, DIAGNOSTICS, RIG_TOPIC_TYPES
 SUBSCRIPTION_DEPTH = 1000
 DRAIN_LIMIT = 10000
 CLOCK_HISTORY = 10000
+UNSTAMPED_AFTER_NS = 1_000_000_000
 HOUSEKEEPING_PERIOD_S = 0.05
 DIAGNOSTICS_PERIOD_S = 1.0
 FSYNC_PERIOD_S = 1.0
@@ -180,7 +182,7 @@ class RecorderNode(Node):
         topic.publishers = len(offers)
         topic.subscription = self.create_subscription(
             msgdefs.message_class(type_name), name,
-            lambda data, _t=topic: self._on_message(_t, data), qos, raw=True)
+            self._callback(topic), qos, raw=True)
 
     def _check_qos(self) -> None:
         for name in self.topic_names:
@@ -207,10 +209,32 @@ class RecorderNode(Node):
 
     # -- messages --------------------------------------------------------------------------
     def _on_message(self, topic: _Topic, data: bytes) -> None:
-        # One-argument callback: rclpy's EventsExecutor (sim_node's) takes no MessageInfo.
+        # One-argument callback: rclpy's EventsExecutor (sim_node's) takes no MessageInfo,
+        # and hands messages over in arrival order (the latest /clock is the right one).
         self._handle(topic, data, None)
+
+    def _on_message_info(self, topic: _Topic, data: bytes, info: dict) -> None:
+        # Under a wait-set executor: the source timestamp places the message on the timeline.
+        self._handle(topic, data, info)
+        self._drain(topic)
+
+    def _callback(self, topic: _Topic):
         if self._drains():
-            self._drain(topic)
+            return lambda data, info, _t=topic: self._on_message_info(_t, data, info)
+        return lambda data, _t=topic: self._on_message(_t, data)
+
+    @property
+    def executor(self):
+        return Node.executor.fget(self)
+
+    @executor.setter
+    def executor(self, new_executor) -> None:
+        Node.executor.fset(self, new_executor)
+        # rclpy reads a callback's signature whenever it is set: pick the form that this
+        # executor supports before the first message arrives.
+        for topic in getattr(self, '_topics', {}).values():
+            if topic.subscription is not None:
+                topic.subscription.callback = self._callback(topic)
 
     def _drains(self) -> bool:
         """Whether to drain queues: only under rclpy's wait-set executors.
@@ -222,16 +246,19 @@ class RecorderNode(Node):
         """
         return isinstance(self.executor, Executor)
 
-    def _drain(self, topic: _Topic) -> None:
+    def _take(self, topic: _Topic):
         handle = getattr(topic.subscription, 'handle', None)
         if handle is None:
-            return
+            return None
+        try:
+            with handle:
+                return handle.take_message(topic.cls, True)
+        except Exception:  # noqa: BLE001 - destroyed meanwhile, or an rclpy without take
+            return None
+
+    def _drain(self, topic: _Topic) -> None:
         for _ in range(DRAIN_LIMIT):
-            try:
-                with handle:
-                    taken = handle.take_message(topic.cls, True)
-            except Exception:  # noqa: BLE001 - destroyed meanwhile, or an rclpy without take
-                return
+            taken = self._take(topic)
             if taken is None:
                 return
             self._handle(topic, taken[0], taken[1])
@@ -240,13 +267,15 @@ class RecorderNode(Node):
         if self._closed:
             return
         source_ns = (info or {}).get('source_timestamp') or 0
-        t_ns = 0
+        t_ns = -1
         if topic.stamped and len(data) >= 12:
             sec, nsec = struct.unpack_from('<iI' if data[1] == 1 else '>iI', data, 4)
             t_ns = sec * 1_000_000_000 + nsec
             if topic.name == CLOCK:
                 self._on_clock(t_ns, source_ns)
-        if t_ns <= 0 and topic.name != CLOCK:
+            elif t_ns == 0 and self._sim_ns > UNSTAMPED_AFTER_NS:
+                t_ns = -1  # a zero stamp long after the start: the publisher does not stamp
+        if t_ns < 0:
             t_ns = self._sim_time_of(source_ns)
         seq = 0  # rosbag2 writes 0; the EventsExecutor gives no publisher sequence numbers
         topic.count += 1

@@ -119,5 +119,4 @@ def test_nothing_dropped_under_the_single_threaded_executor(tmp_path):
     assert {t: n for t, n in counts.items() if n and t != '/diagnostics'} == \
         {t: n for t, n in expected.items() if t != '/diagnostics'}
     poses = list(LogReader(path).messages(topics={'/robot/pose'}))
-    # stamped messages are logged at their stamp (step 0's zero stamp falls back to /clock)
-    assert [m.log_time_ns for m in poses[1:]] == [k * DT_NS for k in range(1, 2000)]
+    assert [m.log_time_ns for m in poses] == [k * DT_NS for k in range(2000)]
