@@ -1,0 +1,103 @@
+"""Node tests: real rclpy, real DDS on loopback, private contexts on this suite's domains (10-29).
+
+Each test module passes its own ``DOMAIN`` to :func:`ros_context`; discovery stays on this
+host (``ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST``). Waits are on conditions with timeouts.
+"""
+
+import os
+import threading
+import time
+import warnings
+
+import pytest
+
+os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
+
+with warnings.catch_warnings():
+    # rosidl_generator_py imports lark, which imports the deprecated sre_parse.
+    warnings.simplefilter('ignore', DeprecationWarning)
+    import rosidl_generator_py  # noqa: F401
+
+import rclpy  # noqa: E402
+from rclpy.context import Context  # noqa: E402
+from rosgraph_msgs.msg import Clock  # noqa: E402
+
+from clot_ros import qos, topics  # noqa: E402
+from clot_ros.nodes.lifecycle import make_executor  # noqa: E402
+from clot_ros.nodes.lockstep import TICK_NS  # noqa: E402
+
+
+class Rig:
+    """A private context on ``domain``, one executor, helpers to spin until a condition."""
+
+    def __init__(self, domain: int, args: list[str] | None = None) -> None:
+        self.context = Context()
+        rclpy.init(args=args, context=self.context, domain_id=domain)
+        self.executor = make_executor(self.context)
+        self.nodes = []
+        self._clock_node = None
+        self._clock_pub = None
+        self.tick = 0
+        self._thread = None
+        self._stop = threading.Event()
+
+    def add(self, node):
+        self.nodes.append(node)
+        self.executor.add_node(node)
+        return node
+
+    def spin_until(self, condition, timeout_s: float = 10.0) -> bool:
+        end = time.monotonic() + timeout_s
+        while not condition():
+            if time.monotonic() > end:
+                return False
+            self.executor.spin_once(timeout_sec=0.02)
+        return True
+
+    def clock_publisher(self):
+        """A node that stands in for robot_sim's /clock (for driver and pump tests)."""
+        from rclpy.node import Node
+        if self._clock_node is None:
+            self._clock_node = self.add(Node('test_clock', context=self.context))
+            self._clock_pub = self._clock_node.create_publisher(Clock, topics.CLOCK,
+                                                                qos.CLOCK_QOS)
+        return self._clock_node
+
+    def publish_tick(self, tick: int) -> None:
+        self.clock_publisher()
+        self.tick = tick
+        msg = Clock()
+        msg.clock.sec, msg.clock.nanosec = divmod(tick * TICK_NS, 1_000_000_000)
+        self._clock_pub.publish(msg)
+
+    def matched(self, topic: str, count: int = 1) -> bool:
+        self.clock_publisher()
+        return self._clock_node.count_subscribers(topic) >= count
+
+    def spin_in_background(self) -> None:
+        def run():
+            while not self._stop.is_set() and self.context.ok():
+                self.executor.spin_once(timeout_sec=0.02)
+        self._thread = threading.Thread(target=run, daemon=True)
+        self._thread.start()
+
+    def close(self) -> None:
+        self._stop.set()
+        if self._thread is not None:
+            self._thread.join(timeout=5.0)
+        for node in reversed(self.nodes):
+            node.destroy_node()
+        rclpy.try_shutdown(context=self.context)
+
+
+@pytest.fixture
+def rig_factory():
+    rigs = []
+
+    def make(domain: int, args: list[str] | None = None) -> Rig:
+        rig = Rig(domain, args)
+        rigs.append(rig)
+        return rig
+    yield make
+    for rig in rigs:
+        rig.close()
