@@ -2,10 +2,10 @@
 
 import math
 
+import pytest
 from rcl_interfaces.srv import SetParameters
 from rclpy.node import Node
 from rclpy.parameter import Parameter
-import pytest
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64
 

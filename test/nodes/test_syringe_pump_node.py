@@ -1,9 +1,9 @@
 """syringe_pump on real DDS: runs empty and says so on /diagnostics; commands; agent."""
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
+import pytest
 from rclpy.node import Node
 from rclpy.parameter import Parameter
-import pytest
 from std_msgs.msg import Float64
 
 from clot_ros import qos, topics
