@@ -55,7 +55,7 @@ class Rig:
         return True
 
     def clock_publisher(self):
-        """A node that stands in for robot_sim's /clock (for driver and pump tests)."""
+        """Return the node that stands in for robot_sim's /clock (driver and pump tests)."""
         from rclpy.node import Node
         if self._clock_node is None:
             self._clock_node = self.add(Node('test_clock', context=self.context))

@@ -39,7 +39,7 @@ def _step(rig, joints, ticks: int) -> None:
     for _ in range(ticks):
         rig.publish_tick(rig.tick + 1)
         want = rig.tick
-        assert rig.spin_until(lambda: joints and _tick_of(joints[-1]) == want, 5.0), (
+        assert rig.spin_until(lambda want=want: joints and _tick_of(joints[-1]) == want, 5.0), (
             f'no joint state for tick {want}')
 
 

@@ -36,7 +36,7 @@ def _step(rig, seen, ticks: int) -> None:
     for _ in range(ticks):
         count = len(seen['flow'])
         rig.publish_tick(rig.tick + 1)
-        assert rig.spin_until(lambda: len(seen['flow']) > count, 5.0)
+        assert rig.spin_until(lambda count=count: len(seen['flow']) > count, 5.0)
 
 
 def _pump_status(seen) -> list[DiagnosticStatus]:
