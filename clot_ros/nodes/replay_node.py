@@ -6,7 +6,12 @@ Parameters: ``path`` (the log), ``rate`` (speed factor, 0 = as fast as possible;
 ``loop`` (false), ``topics`` (subset; empty = all), ``start_offset_s`` (skip this much log
 time; 0.0), ``clock`` (publish /clock from the log times when the log's own /clock is not
 replayed; true), ``delay_s`` (wall seconds between creating the publishers and the first
-message, for subscribers in other processes to match; 0.5).
+message, for subscribers in other processes to match; 0.5), ``follow_clock`` (false).
+
+Re-simulation (``follow_clock:=true -p topics:="['/magnets/joint_states', ...]"``): a fresh
+robot_sim owns /clock; on each /clock t the player publishes the logged messages with log time
+<= t, which is what robot_sim's lock-step expects of its input publishers (see
+:mod:`clot_ros.nodes.lockstep`), so the same seed and inputs give the same outputs.
 
 Messages go out as the recorded bytes (no decoding), in log-time order, paced by log time on
 the wall clock. ``/clock`` carries the log's simulated time, so nodes with ``use_sim_time`` see
@@ -73,6 +78,11 @@ class ReplayNode(Node):
         self.delay_s: float = self.declare_parameter('delay_s', 0.5, ParameterDescriptor(
             description='wall seconds between advertising and the first message',
             floating_point_range=_range(0.0, 60.0), read_only=True)).value
+        self.follow_clock: bool = self.declare_parameter(
+            'follow_clock', False, ParameterDescriptor(
+                description='re-simulation: on each /clock t of a running simulator, publish '
+                            'the messages logged at or before t (no pacing, no /clock)',
+                read_only=True)).value
 
         if not self.path:
             raise ReplayError('parameter path is not set (--ros-args -p path:=LOG.mcap)')
@@ -111,7 +121,10 @@ class ReplayNode(Node):
                               f'{", ".join(wanted) or "any topic"}')
         self.topics = sorted(self._players)
         self._clock_pub = None
-        if self.publish_clock and CLOCK not in self._players:
+        if self.follow_clock:
+            self._players.pop(CLOCK, None)
+            self.topics = sorted(self._players)
+        elif self.publish_clock and CLOCK not in self._players:
             self._clock_pub = self.create_publisher(Clock, CLOCK, CLOCK_QOS)
         self.published = 0
         self.last_log_time_ns: int | None = None
@@ -120,10 +133,45 @@ class ReplayNode(Node):
         self.done = threading.Event()
         self._stop = threading.Event()
         self._thread = threading.Thread(target=self._run, name='replay', daemon=True)
+        pace = 'following /clock' if self.follow_clock else f'at rate {self.rate:g}'
         self.get_logger().info(
             f'replaying {sum(counts.get(t, 0) for t in self._players)} messages on '
-            f'{len(self._players)} topics from {self.path} at rate {self.rate:g}')
-        self._thread.start()
+            f'{len(self._players)} topics from {self.path} {pace}')
+        if self.follow_clock:
+            self._pending = self._follow_messages()
+            self._next = next(self._pending, None)
+            if self._next is None:
+                self.done.set()
+            self.create_subscription(Clock, CLOCK, self._on_clock, CLOCK_QOS)
+        else:
+            self._thread.start()
+
+    # -- re-simulation: follow a simulator's /clock ----------------------------------------
+    def _follow_messages(self):
+        start_log = None
+        for msg in self._log.messages(topics=self._players,
+                                      reorder_window_ns=REORDER_WINDOW_NS):
+            if start_log is None:
+                start_log = msg.log_time_ns + int(self.start_offset_s * 1e9)
+            if msg.log_time_ns >= start_log:
+                yield msg
+
+    def _on_clock(self, clock: Clock) -> None:
+        now_ns = clock.clock.sec * 1_000_000_000 + clock.clock.nanosec
+        try:
+            while self._next is not None and self._next.log_time_ns <= now_ns:
+                msg = self._next
+                self._players[msg.channel.topic].publish(msg.data)
+                self.published += 1
+                self.last_log_time_ns = msg.log_time_ns
+                self._next = next(self._pending, None)
+        except Exception as exc:  # noqa: BLE001 - reported as one line, never a traceback
+            self.error = f'{type(exc).__name__}: {exc}'
+            self.get_logger().error(f'replay stopped: {self.error}')
+            self._next = None
+        if self._next is None and not self.done.is_set():
+            self.get_logger().info(f'replay finished: {self.published} messages')
+            self.done.set()
 
     # -- the player thread -----------------------------------------------------------------
     def _run(self) -> None:
