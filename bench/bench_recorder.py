@@ -10,7 +10,8 @@ Rows:
 - ``publish only``: the same bytes published in-process at full speed with no subscriber
   (what the rig's side of rclpy + Fast DDS costs; the recorder row includes it).
 - ``RecorderNode``: the same publishing, recorded to MCAP by the recorder node in the same
-  executor (as in sim_node); the count check proves nothing was dropped.
+  executor: rclpy's EventsExecutor (as in sim_node) and the SingleThreadedExecutor; the count
+  check proves nothing was dropped.
 
 Run: ``python bench/bench_recorder.py [--steps 3000] [--image 132x144]``. Prints a table and a
 JSON line. Timings are wall clock on a shared machine: compare rows, not runs.
@@ -40,6 +41,7 @@ from mcap.writer import CompressionType, Writer  # noqa: E402
 import rclpy  # noqa: E402
 from rclpy.context import Context  # noqa: E402
 from rclpy.executors import SingleThreadedExecutor  # noqa: E402
+from rclpy.experimental import EventsExecutor  # noqa: E402
 from rclpy.node import Node  # noqa: E402
 from rclpy.parameter import Parameter  # noqa: E402
 from rclpy.serialization import serialize_message  # noqa: E402
@@ -123,11 +125,13 @@ def bench_log_writer(data, directory: Path) -> float:
     return time.perf_counter() - start
 
 
-def bench_ros(data, directory: Path, record: bool, domain_id: int) -> tuple[float, int]:
+def bench_ros(data, directory: Path, record: bool, domain_id: int,
+              events: bool = True) -> tuple[float, int]:
     """Publish ``data`` in bursts in-process; return (seconds until all received, received)."""
     context = Context()
     rclpy.init(context=context, domain_id=domain_id)
-    executor = SingleThreadedExecutor(context=context)
+    executor = EventsExecutor(context=context) if events \
+        else SingleThreadedExecutor(context=context)
     try:
         rig = Node('bench_rig', context=context)
         pubs = {t: rig.create_publisher(msgdefs.message_class(RIG_TOPIC_TYPES[t]), t,
@@ -188,20 +192,22 @@ def main() -> int:
         rows.append(('LogWriter', bench_log_writer(data, directory), n))
         rows.append(('publish only (no sub)', *bench_ros(data, directory, False,
                                                           args.domain_id)))
-        rows.append(('RecorderNode (in-process)', *bench_ros(data, directory, True,
-                                                             args.domain_id)))
+        rows.append(('RecorderNode, EventsExecutor', *bench_ros(data, directory, True,
+                                                                args.domain_id)))
+        rows.append(('RecorderNode, SingleThreaded', *bench_ros(
+            data, directory, True, args.domain_id, events=False)))
     print(f'{n} messages, {nbytes / 1e6:.2f} MB, {args.steps * DT_NS / 1e9:.0f} s simulated, '
           f'image {width}x{height}')
-    print(f'{"path":<28}{"seconds":>9}{"msgs/s":>11}{"MB/s":>9}{"vs raw":>8}{"received":>10}')
+    print(f'{"path":<30}{"seconds":>9}{"msgs/s":>11}{"MB/s":>9}{"vs raw":>8}{"received":>10}')
     raw_s = rows[0][1]
     for name, seconds, got in rows:
-        print(f'{name:<28}{seconds:>9.3f}{n / seconds:>11.0f}{nbytes / 1e6 / seconds:>9.1f}'
+        print(f'{name:<30}{seconds:>9.3f}{n / seconds:>11.0f}{nbytes / 1e6 / seconds:>9.1f}'
               f'{seconds / raw_s:>8.1f}{got:>10}')
     print(json.dumps({'messages': n, 'megabytes': round(nbytes / 1e6, 3), 'rows': [
         {'path': name, 'seconds': round(s, 4), 'messages_per_s': round(n / s),
          'megabytes_per_s': round(nbytes / 1e6 / s, 2), 'received': got}
         for name, s, got in rows]}))
-    dropped = n - rows[-1][2]
+    dropped = sum(n - row[2] for row in rows[-2:])
     if dropped:
         print(f'RecorderNode dropped {dropped} messages', file=sys.stderr)
         return 1
