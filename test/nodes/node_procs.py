@@ -1,0 +1,57 @@
+"""Run the installed executables and the ``ros2`` front end as subprocesses, as a user does."""
+
+import os
+from pathlib import Path
+import shutil
+import subprocess
+import sys
+import time
+
+import pytest
+
+ROOT = Path(__file__).resolve().parents[2]
+INSTALL_PREFIX = ROOT / 'install' / 'clot_ros'
+
+
+def env(domain: int) -> dict[str, str]:
+    """Environment of a subprocess: the built package on AMENT_PREFIX_PATH, a private domain."""
+    result = dict(os.environ)
+    result['ROS_DOMAIN_ID'] = str(domain)
+    result['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
+    result['PYTHONUNBUFFERED'] = '1'
+    prefixes = [p for p in result.get('AMENT_PREFIX_PATH', '').split(os.pathsep) if p]
+    for prefix in (str(Path(sys.prefix)), str(INSTALL_PREFIX)):
+        if prefix not in prefixes:
+            prefixes.insert(0, prefix)
+    result['AMENT_PREFIX_PATH'] = os.pathsep.join(prefixes)
+    bin_dir = str(Path(sys.executable).parent)
+    result['PATH'] = bin_dir + os.pathsep + result.get('PATH', '')
+    return result
+
+
+def ros2() -> list[str]:
+    """Return the ``ros2`` command (the installed wrapper, else the front end module)."""
+    found = shutil.which('ros2', path=str(Path(sys.executable).parent)) or shutil.which('ros2')
+    return [found] if found else [sys.executable, '-m', 'clot_ros.ros2_frontend']
+
+
+def require_built_package() -> None:
+    if not (INSTALL_PREFIX / 'lib' / 'clot_ros' / 'sim_node').exists():
+        pytest.skip('clot_ros is not built (make build)')
+
+
+def wait_for_text(path: Path, text: str, timeout_s: float, proc=None) -> bool:
+    end = time.monotonic() + timeout_s
+    while time.monotonic() < end:
+        if path.exists() and text in path.read_text(errors='replace'):
+            return True
+        if proc is not None and proc.poll() is not None:
+            return False
+        time.sleep(0.05)
+    return False
+
+
+def run(args: list[str], domain: int, timeout_s: float = 60.0,
+        cwd: Path | None = None) -> subprocess.CompletedProcess:
+    return subprocess.run(args, env=env(domain), capture_output=True, text=True,
+                          timeout=timeout_s, cwd=cwd, check=False)

@@ -1,0 +1,77 @@
+"""sim_node as a user runs it: `ros2 run clot_ros sim_node --ros-args ...` in a subprocess."""
+
+import re
+import signal
+import subprocess
+
+import node_procs as procs
+import pytest
+
+DOMAIN = 14
+SUMMARY = re.compile(
+    r'^sim_node: (done|interrupted): (\d+\.\d+) s simulated in \d+\.\d+ s \(.*\); clot volume '
+    r'(\d+\.\d+) -> (\d+\.\d+) mm3; mean removal rate (-?\d+\.\d+) mm3/min; log (\S+)$')
+
+
+def _sim_node(*params: str) -> list[str]:
+    args = procs.ros2() + ['run', 'clot_ros', 'sim_node', '--ros-args']
+    for param in params:
+        args += ['-p', param]
+    return args
+
+
+def test_sim_node_exits_zero_after_duration_with_one_summary_line(tmp_path):
+    procs.require_built_package()
+    result = procs.run(_sim_node('frequency_hz:=35.0', 'duration_s:=2.0',
+                                 'real_time_factor:=0.0', f'output_dir:={tmp_path}'),
+                       DOMAIN, timeout_s=120.0)
+    assert result.returncode == 0, result.stderr[-3000:]
+    assert 'Traceback' not in result.stderr
+    lines = [line for line in result.stdout.splitlines() if line.startswith('sim_node:')]
+    assert len(lines) == 1, result.stdout
+    match = SUMMARY.match(lines[0])
+    assert match, lines[0]
+    assert match.group(1) == 'done' and float(match.group(2)) == 2.0
+    assert 90.0 < float(match.group(3)) < 100.0
+    log_path = match.group(6)
+    if log_path != 'none':  # the recorder is part of sim_node once its module exists
+        assert log_path.startswith(str(tmp_path)) and log_path.endswith('.mcap')
+        with open(log_path, 'rb') as stream:
+            assert stream.read(8) == b'\x89MCAP0\r\n'
+
+
+@pytest.mark.parametrize('signum', [signal.SIGINT, signal.SIGTERM])
+def test_sim_node_signal_exits_zero_without_traceback(tmp_path, signum):
+    procs.require_built_package()
+    err = tmp_path / 'stderr.txt'
+    with open(err, 'w') as stderr, open(tmp_path / 'stdout.txt', 'w') as stdout:
+        proc = subprocess.Popen(
+            _sim_node('real_time_factor:=1.0', f'output_dir:={tmp_path}'),
+            env=procs.env(DOMAIN), stdout=stdout, stderr=stderr)
+        try:
+            assert procs.wait_for_text(err, '[robot_sim]: running', 90.0, proc), (
+                err.read_text()[-3000:])
+            proc.send_signal(signum)
+            code = proc.wait(timeout=30.0)
+        finally:
+            if proc.poll() is None:
+                proc.kill()
+                proc.wait()
+    text = err.read_text()
+    assert code == 0, text[-3000:]
+    assert 'Traceback' not in text and 'FATAL' not in text, text[-3000:]
+    summary = (tmp_path / 'stdout.txt').read_text().strip().splitlines()
+    assert len(summary) == 1 and SUMMARY.match(summary[0]), summary
+    assert SUMMARY.match(summary[0]).group(1) == 'interrupted'
+
+
+def test_sim_node_bad_parameter_is_one_line_error():
+    procs.require_built_package()
+    result = procs.run(_sim_node('frequency_hz:=500.0', 'duration_s:=1.0'), DOMAIN,
+                       timeout_s=120.0)
+    assert result.returncode == 2
+    assert 'Traceback' not in result.stderr
+    errors = [line for line in result.stderr.splitlines() if 'error' in line]
+    assert errors == [
+        'sim_node: error: magnet_driver: invalid parameter: frequency_hz = 500.0 is out of '
+        'range [-100, 100]']
