@@ -133,6 +133,7 @@ class RecorderNode(Node):
         self._pending: list[tuple[str, int, bytes, int]] = []
         self._first_wall: float | None = None
         self._last_open_check = 0.0
+        self._ticks = 0
         self.diagnostics_published = 0
         self._events_sub = None
         self._closed = False
@@ -466,8 +467,12 @@ class RecorderNode(Node):
         if self._closed:
             return
         now = time.monotonic()
-        self._query_parameters()
-        self._check_qos()
+        self._ticks += 1
+        # Graph queries cost CPU in sim_node's one thread: parameters every 0.2 s, QoS 0.5 s.
+        if self._ticks % 4 == 1:
+            self._query_parameters()
+        if self._ticks % 10 == 1:
+            self._check_qos()
         if self._writer is None and self._pending and (
                 self._frequency_hz() is not None
                 or now - (self._first_wall or now) >= OPEN_AFTER_WALL_S):
