@@ -149,9 +149,14 @@ class CameraConfig:
 class EstimatorConfig:
     """Segmentation, calibration and removal-rate estimation."""
 
-    # A pixel transmitting less than e^(−3) = 5 % of the flat field is the (opaque) robot:
-    # the thickest clot chord transmits ≥ 30 %.
-    robot_optical_depth: float = 3.0
+    # A pixel transmitting less than e^(−2.5) = 8 % of the flat field is the (opaque) robot:
+    # the thickest clot chord transmits ≥ 30 %, and the blurred core of a 346 µm tail imaged
+    # on ≥ 3.5 px transmits ≤ 6 %.
+    robot_optical_depth: float = 2.5
+    # Hysteresis: pixels connected to a robot core and above e^(−1.8) = 17 % transmission are
+    # robot too (a blurred 4-px tail's core can miss the high threshold). Must stay above the
+    # clot's thickest chord (1.2 at the default attenuation).
+    robot_optical_depth_low: float = 1.8
     # A pixel whose optical depth exceeds this is a clot candidate: the thinnest chord in a
     # lumen-edge row (≈0.6 mm) gives ≈0.18, ten times the per-pixel noise (~0.015).
     clot_optical_depth: float = 0.06
@@ -229,6 +234,7 @@ CAMERA_RANGES: dict[str, tuple[float, float]] = {
 }
 ESTIMATOR_RANGES: dict[str, tuple[float, float]] = {
     'robot_optical_depth': (0.1, 20.0),
+    'robot_optical_depth_low': (0.1, 20.0),
     'clot_optical_depth': (0.0, 10.0),
     'opening_px': (0, 15),
     'closing_px': (0, 15),
@@ -267,6 +273,8 @@ def validate_camera_config(cfg: CameraConfig) -> list[str]:
 def validate_estimator_config(cfg: EstimatorConfig) -> list[str]:
     """Return the reasons ``cfg`` is unusable (empty when it is fine)."""
     problems = _range_problems(cfg, ESTIMATOR_RANGES)
+    if not problems and cfg.robot_optical_depth_low > cfg.robot_optical_depth:
+        problems.append('robot_optical_depth_low must not exceed robot_optical_depth')
     if cfg.method not in ESTIMATOR_METHODS:
         problems.append(f'method must be one of {ESTIMATOR_METHODS}, got {cfg.method!r}')
     return problems

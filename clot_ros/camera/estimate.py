@@ -3,8 +3,8 @@
 Per view (:func:`segment_view`):
 
 1. Optical depth against the flat field (back light + walls, no clot): ``τ = ln(F / I)``.
-2. The robot is opaque: ``τ > robot_optical_depth``, grown by ``robot_margin_px`` over its
-   blurred edge.
+2. The robot is opaque: cores ``τ > robot_optical_depth`` grown by hysteresis into connected
+   pixels ``τ > robot_optical_depth_low``, then by ``robot_margin_px`` over its blurred edge.
 3. Clot candidates: ``τ > clot_optical_depth`` outside the robot; a binary opening (noise
    specks, thin bridges), optionally a binary closing (pinholes), then the largest
    connected component.
@@ -141,11 +141,21 @@ def segment_views(dn: npt.NDArray[np.uint16], flat: npt.NDArray[np.float32],
     assert box is not None
     tau = tau_full[:, box[0], box[1]]
     robot = tau > cfg.robot_optical_depth
-    robot_box = _bounding_box(robot.any(axis=0), cfg.robot_margin_px)
-    if robot_box is not None and cfg.robot_margin_px > 0:
-        grow = (1, 2 * cfg.robot_margin_px + 1, 2 * cfg.robot_margin_px + 1)
+    robot_box = _bounding_box(robot.any(axis=0), cfg.robot_margin_px + 2)
+    if robot_box is not None:
         region = (slice(None), *robot_box)
-        robot[region] = ndimage.maximum_filter(robot[region], size=grow)
+        # Hysteresis: grow the opaque cores into connected pixels above the low threshold
+        # (a thin, blurred tail may not reach the high one everywhere).
+        low = tau[region] > cfg.robot_optical_depth_low
+        labels, n_low = ndimage.label(low, structure=_IN_VIEW)
+        cores = np.zeros(n_low + 1, dtype=bool)
+        cores[labels[robot[region]]] = True
+        cores[0] = False
+        grown = cores[labels]
+        if cfg.robot_margin_px > 0:
+            size = (1, 2 * cfg.robot_margin_px + 1, 2 * cfg.robot_margin_px + 1)
+            grown = ndimage.maximum_filter(grown, size=size)
+        robot[region] = grown
     kept = (tau > cfg.clot_optical_depth) & ~robot
     # Opening then closing with square structuring elements (separable 1-D passes).
     if cfg.opening_px > 1:

@@ -69,9 +69,11 @@ class VirtualCamera:
         """Apply new settings; imaging changes re-take the flat field and recalibrate."""
         imaging_changed = camera != self.camera
         calibration_changed = (
-            (estimator.robot_optical_depth, estimator.clot_optical_depth, estimator.opening_px,
+            (estimator.robot_optical_depth, estimator.robot_optical_depth_low,
+             estimator.clot_optical_depth, estimator.opening_px,
              estimator.closing_px, estimator.robot_margin_px, estimator.rim_px)
-            != (self.estimator_cfg.robot_optical_depth, self.estimator_cfg.clot_optical_depth,
+            != (self.estimator_cfg.robot_optical_depth,
+                self.estimator_cfg.robot_optical_depth_low, self.estimator_cfg.clot_optical_depth,
                 self.estimator_cfg.opening_px, self.estimator_cfg.closing_px,
                 self.estimator_cfg.robot_margin_px, self.estimator_cfg.rim_px))
         rate_changed = ((estimator.rate_window_s, estimator.rate_min_samples,

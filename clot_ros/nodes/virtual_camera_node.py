@@ -86,6 +86,7 @@ _DESCRIPTIONS = {
     'ray_samples': 'Samples per ray across the lumen when projecting the clot grid.',
     'seed': 'Seed of the image noise.',
     'robot_optical_depth': 'Optical depth above which a pixel is the (opaque) robot.',
+    'robot_optical_depth_low': 'Hysteresis: connected pixels above this join the robot.',
     'clot_optical_depth': 'Optical depth above which a pixel is a clot candidate.',
     'opening_px': 'Size of the square structuring element of the opening (pixels).',
     'closing_px': 'Size of the square structuring element of the closing (pixels).',
