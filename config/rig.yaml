@@ -34,7 +34,7 @@ robot:
 hydrodynamics:
   tail_coefficients: lighthill    # Lighthill 1976 (alternative: gray_hancock)
   tail_quadrature_points: 256     # Frenet-Serret quadrature nodes along the tail
-  zeta_x: 0.853953  # eq. 8 tuning, calibrated to step-out 67.3 Hz
+  zeta_x: 0.853945  # eq. 8 tuning, calibrated to step-out 67.3 Hz
   zeta_y: 1.0                     # eq. 8 tuning, assumption zeta_y = zeta_z = 1
   zeta_z: 1.0
   upsilon_x: 1.0                  # eq. 7 interaction terms (Tabak & Yesilyurt): not available
@@ -50,14 +50,14 @@ wall_contact:                     # eqs. 9-10 penalty
 
 clot:
   length_m: 7.5e-3                # paper III
-  front_x_m: 0.02118  # clot front position along x (calibrated placement)
+  front_x_m: 0.0267596  # clot front position along x (calibrated placement)
   tensile_strength_pa: 1.0e3      # paper III (tau in eqs. 11, 12, 14)
-  contact_stiffness_n_per_m: 50.8975  # k_bc of eqs. 13, 16 (calibrated)
-  damping_chi0: -78.3457  # chi = chi0 + exp(chi1 |Omega_x|) (calibrated)
-  damping_chi1_s: 0.0175353  # (calibrated)
+  contact_stiffness_n_per_m: 537.881  # k_bc of eqs. 13, 16 (calibrated)
+  damping_chi0: -38.5118  # chi = chi0 + exp(chi1 |Omega_x|) (calibrated)
+  damping_chi1_s: 0.0178289  # (calibrated)
   removal_sigma: 0.5              # psi of eq. 18, assumption
   removal_eta: 0.0                # psi centre: channel centre (paper)
-  removal_kappa: 365.451  # psi weight (calibrated)
+  removal_kappa: 665.847  # psi weight (calibrated)
   quadrant_weights: [1.0, 1.0, 1.0, 1.0]  # kappa per quadrant of the tip's position
   n_rings: 12                     # clot front grid (area-uniform rings)
   n_sectors: 24                   # multiple of 4 (quadrants)
@@ -72,7 +72,7 @@ lysis:                            # Group 1 of paper III
 
 variability:                      # clot-to-clot, lognormal multipliers (mean 1)
   stiffness_cv: 0.1
-  damping_cv: 0.1
+  damping_cv: 0.03
   removal_cv: 0.3
   lysis_cv: 0.188                 # paper: 0.032 / 0.17
   front_roughness_m: 20.0e-6
@@ -108,8 +108,8 @@ validation:
 
 calibration:
   duration_s: 8.0
-  target_frequencies_hz: [20.0, 25.0, 30.0, 35.0, 40.0, 45.0]
-  target_removal_mm3_per_min: [0.0, 0.0, -0.230, -0.834, -0.315, 0.0]
+  target_frequencies_hz: [20.0, 25.0, 30.0, 35.0, 40.0, 45.0, 50.0]
+  target_removal_mm3_per_min: [0.0, 0.0, -0.230, -0.834, -0.315, 0.0, 0.0]
   target_step_out_hz: 67.3
-  target_weights: [1.0, 1.0, 1.0, 1.0, 1.0, 1.0]
+  target_weights: [1.0, 1.0, 1.0, 1.0, 1.0, 3.0, 3.0]  # "negligible" at >= 45 Hz weighted up
   max_evaluations: 200

@@ -31,6 +31,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help='simulated seconds per removal trial (default: config)')
     parser.add_argument('--max-evaluations', type=int, default=None, metavar='N',
                         help='objective evaluations of the removal fit (default: config)')
+    parser.add_argument('--trials', type=int, default=0, metavar='N',
+                        help='fit the mean of the N validation trials (default 0: the nominal '
+                             'clot, no clot-to-clot variability; fast)')
     parser.add_argument('--output', default=None, metavar='RIG_YAML',
                         help='write the calibrated configuration here')
     parser.add_argument('--json', action='store_true', help='print one JSON object')
@@ -94,8 +97,11 @@ def run(args: argparse.Namespace) -> int:
                              f'objective {value:.4g}   ')
             sys.stderr.flush()
 
+    if args.trials < 0:
+        raise UserError('--trials must be >= 0')
     result = calibration.calibrate(config, targets, duration, evaluations,
-                                   fit_step_out=fit_step_out, progress=progress)
+                                   fit_step_out=fit_step_out, progress=progress,
+                                   trials=args.trials)
     if not args.quiet:
         sys.stderr.write('\n')
     report = {
@@ -107,6 +113,7 @@ def run(args: argparse.Namespace) -> int:
         'residual': result.residual,
         'evaluations': result.evaluations,
         'duration_s': duration,
+        'trials': args.trials,
     }
     if args.output:
         source = Path(args.config) if args.config else default_config_path()

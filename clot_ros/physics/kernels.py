@@ -284,7 +284,7 @@ def rates(p: np.ndarray, q: np.ndarray, phi: float, flow_mean_m_per_s: float,
           front: np.ndarray, edges: np.ndarray, ref_wall: np.ndarray, ref_tip: float,
           out_wall: np.ndarray, info: np.ndarray, record: bool, rot: np.ndarray,
           k_body: np.ndarray, low: np.ndarray, rhs: np.ndarray, sol: np.ndarray,
-          values: np.ndarray, out_v: np.ndarray) -> None:
+          values: np.ndarray, out_v: np.ndarray, dt: float, drive_rate: float) -> None:
     """Lab-frame velocity and angular velocity of the robot, ``out_v`` (6,) m/s and rad/s.
 
     ``ref_wall`` (4,) and ``ref_tip`` are the previous penetrations that decide whether the
@@ -292,6 +292,10 @@ def rates(p: np.ndarray, q: np.ndarray, phi: float, flow_mean_m_per_s: float,
     ``out_wall`` and, in ``info``: [tip penetration (m), cut depth (m), body Ω_x (rad/s),
     quadrant of the tip]. With ``record`` the wrench and field are stored in ``aux``.
     ``rot``, ``k_body``, ``low``, ``rhs``, ``sol`` and ``values`` are scratch buffers.
+    ``dt`` (s) makes the penalty springs linearly implicit: a spring k acting along n adds
+    ``k dt n nᵀ`` to the resistance (backward Euler in the penetration), so that a stiff
+    contact cannot make the explicit step unstable; this vanishes as dt -> 0.
+    ``drive_rate`` (rad/s) is the actuation rate |ω| of the magnets, the rate of χ(Ω).
     """
     quat_to_matrix(q, rot)
     rc = params[P_CATHETER_RADIUS]
@@ -408,8 +412,10 @@ def rates(p: np.ndarray, q: np.ndarray, phi: float, flow_mean_m_per_s: float,
             tcx += rcy * fz - rcz * fy
             tcy += -rcx * fz
             tcz += rcx * fy
+            damping = params[P_WALL_K] * dt
             if delta > ref_wall[w]:
-                _add_point_resistance(k_body, params[P_WALL_B], rot, 0.0, ny, nz, rcx, rcy, rcz)
+                damping += params[P_WALL_B]
+            _add_point_resistance(k_body, damping, rot, 0.0, ny, nz, rcx, rcy, rcz)
     # ---- fretting at the tail tip (eqs. 11-16) ------------------------------------------
     omega_x_prev = aux[A_PREV_OMEGA_X]
     tip_delta = -1.0
@@ -425,10 +431,11 @@ def rates(p: np.ndarray, q: np.ndarray, phi: float, flow_mean_m_per_s: float,
         if x_front < params[P_CLOT_BACK_X]:
             tip_delta = px + trx + params[P_WIRE_RADIUS] - x_front
         if tip_delta > 0.0:
-            # eq. 16: b_bc = 2 χ sqrt(m_r k_bc), χ = χ0 + exp(χ1 |Ω_x|), with |Ω_x| the
-            # turn-averaged rotation rate (the elliptic field makes the instantaneous rate
-            # swing by ~2x within a turn; the clot's rate dependence follows the actuation)
-            spin = aux[A_OMEGA_EMA]
+            # eq. 16: b_bc = 2 χ sqrt(m_r k_bc), χ = χ0 + exp(χ1 Ω). Ω is the actuation rate:
+            # the synchronous robot's mean |Ω_x| (its instantaneous rate swings ~2x within a
+            # turn in the elliptic field), and the rate at which a slipping robot's forward
+            # jerks still strike the clot above step-out
+            spin = drive_rate
             chi = params[P_CHI0] + math.exp(params[P_CHI1] * spin)
             b_bc = 2.0 * chi * math.sqrt(params[P_MASS] * params[P_CLOT_K])
             b_bc = max(b_bc * params[P_DAMPING_SCALE], 0.0)
@@ -470,9 +477,11 @@ def rates(p: np.ndarray, q: np.ndarray, phi: float, flow_mean_m_per_s: float,
                 tcx += try_ * ftz - trz * fty
                 tcy += trz * ftx - trx * ftz
                 tcz += trx * fty - try_ * ftx
-            if tip_delta > ref_tip and b_bc > 0.0:
-                # eq. 13: the damper acts on the penetration only while it increases
-                _add_point_resistance(k_body, b_bc, rot, 1.0, 0.0, 0.0, trx, try_, trz)
+            # eq. 13: the damper acts on the penetration only while it increases
+            damping = params[P_CLOT_K] * dt
+            if tip_delta > ref_tip:
+                damping += b_bc
+            _add_point_resistance(k_body, damping, rot, 1.0, 0.0, 0.0, trx, try_, trz)
     fex += fcx
     fey += fcy
     fez += fcz
@@ -603,13 +612,13 @@ def run_steps(n_steps: int, dt: float, phi_in: float, omega_in: float, t_in: flo
             aux[A_CACHE_VALID] = 1.0
         rates(p, q, phi, flow_mean_m_per_s, params, k_tail, coef, aux, front, edges,
               wall_prev, aux[A_PREV_TIP_DELTA], wall1, info1, False, rot, k_body, low, rhs,
-              sol, values, v1)
+              sol, values, v1, dt, abs(omega_in))
         for i in range(3):
             p2[i] = p[i] + dt * v1[i]
         quat_rotate_lab(q, v1[3], v1[4], v1[5], dt, q2)
         rates(p2, q2, phi + omega_in * dt, flow_mean_m_per_s, params, k_tail, coef, aux,
               front, edges, wall1, info1[0], wall2, info2, True, rot, k_body, low, rhs, sol,
-              values, v2)
+              values, v2, dt, abs(omega_in))
         for i in range(3):
             p[i] += 0.5 * dt * (v1[i] + v2[i])
         quat_rotate_lab(q, 0.5 * (v1[3] + v2[3]), 0.5 * (v1[4] + v2[4]),

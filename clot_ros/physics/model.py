@@ -182,8 +182,10 @@ def kernel_parameters(config: RigConfig, sample: ClotSample | None = None,
     p[kn.P_TENSILE] = c.tensile_strength_pa
     p[kn.P_CLOT_K] = c.contact_stiffness_n_per_m * sample.stiffness
     p[kn.P_CHI0] = c.damping_chi0
-    p[kn.P_CHI1] = c.damping_chi1_s
-    p[kn.P_DAMPING_SCALE] = sample.damping
+    # clot-to-clot variability of the rate dependence: χ1 scaled per clot (the frequency at
+    # which the clot's damping takes over moves by the same factor, inversely)
+    p[kn.P_CHI1] = c.damping_chi1_s * sample.damping
+    p[kn.P_DAMPING_SCALE] = 1.0
     p[kn.P_CUT_CAP] = 0.5 * geometry.wire_radius_m
     p[kn.P_SIGMA] = c.removal_sigma
     p[kn.P_ETA] = c.removal_eta

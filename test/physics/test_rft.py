@@ -63,7 +63,7 @@ def _rates(params, k_tail, p, q=(0.0, 0.0, 0.0, 1.0)):
     kn.rates(np.asarray(p, float), np.asarray(q, float), 0.0, 0.0, params, k_tail, coef, aux,
              np.zeros(shape), np.array([0.0, 2e-3]), np.zeros(4), 0.0, np.zeros(4),
              np.zeros(4), False, np.empty((3, 3)), np.empty((6, 6)), np.zeros((6, 6)),
-             np.empty(6), np.empty(6), np.empty(kn.FIELD_VALUES), out)
+             np.empty(6), np.empty(6), np.empty(kn.FIELD_VALUES), out, 1e-4, 0.0)
     return out
 
 

@@ -1,0 +1,89 @@
+"""Benchmark of the rig physics, reported as ratios to simulated time (one core).
+
+Measures (stdout):
+
+- one 40-minute trial at 35 Hz with the default resolution (target: >= 100x real time);
+- the 26-frequency sweep 20-45 Hz at 8 s of simulated time each (target: <= 10 s wall);
+- the cost of one integration step and of one 20 ms ``advance`` call (the ROS tick);
+- the resolution check behind the defaults: removal rate at 35 Hz for 32/64/128 steps per
+  turn and for front updates every step vs every 16 steps (the multi-rate scheme).
+
+Run: ``python bench/bench_physics.py [--quick]`` (``--quick`` skips the 40-minute trial).
+Compilation is excluded: numba caches the kernels on disk, and a warm-up call loads them.
+"""
+
+import argparse
+import time
+
+from clot_ros.physics import experiments
+from clot_ros.physics.config import load_rig_config
+from clot_ros.physics.simulation import RigInputs, RigSimulation
+
+TRIAL_DURATION_S = 40 * 60.0
+TRIAL_FREQUENCY_HZ = 35.0
+SWEEP = (20.0, 45.0, 1.0)
+SWEEP_DURATION_S = 8.0
+TICK_S = 0.02
+TICKS = 2000
+RESOLUTION_DURATION_S = 8.0
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument('--quick', action='store_true', help='skip the 40-minute trial')
+    args = parser.parse_args()
+    config = load_rig_config()
+    flow = config.validation.flow_rate_ml_per_h
+    inputs = RigInputs.constant(TRIAL_FREQUENCY_HZ, flow)
+    RigSimulation(config).advance(0.01, inputs)  # load the compiled kernels
+
+    sim = RigSimulation(config)
+    dt = sim.time_step_s(inputs.magnet_angular_velocity_rad_per_s)
+    steps = int(round(RESOLUTION_DURATION_S / dt))
+    start = time.perf_counter()
+    sim.advance(RESOLUTION_DURATION_S, inputs)
+    per_step_us = (time.perf_counter() - start) / steps * 1e6
+    print(f'integration step (rubbing at 35 Hz): {per_step_us:.2f} us/step '
+          f'({config.simulation.steps_per_revolution} steps/turn)')
+
+    start = time.perf_counter()
+    for _ in range(TICKS):
+        sim.advance(TICK_S, inputs)
+    per_tick_us = (time.perf_counter() - start) / TICKS * 1e6
+    print(f'advance({TICK_S * 1e3:.0f} ms) call: {per_tick_us:.0f} us '
+          f'({TICK_S * 1e6 / per_tick_us:.0f}x real time)')
+
+    if not args.quick:
+        sim = RigSimulation(config)
+        v0 = sim.state.clot_volume_mm3
+        start = time.perf_counter()
+        sim.advance(TRIAL_DURATION_S, inputs)
+        wall = time.perf_counter() - start
+        rate = (sim.state.clot_volume_mm3 - v0) / (TRIAL_DURATION_S / 60.0)
+        print(f'40-min trial at 35 Hz: {wall:.1f} s wall = {TRIAL_DURATION_S / wall:.0f}x real '
+              f'time (target >= 100x); mean removal {rate:.3f} mm3/min, '
+              f'v/v0 = {sim.state.clot_volume_mm3 / v0:.3f}')
+
+    frequencies = experiments.frequency_grid(*SWEEP)
+    start = time.perf_counter()
+    experiments.sweep(config, frequencies, SWEEP_DURATION_S, 1, 0, flow)
+    wall = time.perf_counter() - start
+    print(f'{len(frequencies)}-frequency sweep, {SWEEP_DURATION_S:g} s each: {wall:.2f} s wall '
+          f'(target <= 10 s) = {len(frequencies) * SWEEP_DURATION_S / wall:.0f}x real time')
+
+    print('resolution check, nominal clot, 35 Hz, '
+          f'{RESOLUTION_DURATION_S:g} s (removal rate mm3/min):')
+    for steps_per_turn in (32, 64, 128):
+        cfg = config.replace_values({'simulation.steps_per_revolution': steps_per_turn})
+        rate = experiments.nominal_removal_rates(cfg, [TRIAL_FREQUENCY_HZ],
+                                                 RESOLUTION_DURATION_S, flow)[0]
+        print(f'  {steps_per_turn:4d} steps/turn: {rate:.4f}')
+    for interval in (1, config.simulation.front_update_interval_steps):
+        cfg = config.replace_values({'simulation.front_update_interval_steps': interval})
+        rate = experiments.nominal_removal_rates(cfg, [TRIAL_FREQUENCY_HZ],
+                                                 RESOLUTION_DURATION_S, flow)[0]
+        print(f'  front update every {interval:3d} steps: {rate:.4f}')
+
+
+if __name__ == '__main__':
+    main()
