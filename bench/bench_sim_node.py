@@ -3,7 +3,9 @@
 Runs the rig in this process exactly as ``ros2 run clot_ros sim_node`` does (same nodes, same
 executor), for ``--duration-s`` of simulated time after a short warm-up, and reports the ratio
 simulated time / wall time — for the full rig and, with ``--compare``, without the camera,
-without the recorder, and with neither, so the cost of each part shows as a ratio.
+without the recorder, and with neither, so the cost of each part shows as a ratio. It also
+reports simulated time per CPU second of the process (all its threads): on a shared machine
+that is the steadier figure, and what an idle core would give.
 
     python bench/bench_sim_node.py                 # full rig (camera + recorder), 60 s
     python bench/bench_sim_node.py --compare       # the four configurations
@@ -55,7 +57,12 @@ def run_once(duration_s: float, camera: bool, recorder: bool, profile: bool = Fa
         profiler = cProfile.Profile() if profile else None
         if profiler:
             profiler.enable()
-        lifecycle.spin_until(executor, context, lambda: robot.finished)
+        # Wait for the start (matching, first frames), then time the run itself.
+        while not robot.started:
+            executor.spin_once(timeout_sec=0.01)
+        cpu0 = time.process_time()
+        lifecycle.spin_until(executor, context, robot.finished_future)
+        cpu_s = time.process_time() - cpu0
         if profiler:
             profiler.disable()
         result = {
@@ -63,6 +70,11 @@ def run_once(duration_s: float, camera: bool, recorder: bool, profile: bool = Fa
             'nodes': [n.get_name() for n in nodes],
             'sim_s': robot.sim_time_s, 'wall_s': round(robot.wall_time_s, 3),
             'real_time_factor': round(robot.sim_time_s / robot.wall_time_s, 2),
+            # CPU seconds of this process (all threads): the ratio on an otherwise idle
+            # machine, less sensitive to other load than the wall-clock ratio.
+            'cpu_s': round(cpu_s, 3),
+            'real_time_factor_per_cpu': round(robot.sim_time_s / cpu_s, 2),
+            'load_average_1min': os.getloadavg()[0],
             'executor': type(executor).__name__,
         }
         lifecycle.drain(executor, context)
@@ -99,8 +111,9 @@ def main() -> int:
         result['process_wall_s'] = round(time.monotonic() - start, 2)
         results.append(result)
         print(f"camera={camera!s:5} recorder={recorder!s:5} {result['sim_s']:.0f} s simulated "
-              f"in {result['wall_s']:.2f} s: {result['real_time_factor']:.1f}x real time",
-              file=sys.stderr)
+              f"in {result['wall_s']:.2f} s: {result['real_time_factor']:.1f}x real time "
+              f"({result['real_time_factor_per_cpu']:.1f}x per CPU second; load "
+              f"{result['load_average_1min']:.1f})", file=sys.stderr)
     print(json.dumps({'benchmark': 'sim_node', 'results': results}, indent=1))
     return 0
 

@@ -50,6 +50,7 @@ from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+from rclpy.task import Future
 from rosgraph_msgs.msg import Clock as ClockMsg
 from sensor_msgs.msg import JointState, PointCloud2
 from std_msgs.msg import Float64, Header
@@ -137,6 +138,7 @@ class RobotSimNode(Node):
         self.tick = 0
         self.started = False
         self.finished = False
+        self.finished_future = Future()  # completes when duration_s has passed
         self.late_inputs = 0
         self._duration_ns = round(float(self.params['duration_s']) * 1e9)
         self._joints = JointQueue(JointSample(0, 0.0, 0.0))
@@ -336,6 +338,7 @@ class RobotSimNode(Node):
         self._publish_volume()
         self._publish_diagnostics(t_ns)
         self.get_logger().info(f'finished after {self.sim_time_s:.2f} s of simulated time')
+        self.finished_future.set_result(self.tick)
 
     # -- outputs --------------------------------------------------------------------------
     @property
@@ -509,7 +512,7 @@ def _multiply(a, b):
 
 def main(args: list[str] | None = None) -> None:
     sys.exit(run_nodes(NODE_NAME, lambda context: [RobotSimNode(context=context)], args,
-                       done=lambda nodes: nodes[0].finished))
+                       done=lambda nodes: nodes[0].finished_future))
 
 
 if __name__ == '__main__':

@@ -103,7 +103,7 @@ def main(args: list[str] | None = None) -> None:
     def finish(nodes: Sequence[Node], completed: bool) -> None:
         print(summary_line(nodes, completed), flush=True)
 
-    sys.exit(run_nodes(PROGRAM, build, args, done=lambda nodes: robot_of(nodes).finished,
+    sys.exit(run_nodes(PROGRAM, build, args, done=lambda nodes: robot_of(nodes).finished_future,
                        finish=finish))
 
 
