@@ -136,7 +136,7 @@ def segment_views(dn: npt.NDArray[np.uint16], flat: npt.NDArray[np.float32],
             raise NoClotInView(f'no clot pixels in view {i}')
     # Work on the box of everything darker than the fluid (clot and robot) in any view,
     # padded so the morphology sees the same neighbourhood as on the whole image.
-    pad = max(cfg.opening_px, cfg.closing_px) // 2 + cfg.robot_margin_px + cfg.rim_px + 1
+    pad = max(cfg.opening_px, cfg.closing_px) // 2 + max(cfg.robot_margin_px, cfg.rim_px) + 1
     box = _bounding_box(dark.any(axis=0), pad)
     assert box is not None
     tau = tau_full[:, box[0], box[1]]

@@ -97,7 +97,7 @@ def test_image_shows_walls_clot_robot_and_gradient():
     row = lambda z: int((view.v_top_m - z) / view.pixel_m)  # noqa: E731
     fluid = side[row(1.2e-3), col(FRONT_M - 1.0e-3)]  # lumen, beside the robot
     assert side[row(0.0), col(FRONT_M + 3e-3)] < 0.5 * fluid  # clot, thickest chord
-    assert side[row(0.0), col(FRONT_M - 1.0e-3)] < 0.05 * fluid  # robot tail
+    assert side[row(0.0), col(FRONT_M - 1.0e-3)] < 0.1 * fluid  # robot tail (blurred, 3.5 px)
     assert side[row(2.2e-3), col(FRONT_M - 1.0e-3)] < 0.9 * fluid  # wall band
     outside = side[1, :]  # back light above the catheter: the gradient along x
     assert outside[-1] / outside[0] == pytest.approx((1 + 0.1) / (1 - 0.1), rel=0.05)

@@ -171,6 +171,6 @@ def test_zero_size_image_is_reported_and_skipped(ros):
         rig.tick()
         executor.spin_once(timeout_sec=0.01)
     assert rig.images == []
-    assert camera.set_parameters([Parameter('width_px', Parameter.Type.INTEGER, 132)])[0] \
+    assert camera.set_parameters([Parameter('width_px', Parameter.Type.INTEGER, 106)])[0] \
         .successful
     assert spin_until(executor, rig, lambda: len(rig.images) >= 2)
