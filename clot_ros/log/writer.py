@@ -60,6 +60,27 @@ def create_log_file(output_dir: str | os.PathLike, frequency_hz: float | None,
     raise FileExistsError(f'no free log file name in {directory}')
 
 
+def rename_log_file(path: str | os.PathLike, frequency_hz: float | None,
+                    when: datetime) -> Path:
+    """Give an open log the name it should have had (never replacing a file); return it.
+
+    ``os.link`` fails if the new name exists, so no other run's log is ever overwritten; an
+    open file descriptor keeps writing to the same file.
+    """
+    path = Path(path)
+    for index in range(10000):
+        new = path.with_name(log_file_name(frequency_hz, when, index))
+        if new == path:
+            return path
+        try:
+            os.link(path, new)
+        except FileExistsError:
+            continue
+        os.unlink(path)
+        return new
+    return path
+
+
 class LogWriter:
     """Write one run log.
 

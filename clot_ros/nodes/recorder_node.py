@@ -25,12 +25,14 @@ callback drains its subscription's queue, so a rig bursting in the same executor
 nothing.
 
 The file is opened once the magnet driver's ``frequency_hz`` is known (its name shows it), at
-the latest after ~0.5 s of simulated or 2 s of wall time; messages until then are held in
-memory. Parameters of every node are collected from their parameter services and from
-``/parameter_events`` and written as a ``parameters`` MCAP metadata record whenever they change.
+the latest after ~0.5 s of simulated or 2 s of wall time (messages until then are held in
+memory); a log opened before the frequency was known is renamed when it comes in. Parameters
+of every node are collected from their parameter services and from ``/parameter_events`` and
+written as a ``parameters`` MCAP metadata record whenever they change.
 """
 
 import bisect
+from datetime import datetime, timezone
 import struct
 import sys
 import time
@@ -57,7 +59,13 @@ from rclpy.qos import (
 )
 
 from clot_ros.log import msgdefs
-from clot_ros.log.writer import LogWriter, create_log_file, info_record, write_parameters
+from clot_ros.log.writer import (
+    LogWriter,
+    create_log_file,
+    info_record,
+    rename_log_file,
+    write_parameters,
+)
 from clot_ros.qos import DIAGNOSTICS_QOS
 from clot_ros.topics import CLOCK, DIAGNOSTICS, RIG_TOPIC_TYPES
 
@@ -134,6 +142,8 @@ class RecorderNode(Node):
         self._first_wall: float | None = None
         self._last_open_check = 0.0
         self._ticks = 0
+        self._started_at = datetime.now(timezone.utc)
+        self._named_frequency: float | None = None
         self.diagnostics_published = 0
         self._events_sub = None
         self._closed = False
@@ -358,7 +368,8 @@ class RecorderNode(Node):
     def _open(self) -> None:
         if self._writer is not None or self._closed:
             return
-        path, stream = create_log_file(self.output_dir, self._frequency_hz())
+        self._named_frequency = self._frequency_hz()
+        path, stream = create_log_file(self.output_dir, self._named_frequency, self._started_at)
         self._writer = LogWriter(stream, flush_interval_ns=self._flush_ns,
                                  compression=self.compression)
         self.log_path = str(path)
@@ -386,8 +397,9 @@ class RecorderNode(Node):
             if self._writer is not None:
                 write_parameters(self._writer, self._params)
                 self._writer.close()
-                self.get_logger().info(
-                    f'closed {self.log_path}: {self._writer.message_count} messages')
+                if self.context.ok():  # after a signal, rosout is gone
+                    self.get_logger().info(
+                        f'closed {self.log_path}: {self._writer.message_count} messages')
         finally:
             self._closed = True
 
@@ -464,7 +476,7 @@ class RecorderNode(Node):
 
     # -- housekeeping (steady clock) -------------------------------------------------------
     def _housekeeping(self) -> None:
-        if self._closed:
+        if self._closed or not self.context.ok():
             return
         now = time.monotonic()
         self._ticks += 1
@@ -478,6 +490,13 @@ class RecorderNode(Node):
                 or now - (self._first_wall or now) >= OPEN_AFTER_WALL_S):
             self._open()
         writer = self._writer
+        if writer is not None and self._named_frequency is None \
+                and self._frequency_hz() is not None:
+            # Opened before the driver's parameters came in (another process): fix the name.
+            self._named_frequency = self._frequency_hz()
+            self.log_path = str(rename_log_file(self.log_path, self._named_frequency,
+                                                self._started_at))
+            self.get_logger().info(f'renamed the log to {self.log_path}')
         if writer is not None:
             if self._params_dirty:
                 write_parameters(writer, self._params)
@@ -536,9 +555,11 @@ def main(args=None) -> int:
         rclpy.spin(node)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
-    except (OSError, ValueError) as exc:
-        print(f'recorder: error: {exc}', file=sys.stderr)
-        code = 1
+    except Exception as exc:  # noqa: BLE001 - one line, never a traceback
+        if node is None or node.context.ok():
+            print(f'recorder: error: {type(exc).__name__}: {exc}', file=sys.stderr)
+            code = 1
+        # else: SIGINT/SIGTERM shut the context down in the middle of a callback
     finally:
         if node is not None:
             node.close()

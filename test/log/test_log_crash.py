@@ -75,7 +75,10 @@ def test_recorder_executable_finalises_on_signal(tmp_path, sig):
          '-p', f'output_dir:={out}'], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
         text=True, env=env())
     try:
-        path = wait_for(lambda: next(iter(out.glob('*.mcap')), None), 30.0, 'the log file')
+        # the name shows the driver's frequency once its parameters came in (the recorder
+        # renames a log it had to open before that)
+        path = wait_for(lambda: next(iter(out.glob('*_35.0Hz.mcap')), None), 30.0,
+                        'the log file')
         wait_for(lambda: path.stat().st_size > 20000, 30.0, 'recorded data')
         recorder.send_signal(sig)
         _, stderr = recorder.communicate(timeout=30)
@@ -86,8 +89,10 @@ def test_recorder_executable_finalises_on_signal(tmp_path, sig):
                 proc.wait(timeout=10)
     assert recorder.returncode == 0, stderr
     assert 'Traceback' not in stderr
-    assert path.name.endswith('_35.0Hz.mcap')
+    assert f'recorder: log {path}' in stderr
+    assert [p.name for p in out.iterdir()] == [path.name]
     with open(path, 'rb') as f:
         stats = make_reader(f).get_summary().statistics  # summary and index are there
     assert stats.message_count > 0
-    assert LogReader(path).scan()['complete'] is True
+    log = LogReader(path)
+    assert log.scan()['complete'] is True, (log.problems, stderr)
