@@ -131,6 +131,11 @@ class RobotSimNode(Node):
             config = load_rig_config(str(self.params['rig_config']) or None)
             self.sim = RigSimulation(config, seed=int(self.params['seed']),
                                      magnet_distance_m=float(self.params['magnet_distance_m']))
+            # Warm up on a scratch copy: the first advance loads (or, after a change of the
+            # kernels, compiles) numba code, which must not stall the running clock.
+            RigSimulation(config, seed=int(self.params['seed']),
+                          magnet_distance_m=float(self.params['magnet_distance_m'])).advance(
+                TICK_PERIOD_S, RigInputs(0.0, 2.0 * math.pi * 35.0, 0.0, 10.0, 1.0))
         except (ConfigError, ValueError) as exc:
             raise StartupError(f'rig configuration: {exc}') from exc
         self.state: RigState = self.sim.state

@@ -24,7 +24,7 @@ def test_sim_node_exits_zero_after_duration_with_one_summary_line(tmp_path):
     procs.require_built_package()
     result = procs.run(_sim_node('frequency_hz:=35.0', 'duration_s:=2.0',
                                  'real_time_factor:=0.0', f'output_dir:={tmp_path}'),
-                       DOMAIN, timeout_s=120.0)
+                       DOMAIN, timeout_s=300.0)
     assert result.returncode == 0, result.stderr[-3000:]
     assert 'Traceback' not in result.stderr
     lines = [line for line in result.stdout.splitlines() if line.startswith('sim_node:')]
@@ -49,7 +49,7 @@ def test_sim_node_signal_exits_zero_without_traceback(tmp_path, signum):
             _sim_node('real_time_factor:=1.0', f'output_dir:={tmp_path}'),
             env=procs.env(DOMAIN), stdout=stdout, stderr=stderr)
         try:
-            assert procs.wait_for_text(err, '[robot_sim]: running', 90.0, proc), (
+            assert procs.wait_for_text(err, '[robot_sim]: running', 240.0, proc), (
                 err.read_text()[-3000:])
             proc.send_signal(signum)
             code = proc.wait(timeout=30.0)
@@ -68,7 +68,7 @@ def test_sim_node_signal_exits_zero_without_traceback(tmp_path, signum):
 def test_sim_node_bad_parameter_is_one_line_error():
     procs.require_built_package()
     result = procs.run(_sim_node('frequency_hz:=500.0', 'duration_s:=1.0'), DOMAIN,
-                       timeout_s=120.0)
+                       timeout_s=300.0)
     assert result.returncode == 2
     assert 'Traceback' not in result.stderr
     errors = [line for line in result.stderr.splitlines() if 'error' in line]
