@@ -186,8 +186,9 @@ class ReplayNode(Node):
             if not self._stop.is_set():
                 self.get_logger().info(f'replay finished: {self.published} messages')
         except Exception as exc:  # noqa: BLE001 - reported as one line, never a traceback
-            self.error = f'{type(exc).__name__}: {exc}'
-            self.get_logger().error(f'replay stopped: {self.error}')
+            if self.context.ok():  # else: Ctrl-C / SIGTERM shut the context down meanwhile
+                self.error = f'{type(exc).__name__}: {exc}'
+                self.get_logger().error(f'replay stopped: {self.error}')
         finally:
             self.done.set()
 
@@ -240,13 +241,17 @@ def main(args=None) -> int:
         executor.add_node(node)
         while rclpy.ok() and not node.done.is_set():
             executor.spin_once(timeout_sec=0.1)
-        if node.error:
+        if node.error and rclpy.ok():
             code = 1
     except ReplayError as exc:
         print(f'replay: error: {exc}', file=sys.stderr)
         code = 2
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
+    except Exception as exc:  # noqa: BLE001 - one line, never a traceback
+        if rclpy.ok():
+            print(f'replay: error: {type(exc).__name__}: {exc}', file=sys.stderr)
+            code = 1
     finally:
         if node is not None:
             node.destroy_node()
