@@ -105,6 +105,25 @@ def test_subset_offset_and_fast_replay(original, tmp_path):
     assert set(got) == {'/camera/image_raw', '/clock', '/diagnostics'}
 
 
+def test_loop_starts_over(original):
+    context = make_context(DOMAIN_ID)
+    executor = SingleThreadedExecutor(context=context)
+    try:
+        replay = ReplayNode(context=context, parameter_overrides=[
+            Parameter('path', value=str(original)), Parameter('rate', value=0.0),
+            Parameter('loop', value=True), Parameter('delay_s', value=0.0),
+            Parameter('topics', value=['/camera/camera_info', '/camera/image_raw'])])
+        executor.add_node(replay)
+        assert spin_until(executor, lambda: replay.loops >= 3, 30.0)
+        assert not replay.done.is_set()
+        replay.destroy_node()  # stops the player thread
+        assert replay.done.is_set()
+        assert replay.published >= 3 * 101
+    finally:
+        executor.shutdown()
+        rclpy.try_shutdown(context=context)
+
+
 def run_replay(path, *extra):
     env = dict(os.environ, ROS_DOMAIN_ID=str(DOMAIN_ID), ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST',
                PYTHONPATH=str(ROOT) + os.pathsep + os.environ.get('PYTHONPATH', ''))

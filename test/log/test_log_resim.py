@@ -79,8 +79,32 @@ def outputs(path):
     return out
 
 
-def test_replaying_the_inputs_reproduces_the_outputs(tmp_path):
-    first = original_run(tmp_path / 'original')
+@pytest.fixture(scope='module')
+def original(tmp_path_factory):
+    return original_run(tmp_path_factory.mktemp('original'))
+
+
+def stamps(path, topic):
+    return [msg.log_time_ns for msg in LogReader(path).messages(topics={topic})]
+
+
+def test_the_whole_rig_at_full_speed_loses_nothing(original):
+    # sim_node's nodes, real_time_factor 0, camera included: every tick and frame is there
+    assert LogReader(original).scan()['complete']
+    tick = 20_000_000  # robot_sim's 50 Hz tick
+    clock = stamps(original, '/clock')
+    assert clock == [k * tick for k in range(len(clock))] and clock[-1] == 2_000_000_000
+    for topic in ('/robot/pose', '/robot/twist', '/robot/contact_wrench'):
+        assert stamps(original, topic) == clock, topic
+    joints = stamps(original, '/magnets/joint_states')
+    assert joints == clock[1:]  # the driver's timer first fires at the first tick
+    frames = stamps(original, '/camera/image_raw')
+    period = frames[1] - frames[0]
+    assert len(frames) >= 10 and all(b - a == period for a, b in zip(frames, frames[1:]))
+
+
+def test_replaying_the_inputs_reproduces_the_outputs(original, tmp_path):
+    first = original
     again = resimulation(first, tmp_path / 'resim')
     original, reproduced = outputs(first), outputs(again)
     assert original['/clot/volume_mm3'], 'the original run has no outputs'
