@@ -67,17 +67,19 @@ class CameraConfig:
     # Sensor pixel pitch: 5.5 µm, the KAI-01050-class CCD of the paper's Basler aviator
     # avA1000-120k series (datasheet value, not re-measured here).
     pixel_pitch_m: float = 5.5e-6
-    # A 12 mm C-mount lens at 218 mm working distance: object pixel = pitch · D / f ≈ 100 µm,
-    # so the 4 mm lumen spans 40 rows and the 346 µm tail 3.5 px. The catheter's depth (4 mm)
-    # is small next to D, so the projection is orthographic with the scale at the axis; the
-    # perspective scale change across the lumen is only ±R/D = ±0.9 % and symmetric.
+    # A 12 mm C-mount lens at 175 mm working distance: object pixel = pitch · D / f ≈ 80 µm,
+    # so the 4 mm lumen spans 50 rows and the 346 µm tail 4.3 px (at 100 µm the blurred
+    # tail's core is too faint to tell from a thick clot chord reliably). The catheter's
+    # depth (4 mm) is small next to D, so the projection is orthographic with the scale at
+    # the axis; the perspective scale change across the lumen is only ±R/D = ±1.1 % and
+    # symmetric.
     focal_length_m: float = 0.012
-    working_distance_m: float = 0.218
-    # Region of interest (AOI) read out of the sensor, pixels. 106 × 58 px cover 10.6 mm of
+    working_distance_m: float = 0.175
+    # Region of interest (AOI) read out of the sensor, pixels. 132 × 72 px cover 10.6 mm of
     # catheter (the clot plus 2.6 mm in front of it, where the robot works) by 5.8 mm (the
     # 5 mm catheter plus margin); sized for the per-frame budget (README).
-    width_px: int = 106
-    height_px: int = 58
+    width_px: int = 132
+    height_px: int = 72
     # The ROI is placed on the first clot seen: its rear face this far from the right edge.
     rear_margin_m: float = 0.5e-3
     # Optical blur: Gaussian PSF, σ in pixels (a slightly defocused f/8 lens; the catheter
@@ -118,7 +120,7 @@ class CameraConfig:
     # The robot (NdFeB head, aluminium tail) is opaque.
     robot_transmittance: float = 0.0
     # Ray samples across the lumen when projecting the polar clot grid (1 per pixel).
-    ray_samples: int = 40
+    ray_samples: int = 50
     robot: RobotGeometry = field(default_factory=RobotGeometry)
     seed: int = 0
 
@@ -150,8 +152,8 @@ class EstimatorConfig:
     """Segmentation, calibration and removal-rate estimation."""
 
     # A pixel transmitting less than e^(−2.5) = 8 % of the flat field is the (opaque) robot:
-    # the thickest clot chord transmits ≥ 30 %, and the blurred core of a 346 µm tail imaged
-    # on ≥ 3.5 px transmits ≤ 6 %.
+    # the thickest clot chord transmits ≥ 30 %, and the blurred core of the 346 µm tail
+    # imaged on 4.3 px transmits ≤ 2 %.
     robot_optical_depth: float = 2.5
     # Hysteresis: pixels connected to a robot core and above e^(−1.8) = 17 % transmission are
     # robot too (a blurred 4-px tail's core can miss the high threshold). Must stay above the

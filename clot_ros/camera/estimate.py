@@ -7,7 +7,8 @@ Per view (:func:`segment_view`):
    pixels ``τ > robot_optical_depth_low``, then by ``robot_margin_px`` over its blurred edge.
 3. Clot candidates: ``τ > clot_optical_depth`` outside the robot; a binary opening (noise
    specks, thin bridges), optionally a binary closing (pinholes), then the largest
-   connected component.
+   connected component, connectivity taken through the robot (a robot lying across the
+   clot in the image cuts it into parts that are one clot).
 4. Where the robot hides the clot, τ is filled from the nearest visible pixel (Euclidean
    distance transform) when that pixel is clot, else left empty (the robot is in fluid).
 5. The clot's optical-depth integral over the mask grown by ``rim_px``: ``Σ τ``. By
@@ -165,7 +166,10 @@ def segment_views(dn: npt.NDArray[np.uint16], flat: npt.NDArray[np.float32],
         size = (1, cfg.closing_px, cfg.closing_px)
         kept = ndimage.minimum_filter(ndimage.maximum_filter(kept, size=size), size=size)
         kept &= ~robot
-    labels, n_labels = ndimage.label(kept, structure=_IN_VIEW)
+    # Components of clot and robot together: a robot lying across the clot in the image cuts
+    # it in parts that are still one clot; fragments away from both stay apart.
+    labels, n_labels = ndimage.label(kept | robot, structure=_IN_VIEW)
+    labels[~kept] = 0
     out = []
     for i in range(n_views):
         sizes = np.bincount(labels[i].ravel(), minlength=n_labels + 1)

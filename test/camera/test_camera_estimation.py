@@ -97,7 +97,7 @@ def test_image_shows_walls_clot_robot_and_gradient():
     row = lambda z: int((view.v_top_m - z) / view.pixel_m)  # noqa: E731
     fluid = side[row(1.2e-3), col(FRONT_M - 1.0e-3)]  # lumen, beside the robot
     assert side[row(0.0), col(FRONT_M + 3e-3)] < 0.5 * fluid  # clot, thickest chord
-    assert side[row(0.0), col(FRONT_M - 1.0e-3)] < 0.1 * fluid  # robot tail (blurred, 3.5 px)
+    assert side[row(0.0), col(FRONT_M - 1.0e-3)] < 0.05 * fluid  # robot tail (blurred)
     assert side[row(2.2e-3), col(FRONT_M - 1.0e-3)] < 0.9 * fluid  # wall band
     outside = side[1, :]  # back light above the catheter: the gradient along x
     assert outside[-1] / outside[0] == pytest.approx((1 + 0.1) / (1 - 0.1), rel=0.05)
@@ -207,3 +207,17 @@ def test_rubbing_run_rate_within_ten_percent():
         assert result.skipped in (None, 'calibrating')
     assert truth[-1] == pytest.approx(truth[0] + scenario.rate_mm3_per_min * 10.0, rel=1e-6)
     assert rates[-1] == pytest.approx(scenario.rate_mm3_per_min, rel=0.10)
+
+
+def test_robot_in_the_fluid_is_not_clot():
+    renderer, estimator = calibrated(cfg=CameraConfig(noise_scale=0.0))
+    clear = estimator.volume_mm3(estimator.measure(renderer.render(INTACT, None)))
+    # Head out of the ROI, only the thin tail in view, 0.5 mm short of the clot face.
+    pose = RobotPose(np.array([FRONT_M - 0.5e-3 - RobotGeometry().tip_offset_m, 0.4e-3, 0.0]),
+                     np.array([1.0, 0.0, 0.0]))
+    with_robot = estimator.volume_mm3(estimator.measure(renderer.render(INTACT, pose)))
+    assert with_robot == pytest.approx(clear, rel=0.003)
+    gone = ClotShape(INTACT.ring_edges_m, np.full_like(INTACT.x_front_m, INTACT.x_back_m),
+                     INTACT.x_back_m)
+    with pytest.raises(NoClotInView):
+        estimator.measure(renderer.render(gone, pose))

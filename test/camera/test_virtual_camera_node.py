@@ -10,6 +10,7 @@ import time
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from geometry_msgs.msg import PoseStamped
+import numpy as np
 import pytest
 import rclpy
 from rclpy.context import Context
@@ -171,6 +172,23 @@ def test_zero_size_image_is_reported_and_skipped(ros):
         rig.tick()
         executor.spin_once(timeout_sec=0.01)
     assert rig.images == []
-    assert camera.set_parameters([Parameter('width_px', Parameter.Type.INTEGER, 106)])[0] \
+    assert camera.set_parameters([Parameter('width_px', Parameter.Type.INTEGER, 132)])[0] \
         .successful
     assert spin_until(executor, rig, lambda: len(rig.images) >= 2)
+
+
+def test_no_clot_in_view_is_reported_and_skipped(ros):
+    executor, camera, rig = ros
+    gone = ClotShape(SHAPE.ring_edges_m, np.full_like(SHAPE.x_front_m, SHAPE.x_back_m),
+                     SHAPE.x_back_m)
+    rig.diagnostics.clear()
+    rig.shape_pub.publish(to_point_cloud(gone, Header(frame_id='catheter')))
+    assert spin_until(executor, rig, lambda: any(
+        'no clot in view' in s.message for s in rig.diagnostics))
+    rig.volumes.clear()
+    for _ in range(10):
+        rig.tick()
+        executor.spin_once(timeout_sec=0.01)
+    assert rig.volumes == []
+    rig.shape_pub.publish(to_point_cloud(SHAPE, Header(frame_id='catheter')))
+    assert spin_until(executor, rig, lambda: len(rig.volumes) >= 2)
