@@ -236,7 +236,10 @@ class RobotSimNode(Node):
                                            clock=self._steady)
             self._kick_active = True
             self._window = (time.monotonic(), self.tick)
-            self._rearm()
+            if self.started and not self.finished:
+                self._rearm()
+            else:
+                self._set_kick(False)
         self.get_logger().info(', '.join(f'{n} = {self.params[n]}' for n in sorted(names)))
 
     # -- inputs ---------------------------------------------------------------------------
