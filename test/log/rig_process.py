@@ -21,7 +21,8 @@ with warnings.catch_warnings():
 
 from fake_rig import DT_NS, FakeRig, make_context  # noqa: E402
 import rclpy  # noqa: E402
-from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor  # noqa: E402
+from rclpy.executors import ExternalShutdownException  # noqa: E402
+from rclpy.experimental import EventsExecutor  # noqa: E402
 from rclpy.parameter import Parameter  # noqa: E402
 
 from clot_ros.nodes.recorder_node import RecorderNode  # noqa: E402
@@ -35,7 +36,7 @@ def main() -> int:
     parser.add_argument('--no-recorder', action='store_true')
     args = parser.parse_args()
     context = make_context(args.domain_id)
-    executor = SingleThreadedExecutor(context=context)
+    executor = EventsExecutor(context=context)  # sim_node's executor
     recorder = None
     if not args.no_recorder:
         recorder = RecorderNode(context=context, parameter_overrides=[
@@ -59,7 +60,8 @@ def main() -> int:
 
     rig.sim.create_timer(0.01 if args.no_recorder else 0.001, tick)
     try:
-        executor.spin()
+        while context.ok():
+            executor.spin_once(timeout_sec=0.1)
     except (KeyboardInterrupt, ExternalShutdownException):
         pass
     finally:
