@@ -154,7 +154,12 @@ def run(args) -> int:
     t_f, freq = _series(summary, TOPICS['frequency'])
     fig, (ax1, ax2) = plt.subplots(2, 1, figsize=(7, 5.5), sharex=True, constrained_layout=True)
     if speed.size:
-        ax1.plot(t_s, speed, color='C2', lw=1, label='robot speed |v|')
+        ax1.plot(t_s, speed, color='C2', lw=0.5, alpha=0.5, label='robot speed |v| (samples)')
+        if speed.size > 2 and np.ptp(t_s) > 2.0:
+            # the head wobbles at the magnet frequency: a 1 s moving average shows the advance
+            n = max(1, int(round(1.0 / float(np.median(np.diff(t_s))))))
+            avg = np.convolve(speed, np.ones(n) / n, mode='valid')
+            ax1.plot(t_s[n - 1:], avg, color='k', lw=1.2, label='1 s moving average')
         ax1.legend(loc='best', fontsize=8)
     else:
         _no_data(ax1, TOPICS['twist'])
