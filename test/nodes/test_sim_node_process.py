@@ -75,3 +75,34 @@ def test_sim_node_bad_parameter_is_one_line_error():
     assert errors == [
         'sim_node: error: magnet_driver: invalid parameter: frequency_hz = 500.0 is out of '
         'range [-100, 100]']
+
+
+def test_robot_sim_alone_exits_zero_after_duration():
+    procs.require_built_package()
+    result = procs.run(procs.ros2() + ['run', 'clot_ros', 'robot_sim', '--ros-args', '-p',
+                                       'duration_s:=0.5', '-p', 'real_time_factor:=0.0'],
+                       DOMAIN, timeout_s=300.0)
+    assert result.returncode == 0, result.stderr[-3000:]
+    assert 'finished after 0.50 s of simulated time' in result.stderr
+
+
+def test_magnet_driver_alone_stops_on_sigint(tmp_path):
+    procs.require_built_package()
+    err = tmp_path / 'stderr.txt'
+    with open(err, 'w') as stderr:
+        proc = subprocess.Popen(procs.ros2() + ['run', 'clot_ros', 'magnet_driver'],
+                                env=procs.env(DOMAIN), stdout=subprocess.DEVNULL,
+                                stderr=stderr)
+        try:
+            # Up when its parameter services answer (the stand-in ros2 polls for the node).
+            got = procs.run(procs.ros2() + ['param', 'get', '/magnet_driver', 'frequency_hz',
+                                            '--timeout', '120'], DOMAIN, timeout_s=180.0)
+            assert got.stdout == 'Double value is: 35.0\n', got.stderr
+            proc.send_signal(signal.SIGINT)
+            code = proc.wait(timeout=30.0)
+        finally:
+            if proc.poll() is None:
+                proc.kill()
+                proc.wait()
+    assert code == 0
+    assert 'Traceback' not in err.read_text()
