@@ -19,7 +19,7 @@ import os
 import sys
 import time
 
-DEFAULT_SPIN_TIME_S = 5.0
+DEFAULT_SPIN_TIME_S = 10.0
 DEFAULT_TRUNCATE_LENGTH = 128
 POLL_S = 0.05
 # The graph is taken as complete when it has not changed for this long (topic list).
