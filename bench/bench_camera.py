@@ -87,6 +87,7 @@ def rubbing(frames, camera: VirtualCamera) -> dict:
 
 def node_cost(n_frames: int) -> dict:
     """Wall time per frame of VirtualCameraNode driven by /clock as fast as possible."""
+    from geometry_msgs.msg import PoseStamped
     import rclpy
     from rclpy.context import Context
     from rclpy.executors import SingleThreadedExecutor
@@ -108,6 +109,11 @@ def node_cost(n_frames: int) -> dict:
         shape = ClotShape.cylinder(0.002, 0.006, 0.0075, 12, 24)
         shape_pub = rig.create_publisher(type(to_point_cloud(shape, Header())),
                                          topics.CLOT_SHAPE, qos.LATCHED_QOS)
+        pose_pub = rig.create_publisher(PoseStamped, topics.ROBOT_POSE, qos.STATE_QOS)
+        pose = PoseStamped()
+        pose.header.frame_id = 'catheter'
+        pose.pose.position.x = 0.006 - 3.4e-3  # tail tip 0.1 mm short of the clot face
+        pose.pose.orientation.w = 1.0
         executor.add_node(camera)
         executor.add_node(rig)
         shape_pub.publish(to_point_cloud(shape, Header(frame_id='catheter')))
@@ -122,14 +128,15 @@ def node_cost(n_frames: int) -> dict:
                 msg = Clock()
                 msg.clock.sec, msg.clock.nanosec = divmod(sim_ns, 1_000_000_000)
                 clock.publish(msg)
+                pose_pub.publish(pose)
                 for _ in range(4):
                     executor.spin_once(timeout_sec=0.0)
 
         advance(30)  # flat field, calibration, caches
-        camera._cost_s, start_frames = 0.0, camera._frames
+        camera._cost_s, camera._frames = 0.0, 1  # restart the node's own frame-cost mean
         advance(n_frames)
-        frames = camera._frames - start_frames
-        cost_ms = 1e3 * camera._cost_s / frames
+        frames = camera._frames - 1
+        cost_ms = camera.mean_frame_cost_ms
         executor.shutdown()
         camera.destroy_node()
         rig.destroy_node()

@@ -181,10 +181,12 @@ class EstimatorConfig:
     # Frames averaged into the flat field (back light + walls, no clot) at start-up.
     flat_field_frames: int = 16
     # Removal rate: robust (Theil–Sen) slope over a sliding window of simulated time. The
-    # paper fits whole 40-minute trials; 5 minutes at 10 frames/s puts the slope's
-    # statistical error near 1 % of the 35 Hz rate at the default noise (bench_camera.py)
-    # while still following a change of frequency within minutes.
-    rate_window_s: float = 300.0
+    # paper reports whole-trial slopes (40 min); 10 minutes keep the statistical error well
+    # under 1 % of the 35 Hz rate at the default noise and average out the slow drift of the
+    # robot's occlusion as it bores into the clot (bench_camera.py: on the rig physics a
+    # 300-s window at the end of a 10-min run was 18 % off, the 600-s one 0.1 %). Shorter
+    # windows follow a change of frequency faster.
+    rate_window_s: float = 600.0
     # Publish a rate only when the window holds this many volume samples ...
     rate_min_samples: int = 50
     # ... spanning at least this fraction of the window.
