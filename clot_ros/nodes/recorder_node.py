@@ -33,6 +33,7 @@ written as a ``parameters`` MCAP metadata record whenever they change.
 
 import bisect
 from datetime import datetime, timezone
+import os
 import struct
 import sys
 import time
@@ -135,6 +136,13 @@ class RecorderNode(Node):
             raise ValueError(f"compression must be 'none', 'zstd' or 'lz4', "
                              f'got {self.compression!r}')
         self._flush_ns = int(flush_s * 1e9)
+        # Fail at start-up, not at the first message, if the logs cannot be written.
+        try:
+            os.makedirs(self.output_dir, exist_ok=True)
+        except OSError as exc:
+            raise ValueError(f'output_dir {self.output_dir!r}: {exc.strerror}') from None
+        if not os.access(self.output_dir, os.W_OK | os.X_OK):
+            raise ValueError(f'output_dir {self.output_dir!r} is not writable')
 
         self.log_path: str | None = None
         self._writer: LogWriter | None = None

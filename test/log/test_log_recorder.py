@@ -2,14 +2,17 @@
 
 from pathlib import Path
 
-from fake_rig import DT_NS, IMAGE_EVERY, STREAMS, record_rig
+from fake_rig import DT_NS, IMAGE_EVERY, STREAMS, make_context, record_rig
 from mcap.reader import make_reader
 from mcap_ros2.decoder import DecoderFactory
 import pytest
+import rclpy
+from rclpy.parameter import Parameter
 from rosbags.highlevel import AnyReader
 
 from clot_ros.log import msgdefs, qos_yaml
 from clot_ros.log.reader import LogReader
+from clot_ros.nodes.recorder_node import RecorderNode
 
 pytestmark = pytest.mark.ros
 DOMAIN_ID = 41
@@ -120,3 +123,15 @@ def test_nothing_dropped_under_the_single_threaded_executor(tmp_path):
         {t: n for t, n in expected.items() if t != '/diagnostics'}
     poses = list(LogReader(path).messages(topics={'/robot/pose'}))
     assert [m.log_time_ns for m in poses] == [k * DT_NS for k in range(2000)]
+
+
+def test_an_unwritable_output_dir_fails_at_start(tmp_path):
+    blocker = tmp_path / 'a_file'
+    blocker.write_text('')
+    context = make_context(DOMAIN_ID)
+    try:
+        with pytest.raises(ValueError, match='output_dir'):
+            RecorderNode(context=context, parameter_overrides=[
+                Parameter('output_dir', value=str(blocker / 'runs'))])
+    finally:
+        rclpy.try_shutdown(context=context)
