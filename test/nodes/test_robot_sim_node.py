@@ -6,13 +6,16 @@ into a fresh robot_sim by a replayer that follows its /clock, give the same outp
 
 from diagnostic_msgs.msg import DiagnosticArray
 from geometry_msgs.msg import PoseStamped
+import pytest
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rosgraph_msgs.msg import Clock
-from sensor_msgs.msg import JointState
+from sensor_msgs.msg import JointState, PointCloud2
 from std_msgs.msg import Float64
+from visualization_msgs.msg import MarkerArray
 
 from clot_ros import qos, topics
+from clot_ros.clot_shape_msg import from_point_cloud
 from clot_ros.nodes.magnet_driver_node import MagnetDriverNode
 from clot_ros.nodes.robot_sim_node import RobotSimNode
 from clot_ros.nodes.syringe_pump_node import SyringePumpNode
@@ -137,3 +140,13 @@ def test_robot_sim_alone_runs_without_inputs_and_paces_wall_clock(rig_factory):
     assert robot.wall_time_s >= 0.15
     assert robot.late_inputs == 0
     assert rig.spin_until(lambda: tap.poses and tap.poses[-1][0] == 400_000_000, 5.0)
+    # Latched scene: a subscriber that joins after the end still gets shape and markers.
+    late = rig.add(Node('test_late_joiner', context=rig.context))
+    shapes, markers = [], []
+    late.create_subscription(PointCloud2, topics.CLOT_SHAPE, shapes.append, qos.LATCHED_QOS)
+    late.create_subscription(MarkerArray, topics.RIG_MARKERS, markers.append, qos.LATCHED_QOS)
+    assert rig.spin_until(lambda: shapes and markers, 10.0)
+    assert from_point_cloud(shapes[-1]).volume_mm3() == pytest.approx(
+        robot.state.clot_volume_mm3, rel=1e-5)
+    assert [m.ns for m in markers[-1].markers] == ['catheter', 'clot', 'robot', 'field']
+    assert all(m.header.frame_id == 'catheter' for m in markers[-1].markers)
