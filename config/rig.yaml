@@ -50,14 +50,14 @@ wall_contact:                     # eqs. 9-10 penalty
 
 clot:
   length_m: 7.5e-3                # paper III
-  front_x_m: 0.0267596  # clot front position along x (calibrated placement)
+  front_x_m: 0.0294677  # clot front position along x (calibrated placement)
   tensile_strength_pa: 1.0e3      # paper III (tau in eqs. 11, 12, 14)
-  contact_stiffness_n_per_m: 537.881  # k_bc of eqs. 13, 16 (calibrated)
-  damping_chi0: -38.5118  # chi = chi0 + exp(chi1 |Omega_x|) (calibrated)
-  damping_chi1_s: 0.0178289  # (calibrated)
+  contact_stiffness_n_per_m: 1981.56  # k_bc of eqs. 13, 16 (calibrated)
+  damping_chi0: -76.1996  # chi = chi0 + exp(chi1 |Omega_x|) (calibrated)
+  damping_chi1_s: 0.021033  # (calibrated)
   removal_sigma: 0.5              # psi of eq. 18, assumption
   removal_eta: 0.0                # psi centre: channel centre (paper)
-  removal_kappa: 665.847  # psi weight (calibrated)
+  removal_kappa: 750.071  # psi weight (calibrated)
   quadrant_weights: [1.0, 1.0, 1.0, 1.0]  # kappa per quadrant of the tip's position
   n_rings: 12                     # clot front grid (area-uniform rings)
   n_sectors: 24                   # multiple of 4 (quadrants)

@@ -19,7 +19,9 @@ step (paper eqs. 3-18, docs/model.md):
 Time integration: Heun's method (explicit trapezoidal rule, 2nd order) for the position and
 the quaternion (exponential map with the averaged lab angular velocity, renormalised). Its
 stability interval on the real axis equals forward Euler's, its error is second order; the
-fixed step is ``min(1 / (|f| steps_per_revolution), max_time_step_s)``.
+stiff contact terms are linearly implicit (dampers and ``k dt`` of each penalty spring enter
+K), so they cannot destabilise it. The fixed step is
+``min(1 / (|f| steps_per_revolution), max_time_step_s)``.
 """
 
 import math

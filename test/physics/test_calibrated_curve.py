@@ -8,36 +8,36 @@ must come with a new calibration (``clot-ros calibrate``).
 import numpy as np
 import pytest
 
-from clot_ros.physics import experiments
+from clot_ros.physics import calibration, experiments
 
 PAPER = {30.0: -0.230, 35.0: -0.834, 40.0: -0.315}
 
 
 @pytest.fixture(scope='module')
-def nominal_curve(config):
+def trial_mean_curve(config):
+    """Mean over the validation trials (the quantity calibrated and validated)."""
     frequencies = [20.0, 25.0, 30.0, 33.0, 35.0, 37.0, 40.0, 45.0, 50.0]
-    rates = experiments.nominal_removal_rates(config, frequencies,
-                                              config.calibration.duration_s,
-                                              config.validation.flow_rate_ml_per_h)
+    rates = calibration.model_rates(config, frequencies, config.calibration.duration_s,
+                                    config.validation.trials)
     return dict(zip(frequencies, rates))
 
 
-def test_removal_at_30_35_40_hz_matches_the_paper(config, nominal_curve):
+def test_removal_at_30_35_40_hz_matches_the_paper(config, trial_mean_curve):
     tolerance = config.validation.removal_tolerance_mm3_per_min
     for frequency, paper in PAPER.items():
-        assert nominal_curve[frequency] == pytest.approx(paper, abs=tolerance)
+        assert trial_mean_curve[frequency] == pytest.approx(paper, abs=tolerance)
 
 
-def test_removal_peaks_near_35_hz_and_vanishes_outside_20_to_45_hz(config, nominal_curve):
-    peak = min(nominal_curve, key=nominal_curve.get)
+def test_removal_peaks_near_35_hz_and_vanishes_outside_20_to_45_hz(config, trial_mean_curve):
+    peak = min(trial_mean_curve, key=trial_mean_curve.get)
     assert abs(peak - 35.0) <= 2.0
     negligible = config.validation.negligible_removal_mm3_per_min
     for frequency in (20.0, 25.0, 50.0):
-        assert abs(nominal_curve[frequency]) <= negligible
+        assert abs(trial_mean_curve[frequency]) <= negligible
     # at 45 Hz the paper finds rubbing not significantly different from lysis (Section III):
     # the calibrated model stays well below the lysis rate there
-    assert abs(nominal_curve[45.0]) < 0.5 * abs(config.lysis.reference_rate_mm3_per_min)
-    assert np.all(np.array(list(nominal_curve.values())) <= 0.0)
+    assert abs(trial_mean_curve[45.0]) < 0.5 * abs(config.lysis.reference_rate_mm3_per_min)
+    assert np.all(np.array(list(trial_mean_curve.values())) <= 0.0)
 
 
 def test_step_out_is_the_measured_67_3_hz(config):
