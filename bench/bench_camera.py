@@ -133,10 +133,10 @@ def node_cost(n_frames: int) -> dict:
                     executor.spin_once(timeout_sec=0.0)
 
         advance(30)  # flat field, calibration, caches
-        camera._cost_s, camera._frames = 0.0, 1  # restart the node's own frame-cost mean
+        camera._cost_s, camera._cpu_s, camera._frames = 0.0, 0.0, 1  # restart the means
         advance(n_frames)
         frames = camera._frames - 1
-        cost_ms = camera.mean_frame_cost_ms
+        cost_ms, cpu_ms = camera.mean_frame_cost_ms, camera.mean_frame_cpu_ms
         executor.shutdown()
         camera.destroy_node()
         rig.destroy_node()
@@ -144,7 +144,7 @@ def node_cost(n_frames: int) -> dict:
         rclpy.try_shutdown(context=context)
     rate = CameraConfig().frame_rate_hz
     share = cost_ms * 1e-3 * rate * TARGET_REAL_TIME_FACTOR
-    return {'frames': frames, 'wall_ms_per_frame': cost_ms,
+    return {'frames': frames, 'wall_ms_per_frame': cost_ms, 'cpu_ms_per_frame': cpu_ms,
             'frame_rate_hz': rate,
             'camera_wall_s_per_wall_s_at_20x': share,
             'note': 'camera_wall_s_per_wall_s_at_20x = frame cost x frames per wall second '
@@ -192,9 +192,9 @@ def main() -> int:
     log('node cost per frame (render + estimate + messages) ...')
     report['node_cost'] = node_cost(200 if args.quick else 1000)
     c = report['node_cost']
-    log(f"  {c['wall_ms_per_frame']:.2f} ms/frame; at 20x real time and "
-        f"{c['frame_rate_hz']:.0f} fps the camera needs {c['camera_wall_s_per_wall_s_at_20x']:.2f}"
-        ' s per wall second')
+    log(f"  {c['wall_ms_per_frame']:.2f} ms/frame wall, {c['cpu_ms_per_frame']:.2f} ms CPU; at "
+        f"20x real time and {c['frame_rate_hz']:.0f} fps the camera needs "
+        f"{c['camera_wall_s_per_wall_s_at_20x']:.2f} s per wall second")
     OUT.parent.mkdir(parents=True, exist_ok=True)
     OUT.write_text(json.dumps(report, indent=2))
     print(json.dumps(report))

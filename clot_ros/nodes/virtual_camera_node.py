@@ -186,6 +186,7 @@ class VirtualCameraNode(Node):
         self._frames = 0
         self._skipped = 0
         self._cost_s = 0.0  # wall time spent in frames after the first
+        self._cpu_s = 0.0  # CPU time of this thread in those frames
         self._startup_s = 0.0  # wall time of the first frame
         self._infos: dict[str, tuple[tuple[ViewGeometry, CameraConfig], CameraInfo]] = {}
         self._last_status: float | None = None
@@ -291,7 +292,7 @@ class VirtualCameraNode(Node):
     def _on_frame(self) -> None:
         now = self.get_clock().now()
         time_s = now.nanoseconds * 1e-9
-        started = time.perf_counter()
+        started, started_cpu = time.perf_counter(), time.thread_time()
         shape = self._current_shape()
         if self._config_error is not None:
             return self._skip(time_s, f'unusable camera settings: {self._config_error}')
@@ -316,6 +317,7 @@ class VirtualCameraNode(Node):
             self._startup_s = cost_s  # flat field, compiled-kernel load: once
         else:
             self._cost_s += cost_s
+            self._cpu_s += time.thread_time() - started_cpu
         self._frames += 1
         if result.calibrated:
             cal = self._camera.calibration
@@ -343,6 +345,11 @@ class VirtualCameraNode(Node):
         """Mean wall time of a frame after the first (render, estimate, publish), ms."""
         return 1e3 * self._cost_s / (self._frames - 1) if self._frames > 1 else float('nan')
 
+    @property
+    def mean_frame_cpu_ms(self) -> float:
+        """Mean CPU time (this thread) of a frame after the first, ms."""
+        return 1e3 * self._cpu_s / (self._frames - 1) if self._frames > 1 else float('nan')
+
     def _skip(self, time_s: float, reason: str) -> None:
         self._skipped += 1
         self._problem(time_s, DiagnosticStatus.WARN if 'no clot shape received' in reason
@@ -364,6 +371,7 @@ class VirtualCameraNode(Node):
         self._report(DiagnosticStatus.OK, 'running', {
             'frames': str(self._frames), 'skipped_frames': str(self._skipped),
             'mean_frame_cost_ms': f'{self.mean_frame_cost_ms:.3f}',
+            'mean_frame_cpu_ms': f'{self.mean_frame_cpu_ms:.3f}',
             'first_frame_cost_ms': f'{1e3 * self._startup_s:.1f}',
             'calibrated': str(self._camera.calibration is not None)})
 
