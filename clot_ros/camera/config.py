@@ -63,6 +63,10 @@ class CameraConfig:
     # Frames per second of simulated time. The paper's Basler runs at up to 120 fps; 10 fps is
     # the minimum and already gives 6000 volume samples over a 10-minute trial.
     frame_rate_hz: float = 10.0
+    # The top camera takes a frame every this many side-camera frames: the paper's second
+    # camera (a Sony XCD-X710 FireWire camera) is slower than its 120 fps Basler. Between
+    # top frames the volume uses the latest top measurement (≤ 0.1 s old at the defaults).
+    top_view_every: int = 2
     # --- optics: pinhole model, scaled orthographic (weak perspective) projection ---------
     # Sensor pixel pitch: 5.5 µm, the KAI-01050-class CCD of the paper's Basler aviator
     # avA1000-120k series (datasheet value, not re-measured here).
@@ -213,6 +217,7 @@ ESTIMATOR_METHODS = ('optical_depth', 'silhouette')
 # name -> (low, high), inclusive.
 CAMERA_RANGES: dict[str, tuple[float, float]] = {
     'frame_rate_hz': (0.1, 1000.0),
+    'top_view_every': (1, 1000),
     'pixel_pitch_m': (1e-7, 1e-4),
     'focal_length_m': (1e-3, 1.0),
     'working_distance_m': (1e-3, 10.0),

@@ -214,8 +214,8 @@ class VolumeEstimator:
     flat: dict[str, npt.NDArray[np.float32]]
     calibration: Calibration | None = None
     _pending: list[dict[str, ViewMeasurement]] = field(default_factory=list)
-    _flat_stack: npt.NDArray[np.float32] | None = None
-    _flat_names: list[str] | None = None
+    _flat_stacks: dict[tuple[str, ...], npt.NDArray[np.float32]] = field(default_factory=dict)
+    _latest: dict[str, ViewMeasurement] = field(default_factory=dict)
 
     @staticmethod
     def flat_field(frames: list[dict[str, npt.NDArray[np.uint16]]]) -> dict[
@@ -226,11 +226,11 @@ class VolumeEstimator:
 
     def measure(self, frames: dict[str, npt.NDArray[np.uint16]]) -> dict[str, ViewMeasurement]:
         """Segment every view of one frame (raises NoClotInView)."""
-        names = list(frames)
-        if self._flat_stack is None or self._flat_names != names:
-            self._flat_stack = np.stack([self.flat[n] for n in names])
-            self._flat_names = names
-        meas = segment_views(np.stack([frames[n] for n in names]), self._flat_stack, self.cfg)
+        names = tuple(frames)
+        if names not in self._flat_stacks:
+            self._flat_stacks[names] = np.stack([self.flat[n] for n in names])
+        meas = segment_views(np.stack([frames[n] for n in names]), self._flat_stacks[names],
+                             self.cfg)
         return dict(zip(names, meas))
 
     @staticmethod
@@ -243,9 +243,12 @@ class VolumeEstimator:
                calibration_volume_mm3: float) -> float | None:
         """Return the clot volume (mm³) seen in ``frames``; None while calibrating.
 
-        Raises NoClotInView when a view holds no clot (the frame is skipped).
+        ``frames`` may hold only some views (the top camera runs slower): the others count
+        with their latest measurement. Raises NoClotInView when a view holds no clot (the
+        frame is skipped).
         """
-        meas = self.measure(frames)
+        meas = {**self._latest, **self.measure(frames)}
+        self._latest = meas
         if self.calibration is None:
             self._pending.append(meas)
             if len(self._pending) < self.cfg.calibration_frames:

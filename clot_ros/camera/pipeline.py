@@ -21,7 +21,7 @@ import numpy.typing as npt
 from clot_ros.camera.config import CameraConfig, EstimatorConfig
 from clot_ros.camera.estimate import Calibration, NoClotInView, VolumeEstimator
 from clot_ros.camera.rate import RemovalRateEstimator
-from clot_ros.camera.render import Renderer, RobotPose, ViewGeometry, roi_left_for_clot
+from clot_ros.camera.render import VIEWS, Renderer, RobotPose, ViewGeometry, roi_left_for_clot
 from clot_ros.physics.clot_geometry import ClotShape
 
 
@@ -50,6 +50,7 @@ class VirtualCamera:
         self._last_volume: float | None = None
         self._last_rate_time: float | None = None
         self._x_left: float | None = None
+        self._frame_index = 0
 
     @staticmethod
     def _new_rate(cfg: EstimatorConfig) -> RemovalRateEstimator:
@@ -99,6 +100,7 @@ class VirtualCamera:
     def _start(self, x_left_m: float) -> None:
         self._x_left = x_left_m
         self.renderer = Renderer(self.camera, x_left_m)
+        self._frame_index = 0
         blanks = [self.renderer.render(None, None)
                   for _ in range(self.estimator_cfg.flat_field_frames)]
         flat = VolumeEstimator.flat_field(blanks)
@@ -111,7 +113,10 @@ class VirtualCamera:
             self._calibration_volume = (self.estimator_cfg.calibration_volume_mm3
                                         or shape.volume_mm3())
         assert self.renderer is not None and self.estimator is not None
-        images = self.renderer.render(shape, pose)
+        every = self.camera.top_view_every
+        names = VIEWS if self._frame_index % every == 0 else VIEWS[:1]
+        self._frame_index += 1
+        images = self.renderer.render(shape, pose, names)
         was_calibrated = self.estimator.calibration is not None
         try:
             volume = self.estimator.update(images, float(self._calibration_volume or 0.0))

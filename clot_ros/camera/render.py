@@ -219,7 +219,7 @@ class Renderer:
         self.views = view_geometries(cfg, x_left_m)
         self._rng = np.random.default_rng(cfg.seed)
         self._tables: dict[tuple[bytes, int], dict[str, _RayTable]] = {}
-        self._merged: dict[tuple[bytes, int, str], _RayTable | None] = {}
+        self._merged: dict[tuple[bytes, int, tuple[str, ...]], _RayTable | None] = {}
         self._base = {name: self._background_e(view) for name, view in self.views.items()}
         self._base_stack = np.stack(list(self._base.values()))
         self._kernel = gaussian_kernel(cfg.blur_sigma_px)
@@ -252,11 +252,12 @@ class Renderer:
                 for n, v in self.views.items()}
         return self._tables[key][name]
 
-    def _merged_table(self, shape: ClotShape) -> _RayTable | None:
-        """Both views' ray tables stacked (view k's rows from k·n_rows); None if unusable."""
-        key = (shape.ring_edges_m.tobytes(), shape.n_sectors, 'merged')
+    def _merged_table(self, shape: ClotShape,
+                      names: tuple[str, ...]) -> _RayTable | None:
+        """Return the views' ray tables stacked (view k's rows from k·n_rows), or None."""
+        key = (shape.ring_edges_m.tobytes(), shape.n_sectors, names)
         if key not in self._merged:
-            tables = [self._table(shape, name) for name in self.views]
+            tables = [self._table(shape, name) for name in names]
             first = tables[0]
             if any((t.row_lo, t.row_hi) != (first.row_lo, first.row_hi) for t in tables) \
                     or first.row_hi <= first.row_lo:
@@ -270,13 +271,13 @@ class Renderer:
                     row_lo=first.row_lo, row_hi=first.row_hi)
         return self._merged[key]
 
-    def _segments(self, pose: RobotPose | None) -> FloatArray:
+    def _segments(self, pose: RobotPose | None, names: tuple[str, ...]) -> FloatArray:
         """Robot parts per view in pixels: (views, parts, [c0, r0, c1, r1, radius])."""
         if pose is None:
-            return np.zeros((len(self.views), 0, 5))
+            return np.zeros((len(names), 0, 5))
         parts = _robot_segments(self.cfg, pose)
-        out = np.zeros((len(self.views), len(parts), 5))
-        for v, view in enumerate(self.views.values()):
+        out = np.zeros((len(names), len(parts), 5))
+        for v, view in enumerate(self.views[n] for n in names):
             keep = (0, 2) if view.name == 'side' else (0, 1)
             for p, (start, end, radius_m) in enumerate(parts):
                 out[v, p, 0:2] = view.to_pixel(start[keep[0]], start[keep[1]])
@@ -285,17 +286,19 @@ class Renderer:
         return out
 
     def scene_e(self, shape: ClotShape | None, pose: RobotPose | None,
-                density: float = 1.0) -> npt.NDArray[np.float32]:
-        """Noise-free, unblurred signal of both views, (views, rows, cols), electrons.
+                density: float = 1.0,
+                names: tuple[str, ...] = VIEWS) -> npt.NDArray[np.float32]:
+        """Noise-free, unblurred signal of the views ``names``, (views, rows, cols), electrons.
 
         One compiled call (:func:`clot_ros.camera.raster.rasterise`); the numpy path
         (:meth:`signal_e`) gives the same result and serves unusual grids.
         """
-        table = None if shape is None else self._merged_table(shape)
+        table = None if shape is None else self._merged_table(shape, names)
         if shape is not None and table is None:
-            return np.stack([self.signal_e(name, shape, pose, density) for name in self.views])
-        view = next(iter(self.views.values()))
-        out = np.empty_like(self._base_stack)
+            return np.stack([self.signal_e(name, shape, pose, density) for name in names])
+        view = self.views[names[0]]
+        base = self._base_stack if names == VIEWS else np.stack([self._base[n] for n in names])
+        out = np.empty_like(base)
         if table is None:
             empty = np.zeros(0, dtype=np.intp)
             rows, cells, weights, row_lo, n_rows = empty, empty, np.zeros(0), 0, 1
@@ -304,9 +307,9 @@ class Renderer:
             rows, cells, weights = table.rows, table.cells, table.weight_m
             row_lo, n_rows = table.row_lo, table.row_hi - table.row_lo
             front, x_back = shape.x_front_m.ravel(), shape.x_back_m
-        rasterise(self._base_stack, front, float(x_back), rows, cells, weights, row_lo,
+        rasterise(base, front, float(x_back), rows, cells, weights, row_lo,
                   n_rows, view.x_left_m, view.pixel_m,
-                  self.cfg.clot_attenuation_per_m * density, self._segments(pose),
+                  self.cfg.clot_attenuation_per_m * density, self._segments(pose, names),
                   1.0 - self.cfg.robot_transmittance, out)
         return out
 
@@ -327,11 +330,11 @@ class Renderer:
                 signal[box] *= (1.0 - opacity * cover).astype(np.float32)
         return signal
 
-    def render(self, shape: ClotShape | None,
-               pose: RobotPose | None) -> dict[str, npt.NDArray[np.uint16]]:
-        """One frame of both views: blurred, noisy, quantised digital numbers.
+    def render(self, shape: ClotShape | None, pose: RobotPose | None,
+               names: tuple[str, ...] = VIEWS) -> dict[str, npt.NDArray[np.uint16]]:
+        """One frame of the views ``names``: blurred, noisy, quantised digital numbers.
 
-        Both views are processed as one (2, height, width) stack (one call per operation;
+        The views are processed as one (views, height, width) stack (one call per operation;
         the blur runs along each view's own rows and columns, never across views).
         """
         cfg = self.cfg
@@ -339,7 +342,7 @@ class Renderer:
         if shape is not None and cfg.clot_density_jitter > 0.0 and cfg.noise_scale > 0.0:
             density = max(0.0, 1.0 + cfg.noise_scale * cfg.clot_density_jitter
                           * float(self._rng.standard_normal()))
-        stack = self.scene_e(shape, pose, density)
+        stack = self.scene_e(shape, pose, density, names)
         if self._kernel is not None:
             stack = ndimage.correlate1d(stack, self._kernel, axis=1, mode='nearest')
             stack = ndimage.correlate1d(stack, self._kernel, axis=2, mode='nearest')
@@ -350,4 +353,4 @@ class Renderer:
             stack += sd
         stack *= np.float32(1.0 / cfg.electrons_per_dn)
         dn = np.clip(np.rint(stack, out=stack), 0, cfg.max_dn).astype(np.uint16)
-        return {name: dn[i] for i, name in enumerate(self.views)}
+        return {name: dn[i] for i, name in enumerate(names)}

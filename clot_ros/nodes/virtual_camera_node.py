@@ -61,7 +61,8 @@ OPTICAL_FRAMES = {'side': 'camera_side_optical', 'top': 'camera_top_optical'}
 STATUS_PERIOD_S = 1.0  # simulated seconds between routine diagnostics
 
 _DESCRIPTIONS = {
-    'frame_rate_hz': 'Frames per second of simulated time.',
+    'frame_rate_hz': 'Frames per second of simulated time (side camera).',
+    'top_view_every': 'The top camera takes one frame every this many side frames.',
     'pixel_pitch_m': 'Sensor pixel pitch (m).',
     'focal_length_m': 'Lens focal length (m); object pixel = pitch * distance / focal length.',
     'working_distance_m': 'Distance from the lens to the catheter axis (m).',
