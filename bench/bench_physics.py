@@ -72,9 +72,13 @@ def main() -> None:
           f'(target <= 10 s) = {len(frequencies) * SWEEP_DURATION_S / wall:.0f}x real time')
 
     print('resolution check, nominal clot, 35 Hz, '
-          f'{RESOLUTION_DURATION_S:g} s (removal rate mm3/min):')
-    for steps_per_turn in (32, 64, 128):
-        cfg = config.replace_values({'simulation.steps_per_revolution': steps_per_turn})
+          f'{RESOLUTION_DURATION_S:g} s (removal rate mm3/min; cap scaled with the step):')
+    default_steps = config.simulation.steps_per_revolution
+    for steps_per_turn in (default_steps // 2, default_steps, 2 * default_steps):
+        # the step cap scales too, so that the step really is 1 / (f steps_per_turn)
+        cap = config.simulation.max_time_step_s * default_steps / steps_per_turn
+        cfg = config.replace_values({'simulation.steps_per_revolution': steps_per_turn,
+                                     'simulation.max_time_step_s': cap})
         rate = experiments.nominal_removal_rates(cfg, [TRIAL_FREQUENCY_HZ],
                                                  RESOLUTION_DURATION_S, flow)[0]
         print(f'  {steps_per_turn:4d} steps/turn: {rate:.4f}')

@@ -34,7 +34,7 @@ robot:
 hydrodynamics:
   tail_coefficients: lighthill    # Lighthill 1976 (alternative: gray_hancock)
   tail_quadrature_points: 256     # Frenet-Serret quadrature nodes along the tail
-  zeta_x: 0.853945  # eq. 8 tuning, calibrated to step-out 67.3 Hz
+  zeta_x: 0.853953  # eq. 8 tuning, calibrated to step-out 67.3 Hz
   zeta_y: 1.0                     # eq. 8 tuning, assumption zeta_y = zeta_z = 1
   zeta_z: 1.0
   upsilon_x: 1.0                  # eq. 7 interaction terms (Tabak & Yesilyurt): not available
@@ -50,14 +50,14 @@ wall_contact:                     # eqs. 9-10 penalty
 
 clot:
   length_m: 7.5e-3                # paper III
-  front_x_m: 0.0294677  # clot front position along x (calibrated placement)
+  front_x_m: 0.0267786  # clot front position along x (calibrated placement)
   tensile_strength_pa: 1.0e3      # paper III (tau in eqs. 11, 12, 14)
-  contact_stiffness_n_per_m: 1981.56  # k_bc of eqs. 13, 16 (calibrated)
-  damping_chi0: -76.1996  # chi = chi0 + exp(chi1 |Omega_x|) (calibrated)
-  damping_chi1_s: 0.021033  # (calibrated)
+  contact_stiffness_n_per_m: 17.7109  # k_bc of eqs. 13, 16 (calibrated)
+  damping_chi0: -16.0523  # chi = chi0 + exp(chi1 |Omega_x|) (calibrated)
+  damping_chi1_s: 0.0127792  # (calibrated)
   removal_sigma: 0.5              # psi of eq. 18, assumption
   removal_eta: 0.0                # psi centre: channel centre (paper)
-  removal_kappa: 750.071  # psi weight (calibrated)
+  removal_kappa: 108.609  # psi weight (calibrated)
   quadrant_weights: [1.0, 1.0, 1.0, 1.0]  # kappa per quadrant of the tip's position
   n_rings: 12                     # clot front grid (area-uniform rings)
   n_sectors: 24                   # multiple of 4 (quadrants)
@@ -112,4 +112,5 @@ calibration:
   target_removal_mm3_per_min: [0.0, 0.0, -0.230, -0.834, -0.315, 0.0, 0.0]
   target_step_out_hz: 67.3
   target_weights: [1.0, 1.0, 1.0, 1.0, 1.0, 3.0, 3.0]  # "negligible" at >= 45 Hz weighted up
+  max_contact_stiffness_n_per_m: 20.0  # keeps the clot spring resolved: k / drag << 1 / dt
   max_evaluations: 200

@@ -157,6 +157,8 @@ def fit_removal(config: RigConfig, targets: CalibrationTargets, duration_s: floa
 
     def objective(z: np.ndarray) -> float:
         values = unpack(z)
+        if values[KEYS[1]] > config.calibration.max_contact_stiffness_n_per_m:
+            return math.inf  # an unresolved (too stiff) clot spring: numerics, not physics
         try:
             trial = config.replace_values(values)
         except ValueError:

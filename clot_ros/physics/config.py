@@ -187,6 +187,7 @@ class CalibrationConfig:
     target_removal_mm3_per_min: tuple[float, ...] = field(metadata={'max': 0.0})
     target_step_out_hz: float = _positive()
     target_weights: tuple[float, ...] = _non_negative()
+    max_contact_stiffness_n_per_m: float = _positive()
     max_evaluations: int = field(metadata={'min': 1})
 
 

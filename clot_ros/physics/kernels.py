@@ -19,8 +19,8 @@ step (paper eqs. 3-18, docs/model.md):
 Time integration: Heun's method (explicit trapezoidal rule, 2nd order) for the position and
 the quaternion (exponential map with the averaged lab angular velocity, renormalised). Its
 stability interval on the real axis equals forward Euler's, its error is second order; the
-stiff contact terms are linearly implicit (dampers and ``k dt`` of each penalty spring enter
-K), so they cannot destabilise it. The fixed step is
+one-sided dampers are implicit (they enter K). The penalty springs are explicit and must stay
+resolved (k / drag well below 1 / dt; the calibration bounds k_bc accordingly). The step is
 ``min(1 / (|f| steps_per_revolution), max_time_step_s)``.
 """
 
@@ -294,9 +294,7 @@ def rates(p: np.ndarray, q: np.ndarray, phi: float, flow_mean_m_per_s: float,
     ``out_wall`` and, in ``info``: [tip penetration (m), cut depth (m), body Ω_x (rad/s),
     quadrant of the tip]. With ``record`` the wrench and field are stored in ``aux``.
     ``rot``, ``k_body``, ``low``, ``rhs``, ``sol`` and ``values`` are scratch buffers.
-    ``dt`` (s) makes the penalty springs linearly implicit: a spring k acting along n adds
-    ``k dt n nᵀ`` to the resistance (backward Euler in the penetration), so that a stiff
-    contact cannot make the explicit step unstable; this vanishes as dt -> 0.
+    ``dt`` (s) is the step (unused by the physics; kept for the springs' stability checks).
     ``drive_rate`` (rad/s) is the actuation rate |ω| of the magnets, the rate of χ(Ω).
     """
     quat_to_matrix(q, rot)
@@ -414,10 +412,8 @@ def rates(p: np.ndarray, q: np.ndarray, phi: float, flow_mean_m_per_s: float,
             tcx += rcy * fz - rcz * fy
             tcy += -rcx * fz
             tcz += rcx * fy
-            damping = params[P_WALL_K] * dt
             if delta > ref_wall[w]:
-                damping += params[P_WALL_B]
-            _add_point_resistance(k_body, damping, rot, 0.0, ny, nz, rcx, rcy, rcz)
+                _add_point_resistance(k_body, params[P_WALL_B], rot, 0.0, ny, nz, rcx, rcy, rcz)
     # ---- fretting at the tail tip (eqs. 11-16) ------------------------------------------
     omega_x_prev = aux[A_PREV_OMEGA_X]
     tip_delta = -1.0
@@ -480,10 +476,8 @@ def rates(p: np.ndarray, q: np.ndarray, phi: float, flow_mean_m_per_s: float,
                 tcy += trz * ftx - trx * ftz
                 tcz += trx * fty - try_ * ftx
             # eq. 13: the damper acts on the penetration only while it increases
-            damping = params[P_CLOT_K] * dt
-            if tip_delta > ref_tip:
-                damping += b_bc
-            _add_point_resistance(k_body, damping, rot, 1.0, 0.0, 0.0, trx, try_, trz)
+            if tip_delta > ref_tip and b_bc > 0.0:
+                _add_point_resistance(k_body, b_bc, rot, 1.0, 0.0, 0.0, trx, try_, trz)
     fex += fcx
     fey += fcy
     fez += fcz
