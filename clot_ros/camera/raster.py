@@ -77,3 +77,11 @@ def rasterise(base: npt.NDArray[np.float32], front: npt.NDArray[np.float64], x_b
                     side = min(max(radius + 0.5 - across, 0.0), 1.0)
                     end = min(max(min(along, length - along) + 0.5, 0.0), 1.0)
                     out[view, i, j] *= 1.0 - opacity * side * end
+
+
+def warm_up() -> None:
+    """Compile (or load from numba's cache) :func:`rasterise` now rather than mid-run."""
+    base = np.ones((1, 2, 2), dtype=np.float32)
+    empty = np.zeros(0, dtype=np.intp)
+    rasterise(base, np.zeros(1), 0.0, empty, empty, np.zeros(0), 0, 1, 0.0, 1.0, 0.0,
+              np.zeros((1, 0, 5)), 1.0, np.empty_like(base))

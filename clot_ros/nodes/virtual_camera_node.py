@@ -40,6 +40,7 @@ from sensor_msgs.msg import CameraInfo, Image, PointCloud2
 from std_msgs.msg import Float64, Header
 
 from clot_ros import qos, topics
+from clot_ros.camera import raster
 from clot_ros.camera.config import (
     CAMERA_RANGES,
     ESTIMATOR_METHODS,
@@ -176,6 +177,7 @@ class VirtualCameraNode(Node):
         self.add_on_set_parameters_callback(self._on_set_parameters)
         self.add_post_set_parameters_callback(self._on_parameters_set)
         self._robot = robot_geometry_from_rig()
+        raster.warm_up()  # compile before the clock runs, not in the first frame
         self._config_error: str | None = None
         camera, estimator = self._configs()
         self._camera = VirtualCamera(camera or CameraConfig(robot=self._robot),
