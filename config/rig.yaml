@@ -50,14 +50,14 @@ wall_contact:                     # eqs. 9-10 penalty
 
 clot:
   length_m: 7.5e-3                # paper III
-  front_x_m: 0.0267786  # clot front position along x (calibrated placement)
+  front_x_m: 0.0265999  # clot front position along x (calibrated placement)
   tensile_strength_pa: 1.0e3      # paper III (tau in eqs. 11, 12, 14)
-  contact_stiffness_n_per_m: 17.7109  # k_bc of eqs. 13, 16 (calibrated)
-  damping_chi0: -16.0523  # chi = chi0 + exp(chi1 |Omega_x|) (calibrated)
-  damping_chi1_s: 0.0127792  # (calibrated)
+  contact_stiffness_n_per_m: 15.5297  # k_bc of eqs. 13, 16 (calibrated)
+  damping_chi0: -19.0495  # chi = chi0 + exp(chi1 |Omega_x|) (calibrated)
+  damping_chi1_s: 0.0134081  # (calibrated)
   removal_sigma: 0.5              # psi of eq. 18, assumption
   removal_eta: 0.0                # psi centre: channel centre (paper)
-  removal_kappa: 108.609  # psi weight (calibrated)
+  removal_kappa: 84.6946  # psi weight (calibrated)
   quadrant_weights: [1.0, 1.0, 1.0, 1.0]  # kappa per quadrant of the tip's position
   n_rings: 12                     # clot front grid (area-uniform rings)
   n_sectors: 24                   # multiple of 4 (quadrants)
