@@ -24,6 +24,10 @@ DEFAULT_TRUNCATE_LENGTH = 128
 POLL_S = 0.05
 # The graph is taken as complete when it has not changed for this long (topic list).
 GRAPH_SETTLE_S = 0.5
+# A service reply can be lost while a fresh participant's reply reader is still being
+# matched (DDS discovery race); parameter requests are idempotent, so they are re-sent when
+# no reply came within this long.
+REQUEST_RESEND_S = 2.0
 
 
 class VerbError(Exception):
@@ -97,10 +101,16 @@ def _call(p: _Participant, srv_type, service: str, request, timeout_s: float,
     try:
         if not p.wait(client.service_is_ready, timeout_s):
             raise VerbError(f'Could not contact service {service}')
-        response = p.spin_until_done(client.call_async(request), service_timeout_s)
-        if response is None:
-            raise VerbError(f'Exception while calling service of node: timeout on {service}')
-        return response
+        end = None if service_timeout_s is None else time.monotonic() + service_timeout_s
+        while True:
+            wait_s = REQUEST_RESEND_S if end is None else min(
+                REQUEST_RESEND_S, max(0.0, end - time.monotonic()))
+            response = p.spin_until_done(client.call_async(request), wait_s)
+            if response is not None:
+                return response
+            if end is not None and time.monotonic() >= end:
+                raise VerbError(
+                    f'Exception while calling service of node: timeout on {service}')
     finally:
         p.node.destroy_client(client)
 
