@@ -11,7 +11,11 @@ that is the steadier figure, and what an idle core would give.
     python bench/bench_sim_node.py --compare       # the four configurations
     python bench/bench_sim_node.py --profile       # cProfile of the full rig, top 25
 
-Uses a private ROS_DOMAIN_ID (default 9) on loopback and writes logs to a temporary folder.
+Uses a private ROS_DOMAIN_ID on loopback (default: one of 50-89 picked from the process id,
+so that two engineers benchmarking on one machine do not receive each other's rig: with a
+shared domain each run records and steps on the other's messages too) and writes logs to a
+temporary folder. Each row also reports the recorder's message count, the check that no other
+rig's messages were mixed in.
 """
 
 import argparse
@@ -23,7 +27,7 @@ import sys
 import tempfile
 import time
 
-os.environ.setdefault('ROS_DOMAIN_ID', '9')
+os.environ.setdefault('ROS_DOMAIN_ID', str(50 + os.getpid() % 40))
 os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
 
 import rclpy  # noqa: E402
@@ -76,7 +80,11 @@ def run_once(duration_s: float, camera: bool, recorder: bool, profile: bool = Fa
             'real_time_factor_per_cpu': round(robot.sim_time_s / cpu_s, 2),
             'load_average_1min': os.getloadavg()[0],
             'executor': type(executor).__name__,
+            'domain_id': int(os.environ['ROS_DOMAIN_ID']),
         }
+        recorder_node = next((n for n in nodes if hasattr(n, 'message_count')), None)
+        if recorder_node is not None:
+            result['recorded_messages'] = recorder_node.message_count
         lifecycle.drain(executor, context)
         for node in nodes:
             if hasattr(node, 'close'):
@@ -113,7 +121,8 @@ def main() -> int:
         print(f"camera={camera!s:5} recorder={recorder!s:5} {result['sim_s']:.0f} s simulated "
               f"in {result['wall_s']:.2f} s: {result['real_time_factor']:.1f}x real time "
               f"({result['real_time_factor_per_cpu']:.1f}x per CPU second; load "
-              f"{result['load_average_1min']:.1f})", file=sys.stderr)
+              f"{result['load_average_1min']:.1f}; "
+              f"{result.get('recorded_messages', '-')} messages recorded)", file=sys.stderr)
     print(json.dumps({'benchmark': 'sim_node', 'results': results}, indent=1))
     return 0
 

@@ -10,6 +10,9 @@ from the summary (statistics, channels, schemas), and an incomplete record would
 ``ros2 bag info``. The run's parameters and the package version are MCAP metadata records
 (``clot_ros`` and ``parameters``, see :func:`write_parameters`).
 
+The records are written by :class:`clot_ros.log.mcap_writer.McapWriter`: the bytes of the
+``mcap`` library's writer, with a message path about 4× cheaper.
+
 Crash safety: the chunk in progress is closed and handed to the OS whenever it holds
 ``flush_interval_ns`` of log time (0.5 s of simulated time by default) or on :meth:`flush`,
 so a SIGKILL loses at most that much; the file written so far stays a readable MCAP prefix.
@@ -21,10 +24,9 @@ import os
 from pathlib import Path
 from typing import Any, BinaryIO
 
-from mcap.writer import CompressionType, Writer
-
 from clot_ros import __version__
 from clot_ros.log import msgdefs, qos_yaml
+from clot_ros.log.mcap_writer import McapWriter
 
 LIBRARY = f'clot_ros {__version__} (mcap python writer)'
 PARAMETERS_RECORD = 'parameters'
@@ -94,8 +96,7 @@ class LogWriter:
     def __init__(self, stream: BinaryIO, *, flush_interval_ns: int = 500_000_000,
                  chunk_size: int = 4 * 1024 * 1024, compression: str = 'none') -> None:
         self._stream = stream
-        self._writer = Writer(stream, chunk_size=chunk_size,
-                              compression=CompressionType[compression.upper()])
+        self._writer = McapWriter(stream, chunk_size=chunk_size, compression=compression)
         self._writer.start(profile='ros2', library=LIBRARY)
         self._flush_interval_ns = int(flush_interval_ns)
         self._schemas: dict[str, int] = {}
@@ -145,21 +146,21 @@ class LogWriter:
     def write(self, topic: str, log_time_ns: int, data: bytes,
               publish_time_ns: int | None = None, sequence: int = 0) -> None:
         """Append one serialised message of a registered ``topic``."""
-        channel_id = self._channels[topic]
-        self._writer.add_message(channel_id, log_time=log_time_ns, data=data,
-                                 publish_time=log_time_ns if publish_time_ns is None
-                                 else publish_time_ns, sequence=sequence & 0xFFFFFFFF)
+        self._writer.add_message(self._channels[topic], log_time_ns, data,
+                                 log_time_ns if publish_time_ns is None else publish_time_ns,
+                                 sequence & 0xFFFFFFFF)
         self.message_count += 1
         self.bytes_written += len(data)
         self.counts[topic] += 1
         if self.first_log_time_ns is None:
-            self.first_log_time_ns = log_time_ns
-        if self.last_log_time_ns is None or log_time_ns > self.last_log_time_ns:
+            self.first_log_time_ns = self.last_log_time_ns = log_time_ns
+        elif log_time_ns > self.last_log_time_ns:
             self.last_log_time_ns = log_time_ns
         self._dirty = True
-        if self._chunk_start_ns is None:
+        start = self._chunk_start_ns
+        if start is None:
             self._chunk_start_ns = log_time_ns
-        elif abs(log_time_ns - self._chunk_start_ns) >= self._flush_interval_ns:
+        elif abs(log_time_ns - start) >= self._flush_interval_ns:
             self.flush()
 
     def add_metadata(self, name: str, data: dict[str, str]) -> None:

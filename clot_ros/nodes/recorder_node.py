@@ -79,6 +79,8 @@ DIAGNOSTICS_PERIOD_S = 1.0
 FSYNC_PERIOD_S = 1.0
 OPEN_AFTER_WALL_S = 2.0
 MAGNET_DRIVER = '/magnet_driver'
+_STAMP_LE = struct.Struct('<iI').unpack_from
+_STAMP_BE = struct.Struct('>iI').unpack_from
 
 
 def _qos_for_offers(offers: list) -> QoSProfile:
@@ -93,17 +95,20 @@ def _qos_for_offers(offers: list) -> QoSProfile:
 
 
 class _Topic:
-    __slots__ = ('name', 'type', 'cls', 'stamped', 'subscription', 'qos', 'count', 'publishers')
+    __slots__ = ('name', 'type', 'cls', 'stamped', 'is_clock', 'subscription', 'qos', 'count',
+                 'publishers', 'registered')
 
     def __init__(self, name: str, type_name: str) -> None:
         self.name = name
         self.type = type_name
         self.cls = msgdefs.message_class(type_name)
         self.stamped = msgdefs.has_header_stamp(type_name)
+        self.is_clock = name == CLOCK
         self.subscription = None
         self.qos: QoSProfile | None = None
         self.count = 0
         self.publishers = 0
+        self.registered = False  # has a channel in the open log
 
 
 class RecorderNode(Node):
@@ -283,27 +288,33 @@ class RecorderNode(Node):
             self._handle(topic, taken[0], taken[1])
 
     def _handle(self, topic: _Topic, data: bytes, info: dict | None) -> None:
+        # The hot path (every message of the rig): few attribute look-ups, no allocations
+        # beyond the record itself.
         if self._closed:
             return
-        source_ns = (info or {}).get('source_timestamp') or 0
+        source_ns = info.get('source_timestamp') or 0 if info else 0
         t_ns = -1
         if topic.stamped and len(data) >= 12:
-            sec, nsec = struct.unpack_from('<iI' if data[1] == 1 else '>iI', data, 4)
+            sec, nsec = (_STAMP_LE if data[1] == 1 else _STAMP_BE)(data, 4)
             t_ns = sec * 1_000_000_000 + nsec
-            if topic.name == CLOCK:
+            if topic.is_clock:
                 self._on_clock(t_ns, source_ns)
             elif t_ns == 0 and self._sim_ns > UNSTAMPED_AFTER_NS:
                 t_ns = -1  # a zero stamp long after the start: the publisher does not stamp
         if t_ns < 0:
             t_ns = self._sim_time_of(source_ns)
-        seq = 0  # rosbag2 writes 0; the EventsExecutor gives no publisher sequence numbers
         topic.count += 1
-        if self._writer is not None:
-            self._write(topic.name, t_ns, data, seq)
+        writer = self._writer
+        if writer is not None:
+            if not topic.registered:
+                self._register(topic)
+            # MCAP sequence 0: rosbag2 writes 0; the EventsExecutor gives no publisher
+            # sequence numbers.
+            writer.write(topic.name, t_ns, data, t_ns, 0)
         else:
             if self._first_wall is None:
                 self._first_wall = time.monotonic()
-            self._pending.append((topic.name, t_ns, data, seq))
+            self._pending.append((topic.name, t_ns, data, 0))
             if abs(t_ns - self._pending[0][1]) >= self._flush_ns:
                 self._try_open()
 
@@ -336,16 +347,23 @@ class RecorderNode(Node):
         i = bisect.bisect_right(self._clock_src, source_ns) - 1
         return self._clock_sim[i] if i >= 0 else self._clock_sim[0]
 
-    def _write(self, name: str, t_ns: int, data: bytes, seq: int) -> None:
-        writer = self._writer
-        if writer.channel_id(name) is None:
-            topic = self._topics[name]
+    def _register(self, topic: _Topic) -> None:
+        """Add ``topic``'s channel to the log (at its first message in this file)."""
+        name = topic.name
+        if self._writer.channel_id(name) is None:
             infos = self.get_publishers_info_by_topic(name)
             # The publishers' hash as discovered (rosbag2's source), else the installed one.
             hashes = {str(i.topic_type_hash) for i in infos} - {'', 'INVALID'}
-            writer.add_channel(name, topic.type, [i.qos_profile for i in infos] or [topic.qos],
-                               type_hash=hashes.pop() if len(hashes) == 1 else None)
-        writer.write(name, t_ns, data, t_ns, seq)
+            self._writer.add_channel(name, topic.type,
+                                     [i.qos_profile for i in infos] or [topic.qos],
+                                     type_hash=hashes.pop() if len(hashes) == 1 else None)
+        topic.registered = True
+
+    def _write(self, name: str, t_ns: int, data: bytes, seq: int) -> None:
+        topic = self._topics[name]
+        if not topic.registered:
+            self._register(topic)
+        self._writer.write(name, t_ns, data, t_ns, seq)
 
     # -- the file --------------------------------------------------------------------------
     def _frequency_hz(self) -> float | None:
