@@ -111,6 +111,10 @@ calibration:
   target_frequencies_hz: [20.0, 25.0, 30.0, 35.0, 40.0, 45.0, 50.0]
   target_removal_mm3_per_min: [0.0, 0.0, -0.230, -0.834, -0.315, 0.0, 0.0]
   target_step_out_hz: 67.3
-  target_weights: [1.0, 1.0, 1.0, 1.0, 1.0, 3.0, 3.0]  # "negligible" at >= 45 Hz weighted up
+  target_weights: [1.0, 1.0, 1.0, 1.0, 3.0, 3.0, 3.0]  # 40 Hz and "negligible" >= 45 Hz weighted up
   max_contact_stiffness_n_per_m: 20.0  # keeps the clot spring resolved: k / drag << 1 / dt
   max_evaluations: 200
+  negligible_target_mm3_per_min: 0.025  # |rate| above this at the zero targets is penalised
+  negligible_weight: 100.0              # (half the validation's "negligible" 0.05)
+  peak_weight: 10.0                     # neighbours of the peak removing faster than it
+  search_points: 0                      # global stage: Halton starting points before the simplex

@@ -34,6 +34,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument('--trials', type=int, default=0, metavar='N',
                         help='fit the mean of the N validation trials (default 0: the nominal '
                              'clot, no clot-to-clot variability; fast)')
+    parser.add_argument('--search', type=int, default=None, metavar='N',
+                        help='global stage: evaluate N Halton starting points before the simplex '
+                             '(default: config calibration.search_points)')
     parser.add_argument('--output', default=None, metavar='RIG_YAML',
                         help='write the calibrated configuration here')
     parser.add_argument('--json', action='store_true', help='print one JSON object')
@@ -90,10 +93,14 @@ def run(args: argparse.Namespace) -> int:
         raise UserError('--duration-s must be > 0')
     if evaluations < 1:
         raise UserError('--max-evaluations must be >= 1')
+    search = config.calibration.search_points if args.search is None else args.search
+    if search < 0:
+        raise UserError('--search must be >= 0')
+    total = evaluations + search + 1
 
     def progress(count: int, value: float) -> None:
         if not args.quiet:
-            sys.stderr.write(f'\rcalibrate: evaluation {count}/{evaluations}, '
+            sys.stderr.write(f'\rcalibrate: evaluation {count}/{total}, '
                              f'objective {value:.4g}   ')
             sys.stderr.flush()
 
@@ -101,7 +108,7 @@ def run(args: argparse.Namespace) -> int:
         raise UserError('--trials must be >= 0')
     result = calibration.calibrate(config, targets, duration, evaluations,
                                    fit_step_out=fit_step_out, progress=progress,
-                                   trials=args.trials)
+                                   trials=args.trials, search_points=search)
     if not args.quiet:
         sys.stderr.write('\n')
     report = {
@@ -114,6 +121,7 @@ def run(args: argparse.Namespace) -> int:
         'evaluations': result.evaluations,
         'duration_s': duration,
         'trials': args.trials,
+        'search_points': search,
     }
     if args.output:
         source = Path(args.config) if args.config else default_config_path()

@@ -10,6 +10,12 @@ Two independent fits, both on the paper's mechanisms (docs/model.md, "Calibratio
    the clot's axial placement (sets the magnetic restoring force the thrust must beat,
    eq. 3), the contact stiffness k_bc (eqs. 13, 16) and χ0, χ1 of χ(Ω) (eq. 16); the removal
    weight κ of ψ (eq. 18) enters the rates linearly and is solved in closed form at each step.
+   Besides the weighted squares the objective has two penalties that state the paper's
+   qualitative findings: removal "negligible" (|rate| above ``negligible_target`` at the
+   zero targets, weighted by ``negligible_weight``) and "largest at the peak frequency"
+   (any whole-Hz frequency next to the peak removing faster than the model's own rate at
+   the peak, weighted by ``peak_weight``). An optional global stage (``search_points``)
+   evaluates a scrambled Halton set of starting points in SEARCH_BOX before the simplex.
 
 Nothing is laid over the output: the rates are always those of the full simulation.
 """
@@ -33,6 +39,14 @@ SIMPLEX_XATOL = 1e-3
 SIMPLEX_FATOL = 1e-6
 # Search scale of each fitted coordinate: front_x (m), log k_bc, χ0, χ1 (s).
 SEARCH_SCALES = (1e-3, 1.0, 10.0, 2e-3)
+# With χ0 < -1 the clot's damping switches on at Ω_on = ln(-χ0)/χ1; the fit then works in
+# (front_x (m), log k_bc, log χ1, f_on = Ω_on/2π (Hz)), which decouples χ0 from χ1.
+ONSET_SCALES = (1e-3, 1.0, 0.3, 2.0)
+# Global stage: box of starting points in the onset coordinates (front_x relative to the
+# start), sampled by a scrambled Halton sequence of seed SEARCH_SEED.
+SEARCH_BOX = ((-1.5e-3, 1.5e-3), (math.log(4.0), None), (math.log(4e-3), math.log(4e-2)),
+              (28.0, 42.0))
+SEARCH_SEED = 0
 KAPPA_ITERATIONS = 3
 SHAPE_STEP_HZ = 1.0
 KEYS = ('clot.front_x_m', 'clot.contact_stiffness_n_per_m', 'clot.damping_chi0',
@@ -45,13 +59,17 @@ class CalibrationTargets:
     removal_rate_mm3_per_min: tuple[float, ...]
     weights: tuple[float, ...]
     step_out_hz: float
+    negligible_target: float = 0.0
+    negligible_weight: float = 0.0
+    peak_weight: float = 1.0
 
     def __post_init__(self) -> None:
         n = len(self.frequencies_hz)
         if n == 0 or len(self.removal_rate_mm3_per_min) != n or len(self.weights) != n:
             raise ValueError('targets need equally many frequencies, rates and weights (> 0)')
         values = (*self.frequencies_hz, *self.removal_rate_mm3_per_min, *self.weights,
-                  self.step_out_hz)
+                  self.step_out_hz, self.negligible_target, self.negligible_weight,
+                  self.peak_weight)
         if not all(math.isfinite(v) for v in values):
             raise ValueError('targets must be finite')
 
@@ -59,7 +77,8 @@ class CalibrationTargets:
     def from_config(cls, config: RigConfig) -> 'CalibrationTargets':
         c = config.calibration
         return cls(tuple(c.target_frequencies_hz), tuple(c.target_removal_mm3_per_min),
-                   tuple(c.target_weights), c.target_step_out_hz)
+                   tuple(c.target_weights), c.target_step_out_hz,
+                   c.negligible_target_mm3_per_min, c.negligible_weight, c.peak_weight)
 
 
 @dataclass(frozen=True)
@@ -118,45 +137,106 @@ def shape_frequencies(targets: CalibrationTargets) -> list[float]:
 
 
 def shape_penalty(config: RigConfig, targets: CalibrationTargets, frequencies: Sequence[float],
-                  scale: float, duration_s: float, trials: int = 0) -> float:
-    """Penalty for removal faster than the peak target between the peak's neighbours.
+                  scale: float, duration_s: float, trials: int = 0,
+                  peak_rate: float | None = None) -> float:
+    """Penalty for removal faster than at the peak between the peak's neighbours.
 
     The paper states that removal is largest at the peak frequency (Fig. 9); this keeps the
-    fit from meeting the targets with a curve that peaks between them.
+    fit from meeting the targets with a curve that peaks between them. The reference is the
+    slower of the peak target and ``peak_rate``, the model's own (scaled) rate at the peak
+    frequency when given (so a neighbour may beat neither). Weighted by ``targets.peak_weight``.
     """
     if not frequencies:
         return 0.0
     rates = scale * model_rates(config, frequencies, duration_s, trials)
     peak = min(targets.removal_rate_mm3_per_min)
+    if peak_rate is not None:
+        peak = max(peak, peak_rate)
     excess = np.maximum(peak - rates, 0.0)
-    return float(np.sum(excess ** 2))
+    return targets.peak_weight * float(np.sum(excess ** 2))
+
+
+def negligible_penalty(targets: CalibrationTargets, scaled_rates: np.ndarray) -> float:
+    """Penalty for |rate| above ``negligible_target`` where the target is zero (negligible)."""
+    t = np.asarray(targets.removal_rate_mm3_per_min)
+    mask = t == 0.0
+    if targets.negligible_weight <= 0.0 or not np.any(mask):
+        return 0.0
+    excess = np.maximum(np.abs(scaled_rates[mask]) - targets.negligible_target, 0.0)
+    return targets.negligible_weight * float(np.sum(excess ** 2))
+
+
+class _Coordinates:
+    """Map between the simplex's scaled coordinates z and the fitted clot values."""
+
+    def __init__(self, config: RigConfig) -> None:
+        c = config.clot
+        self.onset = c.damping_chi0 < -1.0 and c.damping_chi1_s > 0.0
+        if self.onset:
+            f_on = math.log(-c.damping_chi0) / c.damping_chi1_s / (2.0 * math.pi)
+            self.x0 = np.array([c.front_x_m, math.log(c.contact_stiffness_n_per_m),
+                                math.log(c.damping_chi1_s), f_on])
+            self.scales = np.array(ONSET_SCALES)
+        else:
+            self.x0 = np.array([c.front_x_m, math.log(c.contact_stiffness_n_per_m),
+                                c.damping_chi0, c.damping_chi1_s])
+            self.scales = np.array(SEARCH_SCALES)
+
+    def values(self, z: np.ndarray) -> dict[str, float]:
+        x = self.x0 + z * self.scales
+        if self.onset:
+            chi1 = math.exp(x[2])
+            exponent = min(chi1 * 2.0 * math.pi * x[3], 700.0)
+            return {KEYS[0]: float(x[0]), KEYS[1]: float(math.exp(x[1])),
+                    KEYS[2]: float(-math.exp(exponent)), KEYS[3]: float(chi1)}
+        return {KEYS[0]: float(x[0]), KEYS[1]: float(math.exp(x[1])), KEYS[2]: float(x[2]),
+                KEYS[3]: float(max(x[3], 0.0))}
+
+    def from_onset(self, point: np.ndarray) -> np.ndarray:
+        """Return z of an absolute onset-coordinate point (front_x offset, log k, log χ1, f_on)."""
+        x = np.array([self.x0[0] + point[0], point[1], point[2], point[3]])
+        if not self.onset:
+            chi1 = math.exp(point[2])
+            x[2] = -math.exp(min(chi1 * 2.0 * math.pi * point[3], 700.0))
+            x[3] = chi1
+        return (x - self.x0) / self.scales
+
+
+def search_starts(coords: _Coordinates, count: int, max_stiffness: float) -> list[np.ndarray]:
+    """``count`` scrambled-Halton starting points (as z) in SEARCH_BOX."""
+    from scipy.stats import qmc
+
+    if count <= 0:
+        return []
+    low = np.array([b[0] for b in SEARCH_BOX])
+    high = np.array([b[1] if b[1] is not None else math.log(max_stiffness)
+                     for b in SEARCH_BOX])
+    sample = qmc.Halton(d=len(SEARCH_BOX), scramble=True, seed=SEARCH_SEED).random(count)
+    return [coords.from_onset(low + u * (high - low)) for u in sample]
 
 
 def fit_removal(config: RigConfig, targets: CalibrationTargets, duration_s: float,
                 max_evaluations: int,
-                progress: Callable[[int, float], None] | None = None, trials: int = 0
+                progress: Callable[[int, float], None] | None = None, trials: int = 0,
+                search_points: int = 0
                 ) -> tuple[dict[str, float], np.ndarray, float, int]:
     """Fit KEYS (and κ) to the target removal rates; returns values, rates, residual, nfev.
 
     ``trials`` = 0 fits the nominal clot; N > 0 fits the mean of the N validation trials.
+    ``search_points`` > 0 first evaluates that many starting points (global stage) and starts
+    the simplex from the best of them and the configured values.
     """
-    x0 = np.array([config.clot.front_x_m, math.log(config.clot.contact_stiffness_n_per_m),
-                   config.clot.damping_chi0, config.clot.damping_chi1_s])
-    scales = np.array(SEARCH_SCALES)
+    coords = _Coordinates(config)
     w = np.asarray(targets.weights)
     t = np.asarray(targets.removal_rate_mm3_per_min)
     count = [0]
     kappa0 = config.clot.removal_kappa
-
-    def unpack(z: np.ndarray) -> dict[str, float]:
-        x = x0 + z * scales
-        return {KEYS[0]: float(x[0]), KEYS[1]: float(math.exp(x[1])), KEYS[2]: float(x[2]),
-                KEYS[3]: float(max(x[3], 0.0))}
+    peak_index = int(np.argmin(t))
 
     shape = shape_frequencies(targets)
 
     def objective(z: np.ndarray) -> float:
-        values = unpack(z)
+        values = coords.values(z)
         if values[KEYS[1]] > config.calibration.max_contact_stiffness_n_per_m:
             return math.inf  # an unresolved (too stiff) clot spring: numerics, not physics
         try:
@@ -164,18 +244,28 @@ def fit_removal(config: RigConfig, targets: CalibrationTargets, duration_s: floa
         except ValueError:
             return math.inf
         rates, scale = _scaled_rates(trial, targets, duration_s, trials)
-        value = float(np.sum(w * (scale * rates - t) ** 2))
-        value += shape_penalty(trial, targets, shape, scale, duration_s, trials)
+        scaled = scale * rates
+        value = float(np.sum(w * (scaled - t) ** 2))
+        value += negligible_penalty(targets, scaled)
+        value += shape_penalty(trial, targets, shape, scale, duration_s, trials,
+                               peak_rate=float(scaled[peak_index]))
         count[0] += 1
         if progress is not None:
             progress(count[0], value)
         return value
 
-    simplex = np.vstack([np.zeros(4), SIMPLEX_STEP * np.eye(4)])
-    result = optimize.minimize(objective, np.zeros(4), method='Nelder-Mead',
+    start = np.zeros(4)
+    best = objective(start)
+    for z in search_starts(coords, search_points,
+                           config.calibration.max_contact_stiffness_n_per_m):
+        value = objective(z)
+        if value < best:
+            start, best = z, value
+    simplex = np.vstack([start, start + SIMPLEX_STEP * np.eye(4)])
+    result = optimize.minimize(objective, start, method='Nelder-Mead',
                                options={'maxfev': max_evaluations, 'initial_simplex': simplex,
                                         'xatol': SIMPLEX_XATOL, 'fatol': SIMPLEX_FATOL})
-    values = unpack(result.x)
+    values = coords.values(result.x if result.fun <= best else start)
     values['clot.removal_kappa'] = kappa0
     # κ enters the rates almost linearly (the eroded front feeds back weakly): a few
     # fixed-point rescalings make the final, unscaled rates the least-squares fit.
@@ -192,13 +282,14 @@ def fit_removal(config: RigConfig, targets: CalibrationTargets, duration_s: floa
 def calibrate(config: RigConfig, targets: CalibrationTargets, duration_s: float,
               max_evaluations: int, fit_step_out: bool = True,
               progress: Callable[[int, float], None] | None = None,
-              trials: int = 0) -> CalibrationResult:
+              trials: int = 0, search_points: int = 0) -> CalibrationResult:
     values: dict[str, float] = {}
     if fit_step_out:
         values['hydrodynamics.zeta_x'] = fit_zeta_x(config, targets.step_out_hz)
         config = config.replace_values(values)
     removal, rates, residual, nfev = fit_removal(config, targets, duration_s,
-                                                 max_evaluations, progress, trials)
+                                                 max_evaluations, progress, trials,
+                                                 search_points)
     values.update(removal)
     final = config.replace_values(values)
     return CalibrationResult(values=values,

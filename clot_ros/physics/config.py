@@ -189,6 +189,10 @@ class CalibrationConfig:
     target_weights: tuple[float, ...] = _non_negative()
     max_contact_stiffness_n_per_m: float = _positive()
     max_evaluations: int = field(metadata={'min': 1})
+    negligible_target_mm3_per_min: float = _non_negative()
+    negligible_weight: float = _non_negative()
+    peak_weight: float = _non_negative()
+    search_points: int = field(metadata={'min': 0})
 
 
 @dataclass(frozen=True)
