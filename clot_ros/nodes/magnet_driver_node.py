@@ -32,6 +32,7 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64
 
 from clot_ros import qos, topics
+from clot_ros.log.cdr import CdrTemplate
 from clot_ros.nodes.devices import MagnetDrive
 from clot_ros.nodes.lifecycle import StartupError, run_single
 from clot_ros.nodes.lockstep import TICK_HZ, TICK_PERIOD_S
@@ -101,8 +102,7 @@ class MagnetDriverNode(Node):
                                                     qos.STATE_QOS)
         self._pub_diagnostics = self.create_publisher(DiagnosticArray, topics.DIAGNOSTICS,
                                                       qos.DIAGNOSTICS_QOS)
-        self._joint_msg = JointState(name=list(JOINT_NAMES))
-        self._joint_msg.header.frame_id = topics.FRAME_ID
+        self._cdr_joints = joint_state_template()  # published serialised, 50 Hz
         self._field_msg = Vector3Stamped()
         self._field_msg.header.frame_id = topics.FRAME_ID
         self._timer = self.create_timer(TICK_PERIOD_S, self._on_tick)
@@ -120,17 +120,12 @@ class MagnetDriverNode(Node):
                                float(self.params['ramp_hz_per_s']),
                                bool(self.params['enabled']))
         self._last_ns = now_ns
-        stamp = now.to_msg()
         angle = self.drive.angle_rad
         omega = self.drive.angular_velocity_rad_per_s
-        msg = self._joint_msg
-        msg.header.stamp = stamp
-        msg.position = [angle, angle]
-        msg.velocity = [omega, omega]
-        self._pub_joints.publish(msg)
+        self._pub_joints.publish(self._cdr_joints.pack(now_ns, (angle, angle, omega, omega)))
         if self._ticks % FIELD_EVERY_TICKS == 0:
             field = self._field_msg
-            field.header.stamp = stamp
+            field.header.stamp = now.to_msg()
             bx, by, bz = (float(v) for v in _field_at_origin(angle, self._pair))
             field.vector.x, field.vector.y, field.vector.z = bx, by, bz
             self._pub_field.publish(field)
@@ -162,6 +157,18 @@ class MagnetDriverNode(Node):
         array = DiagnosticArray(status=[status])
         array.header.stamp = now.to_msg()
         self._pub_diagnostics.publish(array)
+
+
+def _set_joints(msg: JointState, v) -> None:
+    msg.position = [v[0], v[1]]
+    msg.velocity = [v[2], v[3]]
+
+
+def joint_state_template() -> CdrTemplate:
+    """``/magnets/joint_states``: φ of both magnets, then ω of both; frame ``catheter``."""
+    msg = JointState(name=list(JOINT_NAMES))
+    msg.header.frame_id = topics.FRAME_ID
+    return CdrTemplate(msg, _set_joints, 4)
 
 
 def _field_at_origin(angle_rad: float, pair) -> np.ndarray:

@@ -58,6 +58,7 @@ from visualization_msgs.msg import Marker, MarkerArray
 
 from clot_ros import qos, topics
 from clot_ros.clot_shape_msg import to_point_cloud
+from clot_ros.log.cdr import CdrTemplate
 from clot_ros.nodes.lifecycle import StartupError, run_nodes
 from clot_ros.nodes.lockstep import (
     TICK_HZ,
@@ -190,12 +191,12 @@ class RobotSimNode(Node):
         self._kick.cancel()
         self._watchdog = self.create_timer(WATCHDOG_PERIOD_S, self._on_watchdog,
                                            clock=self._steady)
-        self._pose_msg = PoseStamped()
-        self._twist_msg = TwistStamped()
-        self._magnetic_msg = WrenchStamped()
-        self._contact_msg = WrenchStamped()
-        for msg in (self._pose_msg, self._twist_msg, self._magnetic_msg, self._contact_msg):
-            msg.header.frame_id = topics.FRAME_ID
+        # The 50 Hz outputs are published serialised (see clot_ros.log.cdr): the same bytes
+        # as the message objects, at a third of the cost.
+        self._cdr_clock = clock_template()
+        self._cdr_pose = pose_template()
+        self._cdr_twist = twist_template()
+        self._cdr_wrench = wrench_template()
         if autostart:
             self.start()
 
@@ -362,30 +363,17 @@ class RobotSimNode(Node):
 
     def _publish_tick(self) -> None:
         t_ns = self.tick * TICK_NS
-        stamp = _stamp(t_ns)
-        self._pub_clock.publish(ClockMsg(clock=stamp))
+        self._pub_clock.publish(self._cdr_clock.pack(t_ns))
         s = self.state
-        pose = self._pose_msg
-        pose.header.stamp = stamp
-        p, q = s.position_m, s.orientation_xyzw
-        pose.pose.position.x, pose.pose.position.y, pose.pose.position.z = (
-            float(p[0]), float(p[1]), float(p[2]))
-        o = pose.pose.orientation
-        o.x, o.y, o.z, o.w = float(q[0]), float(q[1]), float(q[2]), float(q[3])
-        self._pub_pose.publish(pose)
-        twist = self._twist_msg
-        twist.header.stamp = stamp
-        _set_vector(twist.twist.linear, s.linear_velocity_m_per_s)
-        _set_vector(twist.twist.angular, s.angular_velocity_rad_per_s)
-        self._pub_twist.publish(twist)
-        for msg, force, torque, pub in (
-                (self._magnetic_msg, s.magnetic_force_n, s.magnetic_torque_nm,
-                 self._pub_magnetic),
-                (self._contact_msg, s.contact_force_n, s.contact_torque_nm, self._pub_contact)):
-            msg.header.stamp = stamp
-            _set_vector(msg.wrench.force, force)
-            _set_vector(msg.wrench.torque, torque)
-            pub.publish(msg)
+        self._pub_pose.publish(self._cdr_pose.pack(
+            t_ns, s.position_m.tolist() + s.orientation_xyzw.tolist()))
+        self._pub_twist.publish(self._cdr_twist.pack(
+            t_ns, s.linear_velocity_m_per_s.tolist() + s.angular_velocity_rad_per_s.tolist()))
+        wrench = self._cdr_wrench
+        self._pub_magnetic.publish(wrench.pack(
+            t_ns, s.magnetic_force_n.tolist() + s.magnetic_torque_nm.tolist()))
+        self._pub_contact.publish(wrench.pack(
+            t_ns, s.contact_force_n.tolist() + s.contact_torque_nm.tolist()))
         if self.tick % VOLUME_EVERY_TICKS == 0:
             self._publish_volume()
         if self.tick % SHAPE_EVERY_TICKS == 0:
@@ -446,6 +434,47 @@ class RobotSimNode(Node):
         array = DiagnosticArray(status=[simulation, robot])
         array.header.stamp = _stamp(t_ns)
         self._pub_diagnostics.publish(array)
+
+
+def clock_template() -> CdrTemplate:
+    """``/clock``: rosgraph_msgs/Clock, stamp only."""
+    return CdrTemplate(ClockMsg(), None, 0)
+
+
+def _stamped(cls):
+    msg = cls()
+    msg.header.frame_id = topics.FRAME_ID
+    return msg
+
+
+def _set_pose(msg: PoseStamped, v) -> None:
+    p, o = msg.pose.position, msg.pose.orientation
+    p.x, p.y, p.z, o.x, o.y, o.z, o.w = v
+
+
+def pose_template() -> CdrTemplate:
+    """``/robot/pose``: position x, y, z, orientation x, y, z, w; frame ``catheter``."""
+    return CdrTemplate(_stamped(PoseStamped), _set_pose, 7)
+
+
+def _set_twist(msg: TwistStamped, v) -> None:
+    a, b = msg.twist.linear, msg.twist.angular
+    a.x, a.y, a.z, b.x, b.y, b.z = v
+
+
+def twist_template() -> CdrTemplate:
+    """``/robot/twist``: linear x, y, z, angular x, y, z; frame ``catheter``."""
+    return CdrTemplate(_stamped(TwistStamped), _set_twist, 6)
+
+
+def _set_wrench(msg: WrenchStamped, v) -> None:
+    a, b = msg.wrench.force, msg.wrench.torque
+    a.x, a.y, a.z, b.x, b.y, b.z = v
+
+
+def wrench_template() -> CdrTemplate:
+    """``/robot/*_wrench``: force x, y, z, torque x, y, z; frame ``catheter``."""
+    return CdrTemplate(_stamped(WrenchStamped), _set_wrench, 6)
 
 
 def _set_vector(target, values) -> None:

@@ -32,6 +32,7 @@ from rclpy.time import Time
 from std_msgs.msg import Float64
 
 from clot_ros import qos, topics
+from clot_ros.log.cdr import CdrTemplate
 from clot_ros.nodes.devices import AGENTS, FULL_DOSE_IU, SYRINGE_VOLUME_ML, PumpOutput, SyringePump
 from clot_ros.nodes.lifecycle import run_single
 from clot_ros.nodes.lockstep import TICK_HZ, TICK_PERIOD_S
@@ -74,6 +75,7 @@ class SyringePumpNode(Node):
                                                       qos.DIAGNOSTICS_QOS)
         self.create_subscription(Float64, topics.PUMP_CMD_FLOW_RATE, self._on_command,
                                  qos.COMMAND_QOS)
+        self._cdr_float = float64_template()  # the two 50 Hz values, published serialised
         self._timer = self.create_timer(TICK_PERIOD_S, self._on_tick)
 
     def _on_params_changed(self, names: set[str]) -> None:
@@ -98,8 +100,9 @@ class SyringePumpNode(Node):
         self._last_ns = now_ns
         self.output = self.pump.advance(dt_s, float(self.params['flow_rate_ml_per_h']),
                                         bool(self.params['running']), str(self.params['agent']))
-        self._pub_flow.publish(Float64(data=self.output.flow_rate_ml_per_h))
-        self._pub_concentration.publish(Float64(data=self.output.lytic_concentration_iu_per_ml))
+        pack = self._cdr_float.pack
+        self._pub_flow.publish(pack(0, (self.output.flow_rate_ml_per_h,)))
+        self._pub_concentration.publish(pack(0, (self.output.lytic_concentration_iu_per_ml,)))
         ran_empty = self.output.empty and not self._was_empty
         if ran_empty:
             self.get_logger().warning('syringe empty: delivered flow is 0 ml/h')
@@ -135,6 +138,15 @@ class SyringePumpNode(Node):
         array = DiagnosticArray(status=[status])
         array.header.stamp = now.to_msg()
         self._pub_diagnostics.publish(array)
+
+
+def _set_float64(msg: Float64, v) -> None:
+    msg.data = v[0]
+
+
+def float64_template() -> CdrTemplate:
+    """std_msgs/Float64 (no stamp)."""
+    return CdrTemplate(Float64(), _set_float64, 1, stamped=False)
 
 
 def main(args: list[str] | None = None) -> None:

@@ -1,0 +1,142 @@
+"""Serialised (CDR) messages from a template: what rclpy would serialise, without rclpy.
+
+The rig's high-rate topics (``/clock``, joint states, pump values, pose, twist, wrenches) are
+fixed-layout messages whose only changing fields are the header stamp and a few doubles. A
+:class:`CdrTemplate` serialises one such message once with rclpy, finds where each changing
+double lies, and afterwards packs new values straight into a copy of those bytes. Publishing
+the bytes (``Publisher.publish(bytes)``) costs a third of publishing the message object (no
+Python-to-C conversion, no serialisation), and subscribers, the recorder included, receive
+what rclpy would have sent: ``test/log/test_log_cdr.py`` compares the two bit for bit, except
+for the alignment padding, which rclpy's serialiser leaves uninitialised (whatever the buffer
+held before) and a template sets to zero (so that the same values give the same bytes).
+"""
+
+from collections.abc import Callable, Sequence
+import struct
+
+from rclpy.serialization import serialize_message
+from rosidl_parser import definition
+
+# Doubles that appear nowhere else in a rig message (their bytes are searched for).
+_SENTINEL_BASE = 1.2345678910111213e-301
+
+
+class CdrTemplate:
+    """Serialise instances of a fixed-layout message by packing its doubles into a template.
+
+    :param message: an instance with every constant field set (frame id, joint names, ...).
+    :param set_values: ``set_values(message, values)`` writes the ``count`` changing doubles
+        into the message, in the order :meth:`pack` receives them.
+    :param count: how many doubles change.
+    :param stamped: whether the message starts with a ``std_msgs/Header`` (or is a
+        ``builtin_interfaces/Time`` first field, like ``rosgraph_msgs/Clock``) whose stamp
+        :meth:`pack` sets.
+    """
+
+    def __init__(self, message, set_values: Callable[[object, Sequence[float]], None] | None,
+                 count: int, stamped: bool = True) -> None:
+        sentinels = [_SENTINEL_BASE * (i + 2) for i in range(count)]
+        if set_values is not None:
+            set_values(message, sentinels)
+        data = serialize_message(message)
+        little = data[1] == 1
+        endian = '<' if little else '>'
+        offsets = []
+        for value in sentinels:
+            packed = struct.pack(endian + 'd', value)
+            at = data.find(packed)
+            if at < 0 or data.find(packed, at + 1) >= 0:
+                raise ValueError(f'{type(message).__name__}: cannot place value {value!r}')
+            offsets.append(at)
+        # Contiguous doubles are packed with one call.
+        self._runs: list[tuple[int, int, int, struct.Struct]] = []
+        start = 0
+        for i in range(1, count + 1):
+            if i == count or offsets[i] != offsets[i - 1] + 8:
+                self._runs.append((offsets[start], start, i,
+                                   struct.Struct(f'{endian}{i - start}d')))
+                start = i
+        self.padding = _padding(data, message, offsets)
+        template = bytearray(data)
+        for i in self.padding:
+            template[i] = 0
+        self._template = bytes(template)
+        self._stamp = struct.Struct(endian + 'iI') if stamped else None
+        self._single = (len(self._runs) == 1 and self._runs[0][1] == 0
+                        and self._runs[0][2] == count)
+
+    def pack(self, stamp_ns: int, values: Sequence[float] = ()) -> bytes:
+        """Return the serialised message with header stamp ``stamp_ns`` and ``values``."""
+        buffer = bytearray(self._template)
+        if self._stamp is not None:
+            sec, nanosec = divmod(stamp_ns, 1_000_000_000)
+            self._stamp.pack_into(buffer, 4, sec, nanosec)
+        if self._single:
+            offset, _, _, packer = self._runs[0]
+            packer.pack_into(buffer, offset, *values)
+        else:
+            for offset, first, end, packer in self._runs:
+                packer.pack_into(buffer, offset, *values[first:end])
+        return bytes(buffer)
+
+
+_SIZES = {'boolean': 1, 'octet': 1, 'char': 1, 'int8': 1, 'uint8': 1, 'int16': 2,
+          'uint16': 2, 'int32': 4, 'uint32': 4, 'float': 4, 'int64': 8, 'uint64': 8,
+          'double': 8}
+
+
+def _padding(data: bytes, message, value_offsets: list[int]) -> list[int]:
+    """Return the positions of ``data`` that are alignment padding (classic CDR layout).
+
+    Walks ``message``'s fields as Fast CDR lays them out (primitives aligned to their size,
+    relative to the payload after the 4-byte encapsulation header; strings and sequences
+    with a 4-byte length; a sequence of primitives aligned to its element size even when
+    empty) and checks that the walk ends where ``data`` does.
+    """
+    padding: list[int] = []
+    position = [0]  # payload offset
+
+    def align(size: int) -> None:
+        skip = -position[0] % size
+        padding.extend(range(4 + position[0], 4 + position[0] + skip))
+        position[0] += skip
+
+    def primitive(size: int, count: int = 1) -> None:
+        align(size)
+        position[0] += size * count
+
+    def string(value: str) -> None:
+        primitive(4)
+        position[0] += len(value.encode()) + 1
+
+    def value_of(kind, value) -> None:
+        if isinstance(kind, definition.BasicType):
+            primitive(_SIZES[kind.typename])
+        elif isinstance(kind, (definition.UnboundedString, definition.BoundedString)):
+            string(value)
+        elif isinstance(kind, definition.NamespacedType):
+            fields(value)
+        elif isinstance(kind, definition.AbstractNestedType):
+            if isinstance(kind, definition.AbstractSequence):
+                primitive(4)
+            element = kind.value_type
+            if isinstance(element, definition.BasicType):
+                primitive(_SIZES[element.typename], len(value))
+            else:
+                for item in value:
+                    value_of(element, item)
+        else:
+            raise ValueError(f'{type(message).__name__}: no CDR layout for {kind!r}')
+
+    def fields(msg) -> None:
+        for slot, kind in zip(msg.__slots__, msg.SLOT_TYPES):
+            value_of(kind, getattr(msg, slot.lstrip('_')))
+
+    fields(message)
+    if 4 + position[0] != len(data):
+        raise ValueError(f'{type(message).__name__}: CDR layout of {4 + position[0]} bytes, '
+                         f'rclpy serialised {len(data)}')
+    padding_set = set(padding)
+    if any(offset + i in padding_set for offset in value_offsets for i in range(8)):
+        raise ValueError(f'{type(message).__name__}: a value overlaps the padding')
+    return padding
