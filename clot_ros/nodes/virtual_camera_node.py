@@ -19,6 +19,7 @@ descriptor and range; all can be changed at run time.
 
 from dataclasses import fields
 import math
+import struct
 import sys
 import time
 
@@ -36,6 +37,7 @@ from rclpy.exceptions import InvalidParameterValueException
 from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.parameter import Parameter
+from rclpy.serialization import deserialize_message, serialize_message
 from sensor_msgs.msg import CameraInfo, Image, PointCloud2
 from std_msgs.msg import Float64, Header
 
@@ -151,15 +153,64 @@ def image_message(dn: np.ndarray, bit_depth: int, header: Header) -> Image:
     msg.header = header
     msg.height, msg.width = int(dn.shape[0]), int(dn.shape[1])
     msg.is_bigendian = 0
-    if bit_depth <= 8:
-        msg.encoding = 'mono8'
-        msg.step = msg.width
-        msg.data = dn.astype(np.uint8).tobytes()
-    else:
-        msg.encoding = 'mono16'
-        msg.step = 2 * msg.width
-        msg.data = (dn << np.uint16(16 - bit_depth)).astype('<u2').tobytes()
+    msg.encoding = 'mono8' if bit_depth <= 8 else 'mono16'
+    msg.step = msg.width * (1 if bit_depth <= 8 else 2)
+    msg.data = image_payload(dn, bit_depth)
     return msg
+
+
+def image_payload(dn: np.ndarray, bit_depth: int) -> bytes:
+    """Return the ``data`` of :func:`image_message`: mono8, or mono16 (LE) MSB-aligned."""
+    if bit_depth <= 8:
+        return dn.astype(np.uint8).tobytes()
+    shifted = np.left_shift(dn, np.uint16(16 - bit_depth), dtype=np.uint16)
+    return shifted.astype('<u2', copy=False).tobytes()
+
+
+_PROBE_STAMP = (0x12345678, 0x0ABCDEF0)
+_STAMP = struct.Struct('<iI')
+
+
+class StampedCdr:
+    """A message serialised once; each frame only its header stamp (and trailing data) change.
+
+    Publishing bytes skips rclpy's Python-to-C conversion and serialisation of the whole
+    message. The template is checked when built: little-endian CDR, header stamp right after
+    the 4-byte encapsulation, and (``data_len`` > 0) the message ending in a ``uint8[]`` of
+    that length. ``ok`` is False otherwise, and the caller publishes the message object.
+    """
+
+    def __init__(self, msg, data_len: int = 0) -> None:
+        self.message = msg
+        msg.header.stamp.sec, msg.header.stamp.nanosec = _PROBE_STAMP
+        data = serialize_message(msg)
+        end = len(data) - data_len
+        self.ok = (data[:2] == b'\x00\x01' and data[4:12] == _STAMP.pack(*_PROBE_STAMP)
+                   and end >= 16
+                   and (data_len == 0 or struct.unpack_from('<I', data, end - 4)[0] == data_len))
+        self._prefix = bytearray(data[:end])
+        self._data_len = data_len
+
+    def pack(self, sec: int, nanosec: int, payload: bytes = b'') -> bytes:
+        """Return the message serialised, stamped (sec, nanosec), ending in ``payload``."""
+        assert len(payload) == self._data_len
+        _STAMP.pack_into(self._prefix, 4, sec, nanosec)
+        return bytes(self._prefix) + payload
+
+
+def pose_from_cdr(data: bytes) -> tuple[float, ...] | None:
+    """Position (x, y, z) and quaternion (x, y, z, w) of a serialised PoseStamped.
+
+    Reads the little-endian CDR layout (header stamp, frame id, then 7 doubles 8-aligned);
+    None when the bytes are not laid out that way (then deserialise them with rclpy).
+    """
+    if len(data) < 16 or data[:2] != b'\x00\x01':
+        return None
+    (length,) = struct.unpack_from('<I', data, 12)
+    start = 4 + ((12 + length + 7) & ~7)  # alignment counts from the end of the encapsulation
+    if len(data) != start + 56:
+        return None
+    return struct.unpack_from('<7d', data, start)
 
 
 class VirtualCameraNode(Node):
@@ -182,16 +233,19 @@ class VirtualCameraNode(Node):
         camera, estimator = self._configs()
         self._camera = VirtualCamera(camera or CameraConfig(robot=self._robot),
                                      estimator or EstimatorConfig())
-        self._shape_msg: PointCloud2 | None = None
+        self._shape_msg: bytes | None = None  # latest /clot/shape, serialised, not decoded
         self._shape: ClotShape | None = None
         self._shape_error: str | None = 'no clot shape received yet'
+        self._pose_msg: bytes | None = None  # latest /robot/pose, serialised, not decoded
         self._pose: RobotPose | None = None
         self._frames = 0
         self._skipped = 0
         self._cost_s = 0.0  # wall time spent in frames after the first
         self._cpu_s = 0.0  # CPU time of this thread in those frames
         self._startup_s = 0.0  # wall time of the first frame
-        self._infos: dict[str, tuple[tuple[ViewGeometry, CameraConfig], CameraInfo]] = {}
+        self._infos: dict[str, tuple[tuple[ViewGeometry, CameraConfig], StampedCdr]] = {}
+        # Per view: the serialised Image and CameraInfo, restamped every frame.
+        self._images: dict[str, tuple[tuple, StampedCdr]] = {}
         self._last_status: float | None = None
         self._last_problem: tuple[str, float] | None = None
         self._pub_images = {n: self.create_publisher(Image, t[0], qos.IMAGE_QOS)
@@ -203,9 +257,13 @@ class VirtualCameraNode(Node):
                                                qos.STATE_QOS)
         self._pub_diag = self.create_publisher(DiagnosticArray, topics.DIAGNOSTICS,
                                                qos.DIAGNOSTICS_QOS)
+        # Both inputs arrive serialised and are decoded only when a frame is taken: the pose
+        # comes at 50 Hz, the shape at 2 Hz, frames at 10 Hz (raw=True skips rclpy's
+        # per-message conversion to Python objects).
         self.create_subscription(PointCloud2, topics.CLOT_SHAPE, self._on_shape,
-                                 qos.LATCHED_QOS)
-        self.create_subscription(PoseStamped, topics.ROBOT_POSE, self._on_pose, qos.STATE_QOS)
+                                 qos.LATCHED_QOS, raw=True)
+        self.create_subscription(PoseStamped, topics.ROBOT_POSE, self._on_pose, qos.STATE_QOS,
+                                 raw=True)
         self._timer = self.create_timer(1.0 / self._frame_rate(), self._on_frame)
 
     # --- parameters ------------------------------------------------------------------
@@ -268,25 +326,34 @@ class VirtualCameraNode(Node):
             self._timer = self.create_timer(1.0 / self._frame_rate(), self._on_frame)
 
     # --- inputs ----------------------------------------------------------------------
-    def _on_shape(self, msg: PointCloud2) -> None:
-        self._shape_msg = msg  # decoded at the next frame (robot_sim may publish faster)
+    def _on_shape(self, data: bytes) -> None:
+        self._shape_msg = data  # decoded at the next frame (robot_sim may publish faster)
 
-    def _on_pose(self, msg: PoseStamped) -> None:
-        p, q = msg.pose.position, msg.pose.orientation
-        try:
-            self._pose = RobotPose.from_quaternion((p.x, p.y, p.z), (q.x, q.y, q.z, q.w))
-        except ValueError as exc:
-            self._pose = None
-            self._problem(self.get_clock().now().nanoseconds * 1e-9, DiagnosticStatus.WARN,
-                          f'bad robot pose ignored: {exc}')
+    def _on_pose(self, data: bytes) -> None:
+        self._pose_msg = data  # decoded at the next frame: poses come 5 times per frame
+
+    def _current_pose(self, time_s: float) -> RobotPose | None:
+        if self._pose_msg is not None:
+            data, self._pose_msg = self._pose_msg, None
+            try:
+                values = pose_from_cdr(data)
+                if values is None:
+                    msg = deserialize_message(data, PoseStamped)
+                    p, q = msg.pose.position, msg.pose.orientation
+                    values = (p.x, p.y, p.z, q.x, q.y, q.z, q.w)
+                self._pose = RobotPose.from_quaternion(values[:3], values[3:])
+            except Exception as exc:  # a bad sample must not stop the camera
+                self._pose = None
+                self._problem(time_s, DiagnosticStatus.WARN, f'bad robot pose ignored: {exc}')
+        return self._pose
 
     def _current_shape(self) -> ClotShape | None:
         if self._shape_msg is not None:
-            msg, self._shape_msg = self._shape_msg, None
+            data, self._shape_msg = self._shape_msg, None
             try:
-                self._shape = from_point_cloud(msg)
+                self._shape = from_point_cloud(deserialize_message(data, PointCloud2))
                 self._shape_error = None
-            except ValueError as exc:
+            except Exception as exc:  # malformed input: skip the frame, report
                 self._shape = None
                 self._shape_error = f'bad /clot/shape: {exc}'
         return self._shape
@@ -297,20 +364,19 @@ class VirtualCameraNode(Node):
         time_s = now.nanoseconds * 1e-9
         started, started_cpu = time.perf_counter(), time.thread_time()
         shape = self._current_shape()
+        pose = self._current_pose(time_s)
         if self._config_error is not None:
             return self._skip(time_s, f'unusable camera settings: {self._config_error}')
         if shape is None:
             return self._skip(time_s, self._shape_error or 'no clot shape')
         try:
-            result = self._camera.frame(time_s, shape, self._pose)
+            result = self._camera.frame(time_s, shape, pose)
         except ValueError as exc:  # e.g. a clot far outside the ROI geometry
             return self._skip(time_s, f'frame failed: {exc}')
-        header = Header(stamp=now.to_msg())
+        sec, nanosec = divmod(now.nanoseconds, 1_000_000_000)
         cfg = self._camera.camera
         for name, dn in result.images.items():
-            header_view = Header(stamp=header.stamp, frame_id=OPTICAL_FRAMES[name])
-            self._pub_images[name].publish(image_message(dn, cfg.bit_depth, header_view))
-            self._pub_infos[name].publish(self._camera_info(name, header_view))
+            self._publish_view(name, dn, cfg, sec, nanosec)
         if result.volume_mm3 is not None:
             self._pub_volume.publish(Float64(data=result.volume_mm3))
         if result.rate_mm3_per_min is not None:
@@ -333,14 +399,36 @@ class VirtualCameraNode(Node):
             self._problem(time_s, DiagnosticStatus.WARN, f'frame skipped: {result.skipped}')
         self._routine_status(time_s)
 
-    def _camera_info(self, name: str, header: Header) -> CameraInfo:
+    def _publish_view(self, name: str, dn: np.ndarray, cfg: CameraConfig, sec: int,
+                      nanosec: int) -> None:
+        """Publish one view's image and camera info, stamped (sec, nanosec), as bytes."""
+        payload = image_payload(dn, cfg.bit_depth)
+        key = (dn.shape, cfg.bit_depth)
+        image = self._images.get(name)
+        if image is None or image[0] != key:
+            msg = image_message(dn, cfg.bit_depth, Header(frame_id=OPTICAL_FRAMES[name]))
+            image = self._images[name] = (key, StampedCdr(msg, len(payload)))
+        info = self._camera_info(name)
+        for publisher, template, data in ((self._pub_images[name], image[1], payload),
+                                          (self._pub_infos[name], info, b'')):
+            if template.ok:
+                publisher.publish(template.pack(sec, nanosec, data))
+            else:  # not the expected layout: let rclpy serialise the message
+                msg = template.message
+                msg.header.stamp.sec, msg.header.stamp.nanosec = sec, nanosec
+                if data:
+                    msg.data = data
+                publisher.publish(msg)
+
+    def _camera_info(self, name: str) -> StampedCdr:
         """Return the view's CameraInfo, rebuilt only when the camera or its ROI changes."""
         view, cfg = self._camera.views[name], self._camera.camera
         cached = self._infos.get(name)
-        if cached is None or cached[0] != (view, cfg):
-            cached = ((view, cfg), camera_info(view, cfg, header))
+        if cached is None or not (cached[0][0] is view and cached[0][1] is cfg
+                                  or cached[0] == (view, cfg)):
+            msg = camera_info(view, cfg, Header(frame_id=OPTICAL_FRAMES[name]))
+            cached = ((view, cfg), StampedCdr(msg))
             self._infos[name] = cached
-        cached[1].header = header
         return cached[1]
 
     @property
