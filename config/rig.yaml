@@ -116,5 +116,6 @@ calibration:
   max_evaluations: 200
   negligible_target_mm3_per_min: 0.025  # |rate| above this at the zero targets is penalised
   negligible_weight: 100.0              # (half the validation's "negligible" 0.05)
-  peak_weight: 10.0                     # neighbours of the peak removing faster than it
+  peak_weight: 30.0                     # frequencies beyond validation.peak_tolerance_hz of the
+                                        # peak removing faster than it
   search_points: 0                      # global stage: Halton starting points before the simplex

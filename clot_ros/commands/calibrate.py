@@ -69,7 +69,9 @@ def _load_targets(path: str | None, config):
         weights = tuple(float(v) for v in raw.get('weights', [1.0] * len(freqs)))
         step_out = raw.get('step_out_hz')
         step_out_hz = base.step_out_hz if step_out is None else float(step_out)
-        targets = CalibrationTargets(freqs, rates, weights, step_out_hz)
+        targets = CalibrationTargets(freqs, rates, weights, step_out_hz,
+                                     base.negligible_target, base.negligible_weight,
+                                     base.peak_weight, base.peak_window_hz)
     except (KeyError, TypeError, ValueError) as exc:
         raise UserError(f'{path}: {exc}') from exc
     return targets, step_out is not None

@@ -13,9 +13,10 @@ Two independent fits, both on the paper's mechanisms (docs/model.md, "Calibratio
    Besides the weighted squares the objective has two penalties that state the paper's
    qualitative findings: removal "negligible" (|rate| above ``negligible_target`` at the
    zero targets, weighted by ``negligible_weight``) and "largest at the peak frequency"
-   (any whole-Hz frequency next to the peak removing faster than the model's own rate at
-   the peak, weighted by ``peak_weight``). An optional global stage (``search_points``)
-   evaluates a scrambled Halton set of starting points in SEARCH_BOX before the simplex.
+   (any whole-Hz frequency next to the peak but outside the validation's peak tolerance
+   removing faster than the model's fastest rate inside it, weighted by ``peak_weight``).
+   An optional global stage (``search_points``) evaluates a scrambled Halton set of
+   starting points in SEARCH_BOX before the simplex.
 
 Nothing is laid over the output: the rates are always those of the full simulation.
 """
@@ -62,6 +63,7 @@ class CalibrationTargets:
     negligible_target: float = 0.0
     negligible_weight: float = 0.0
     peak_weight: float = 1.0
+    peak_window_hz: float = 0.0
 
     def __post_init__(self) -> None:
         n = len(self.frequencies_hz)
@@ -69,7 +71,7 @@ class CalibrationTargets:
             raise ValueError('targets need equally many frequencies, rates and weights (> 0)')
         values = (*self.frequencies_hz, *self.removal_rate_mm3_per_min, *self.weights,
                   self.step_out_hz, self.negligible_target, self.negligible_weight,
-                  self.peak_weight)
+                  self.peak_weight, self.peak_window_hz)
         if not all(math.isfinite(v) for v in values):
             raise ValueError('targets must be finite')
 
@@ -78,7 +80,8 @@ class CalibrationTargets:
         c = config.calibration
         return cls(tuple(c.target_frequencies_hz), tuple(c.target_removal_mm3_per_min),
                    tuple(c.target_weights), c.target_step_out_hz,
-                   c.negligible_target_mm3_per_min, c.negligible_weight, c.peak_weight)
+                   c.negligible_target_mm3_per_min, c.negligible_weight, c.peak_weight,
+                   config.validation.peak_tolerance_hz)
 
 
 @dataclass(frozen=True)
@@ -142,17 +145,23 @@ def shape_penalty(config: RigConfig, targets: CalibrationTargets, frequencies: S
     """Penalty for removal faster than at the peak between the peak's neighbours.
 
     The paper states that removal is largest at the peak frequency (Fig. 9); this keeps the
-    fit from meeting the targets with a curve that peaks between them. The reference is the
-    slower of the peak target and ``peak_rate``, the model's own (scaled) rate at the peak
-    frequency when given (so a neighbour may beat neither). Weighted by ``targets.peak_weight``.
+    fit from meeting the targets with a curve that peaks between them. Frequencies within
+    ``targets.peak_window_hz`` of the peak frequency count as the peak (the validation's
+    peak tolerance); any frequency outside that window removing faster than the fastest
+    rate inside it (the peak target's model rate ``peak_rate`` included, else the peak
+    target) is penalised, weighted by ``targets.peak_weight``.
     """
     if not frequencies:
         return 0.0
+    freqs = np.asarray(frequencies, dtype=np.float64)
     rates = scale * model_rates(config, frequencies, duration_s, trials)
-    peak = min(targets.removal_rate_mm3_per_min)
-    if peak_rate is not None:
-        peak = max(peak, peak_rate)
-    excess = np.maximum(peak - rates, 0.0)
+    t = np.asarray(targets.removal_rate_mm3_per_min)
+    peak_hz = targets.frequencies_hz[int(np.argmin(t))]
+    inside = np.abs(freqs - peak_hz) <= targets.peak_window_hz + 1e-9
+    reference = float(np.min(t)) if peak_rate is None else peak_rate
+    if np.any(inside):
+        reference = min(reference, float(np.min(rates[inside])))
+    excess = np.maximum(reference - rates[~inside], 0.0)
     return targets.peak_weight * float(np.sum(excess ** 2))
 
 
