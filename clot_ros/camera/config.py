@@ -66,7 +66,7 @@ class CameraConfig:
     # The top camera takes a frame every this many side-camera frames: the paper's second
     # camera (a Sony XCD-X710 FireWire camera) is slower than its 120 fps Basler. Between
     # top frames the volume uses the latest top measurement (≤ 0.1 s old at the defaults).
-    top_view_every: int = 2
+    top_view_every: int = 4
     # --- optics: pinhole model, scaled orthographic (weak perspective) projection ---------
     # Sensor pixel pitch: 5.5 µm, the KAI-01050-class CCD of the paper's Basler aviator
     # avA1000-120k series (datasheet value, not re-measured here).

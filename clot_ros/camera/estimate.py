@@ -76,44 +76,40 @@ def optical_depth(dn: npt.NDArray[np.uint16],
     return np.log(flat / np.maximum(dn.astype(np.float32), np.float32(0.5)))
 
 
-def _grow(mask: npt.NDArray[np.bool_], px: int) -> npt.NDArray[np.bool_]:
-    """Dilate ``mask`` by ``px`` pixels (square structuring element)."""
-    if px <= 0:
-        return mask
-    return ndimage.maximum_filter(mask, size=2 * px + 1)
-
-
-def _bounding_box(mask: npt.NDArray[np.bool_], pad: int) -> tuple[slice, slice] | None:
-    rows = np.flatnonzero(mask.any(axis=1))
-    if rows.size == 0:
-        return None
-    cols = np.flatnonzero(mask.any(axis=0))
-    return (slice(max(int(rows[0]) - pad, 0), int(rows[-1]) + pad + 1),
-            slice(max(int(cols[0]) - pad, 0), int(cols[-1]) + pad + 1))
-
-
 def _fill_hidden(tau: npt.NDArray[np.float32], robot: npt.NDArray[np.bool_],
-                 clot: npt.NDArray[np.bool_]) -> tuple[npt.NDArray[np.float32],
-                                                       npt.NDArray[np.bool_]]:
+                 clot: npt.NDArray[np.bool_],
+                 region: tuple[slice, slice] | None) -> tuple[npt.NDArray[np.float32],
+                                                              npt.NDArray[np.bool_]]:
     """τ with robot pixels filled from the nearest visible pixel when that one is clot.
 
-    Returns the filled τ (0 where the robot hides only fluid) and the filled pixels. A
-    column-wise linear interpolation across the robot was tried too; it overestimates more,
-    because the robot sits in the deepest (thinnest) part of the crater it rubs.
+    On a (views, rows, cols) stack; ``region`` (rows, cols) holds every robot pixel of every
+    view with a one-pixel border of visible ones. Returns the filled τ (0 where the robot
+    hides only fluid) and the filled pixels. A column-wise linear interpolation across the
+    robot was tried too; it overestimates more, because the robot sits in the deepest
+    (thinnest) part of the crater it rubs.
     """
     tau_used = np.where(robot, np.float32(0.0), tau)
     filled = np.zeros_like(clot)
-    box = _bounding_box(robot, 1)
-    if box is None:
+    if region is None:
         return tau_used, filled
-    hidden = robot[box]
-    # Index of the nearest pixel the robot does not hide, for every hidden pixel.
-    near_r, near_c = ndimage.distance_transform_edt(hidden, return_distances=False,
-                                                    return_indices=True)
-    from_clot = clot[box][near_r, near_c] & hidden
-    filled[box] = from_clot
-    tau_box = tau_used[box]
-    tau_box[from_clot] = tau[box][near_r, near_c][from_clot]
+    for i in range(robot.shape[0]):
+        # This view's robot pixels with a one-pixel border, inside ``region``.
+        hidden_region = robot[i][region]
+        rows = _extent(hidden_region.any(axis=1))
+        if rows is None:
+            continue
+        cols = _extent(hidden_region.any(axis=0))
+        r0, c0 = region[0].start + rows[0], region[1].start + cols[0]
+        box = (slice(max(r0 - 1, 0), region[0].start + rows[1] + 1),
+               slice(max(c0 - 1, 0), region[1].start + cols[1] + 1))
+        hidden = robot[i][box]
+        # Index of the nearest pixel the robot does not hide, for every hidden pixel.
+        near_r, near_c = ndimage.distance_transform_edt(hidden, return_distances=False,
+                                                        return_indices=True)
+        from_clot = clot[i][box][near_r, near_c] & hidden
+        filled[i][box] = from_clot
+        tau_box = tau_used[i][box]
+        tau_box[from_clot] = tau[i][box][near_r, near_c][from_clot]
     return tau_used, filled
 
 
@@ -122,28 +118,53 @@ _IN_VIEW = np.zeros((3, 3, 3), dtype=bool)
 _IN_VIEW[1] = ndimage.generate_binary_structure(2, 1)
 
 
+def _extent(flags: npt.NDArray[np.bool_]) -> tuple[int, int] | None:
+    """First and one-past-last index where ``flags`` (1-D) is set, or None."""
+    where = np.flatnonzero(flags)
+    return None if where.size == 0 else (int(where[0]), int(where[-1]) + 1)
+
+
 def segment_views(dn: npt.NDArray[np.uint16], flat: npt.NDArray[np.float32],
-                  cfg: EstimatorConfig) -> list[ViewMeasurement]:
+                  cfg: EstimatorConfig,
+                  dark_below: npt.NDArray[np.float32] | None = None) -> list[ViewMeasurement]:
     """Segment the clot in a (views, rows, cols) stack of images (module docstring).
 
     Every operation runs once on the whole stack; structuring elements and connectivity are
-    confined to each view. Raises NoClotInView naming the first view without a clot.
+    confined to each view. ``dark_below`` is ``flat · exp(−clot_optical_depth)`` (the DN
+    below which a pixel is a clot candidate), when the caller keeps it. Raises NoClotInView
+    naming the first view without a clot.
     """
     n_views = dn.shape[0]
-    tau_full = optical_depth(dn, flat)
-    dark = tau_full > cfg.clot_optical_depth
+    if dark_below is None:
+        dark_below = flat * np.float32(np.exp(-cfg.clot_optical_depth))
+    # τ > clot_optical_depth ⇔ DN < F·exp(−clot_optical_depth): no logarithm outside the box.
+    dark = dn < dark_below
+    present = dark.any(axis=(1, 2))
     for i in range(n_views):
-        if not dark[i].any():
+        if not present[i]:
             raise NoClotInView(f'no clot pixels in view {i}')
     # Work on the box of everything darker than the fluid (clot and robot) in any view,
     # padded so the morphology sees the same neighbourhood as on the whole image.
     pad = max(cfg.opening_px, cfg.closing_px) // 2 + max(cfg.robot_margin_px, cfg.rim_px) + 1
-    box = _bounding_box(dark.any(axis=0), pad)
-    assert box is not None
-    tau = tau_full[:, box[0], box[1]]
+    (r0, r1), (c0, c1) = _extent(dark.any(axis=(0, 2))), _extent(dark.any(axis=(0, 1)))
+    height, width = dn.shape[1:]
+    box = (slice(max(r0 - pad, 0), min(r1 + pad, height)),
+           slice(max(c0 - pad, 0), min(c1 + pad, width)))
+    tau = dn[:, box[0], box[1]].astype(np.float32)
+    np.maximum(tau, np.float32(0.5), out=tau)
+    np.divide(flat[:, box[0], box[1]], tau, out=tau)
+    np.log(tau, out=tau)  # optical depth, as optical_depth()
     robot = tau > cfg.robot_optical_depth
-    robot_box = _bounding_box(robot.any(axis=0), cfg.robot_margin_px + 2)
-    if robot_box is not None:
+    rows = _extent(robot.any(axis=(0, 2)))
+    fill_region = None
+    if rows is not None:
+        cols = _extent(robot.any(axis=(0, 1)))
+        grow = cfg.robot_margin_px + 2
+        bh, bw = tau.shape[1:]
+        robot_box = (slice(max(rows[0] - grow, 0), min(rows[1] + grow, bh)),
+                     slice(max(cols[0] - grow, 0), min(cols[1] + grow, bw)))
+        fill_region = (slice(max(robot_box[0].start - 1, 0), min(robot_box[0].stop + 1, bh)),
+                       slice(max(robot_box[1].start - 1, 0), min(robot_box[1].stop + 1, bw)))
         region = (slice(None), *robot_box)
         # Hysteresis: grow the opaque cores into connected pixels above the low threshold
         # (a thin, blurred tail may not reach the high one everywhere).
@@ -157,7 +178,8 @@ def segment_views(dn: npt.NDArray[np.uint16], flat: npt.NDArray[np.float32],
             size = (1, 2 * cfg.robot_margin_px + 1, 2 * cfg.robot_margin_px + 1)
             grown = ndimage.maximum_filter(grown, size=size)
         robot[region] = grown
-    kept = (tau > cfg.clot_optical_depth) & ~robot
+    kept = tau > cfg.clot_optical_depth
+    kept &= ~robot
     # Opening then closing with square structuring elements (separable 1-D passes).
     if cfg.opening_px > 1:
         size = (1, cfg.opening_px, cfg.opening_px)
@@ -170,23 +192,31 @@ def segment_views(dn: npt.NDArray[np.uint16], flat: npt.NDArray[np.float32],
     # it in parts that are still one clot; fragments away from both stay apart.
     labels, n_labels = ndimage.label(kept | robot, structure=_IN_VIEW)
     labels[~kept] = 0
-    out = []
+    largest = np.zeros((n_views, 1, 1), dtype=labels.dtype)
+    others = False
     for i in range(n_views):
         sizes = np.bincount(labels[i].ravel(), minlength=n_labels + 1)
         sizes[0] = 0
         if not sizes.any():
             raise NoClotInView(f'no clot left in view {i} after morphological filtering')
-        clot = labels[i] == int(np.argmax(sizes))
-        tau_used, filled = _fill_hidden(tau[i], robot[i], clot)
-        mask = clot | filled
-        # Integrate over the whole box (the blurred rim and sub-threshold edges count; fluid
-        # and walls add only zero-mean noise) except the other components and their rims.
-        if np.count_nonzero(sizes) > 1:
-            tau_used[_grow(kept[i] & ~clot, cfg.rim_px)] = 0.0
-        out.append(ViewMeasurement(
-            optical_depth_sum=float(tau_used.sum()), box=box, shape=dn.shape[1:],
-            clot_box=mask, robot_box=robot[i], filled_px=int(np.count_nonzero(filled))))
-    return out
+        largest[i] = np.argmax(sizes)
+        others = others or np.count_nonzero(sizes) > 1
+    clot = labels == largest
+    tau_used, filled = _fill_hidden(tau, robot, clot, fill_region)
+    mask = clot | filled
+    # Integrate over the whole box (the blurred rim and sub-threshold edges count; fluid
+    # and walls add only zero-mean noise) except the other components and their rims.
+    if others:
+        rest = kept & ~clot
+        if cfg.rim_px > 0:
+            rest = ndimage.maximum_filter(rest, size=(1, 2 * cfg.rim_px + 1,
+                                                      2 * cfg.rim_px + 1))
+        tau_used[rest] = 0.0
+    sums = tau_used.sum(axis=(1, 2), dtype=np.float64)
+    n_filled = np.count_nonzero(filled, axis=(1, 2))
+    return [ViewMeasurement(optical_depth_sum=float(sums[i]), box=box, shape=dn.shape[1:],
+                            clot_box=mask[i], robot_box=robot[i], filled_px=int(n_filled[i]))
+            for i in range(n_views)]
 
 
 def segment_view(dn: npt.NDArray[np.uint16], flat: npt.NDArray[np.float32],
@@ -214,7 +244,9 @@ class VolumeEstimator:
     flat: dict[str, npt.NDArray[np.float32]]
     calibration: Calibration | None = None
     _pending: list[dict[str, ViewMeasurement]] = field(default_factory=list)
-    _flat_stacks: dict[tuple[str, ...], npt.NDArray[np.float32]] = field(default_factory=dict)
+    _flat_stacks: dict[tuple[tuple[str, ...], float],
+                       tuple[npt.NDArray[np.float32], npt.NDArray[np.float32]]] = field(
+        default_factory=dict)
     _latest: dict[str, ViewMeasurement] = field(default_factory=dict)
 
     @staticmethod
@@ -227,10 +259,13 @@ class VolumeEstimator:
     def measure(self, frames: dict[str, npt.NDArray[np.uint16]]) -> dict[str, ViewMeasurement]:
         """Segment every view of one frame (raises NoClotInView)."""
         names = tuple(frames)
-        if names not in self._flat_stacks:
-            self._flat_stacks[names] = np.stack([self.flat[n] for n in names])
-        meas = segment_views(np.stack([frames[n] for n in names]), self._flat_stacks[names],
-                             self.cfg)
+        key = (names, self.cfg.clot_optical_depth)
+        if key not in self._flat_stacks:
+            flat = np.stack([self.flat[n] for n in names])
+            self._flat_stacks[key] = (
+                flat, flat * np.float32(np.exp(-self.cfg.clot_optical_depth)))
+        flat, dark_below = self._flat_stacks[key]
+        meas = segment_views(np.stack([frames[n] for n in names]), flat, self.cfg, dark_below)
         return dict(zip(names, meas))
 
     @staticmethod

@@ -1,10 +1,13 @@
-"""Compiled scene rasteriser: clot transmission and robot silhouette of every view at once.
+"""Compiled imaging: the scene of every view at once, then its optics, sensor and ADC.
 
-The same computation as :func:`clot_ros.camera.render.clot_chord_m` (sub-pixel chord along
+:func:`rasterise` does what :func:`clot_ros.camera.render.clot_chord_m` (sub-pixel chord along
 x through a difference array) and :func:`clot_ros.camera.render.robot_coverage` (anti-aliased
-projected cylinders), fused into one numba loop over both views: the numpy path costs tens of
-array calls per view, this one a single call. ``test/camera`` checks that both agree. Image
-processing (blur, noise, segmentation) stays in scipy/numpy.
+projected cylinders) do, fused into one numba loop over both views: the numpy path costs tens
+of array calls per view, this one a single call. ``test/camera`` checks that both agree.
+:func:`expose` blurs (separable Gaussian PSF, edges repeated as scipy's ``mode='nearest'``),
+adds shot and read noise and quantises, in one pass instead of about ten array operations;
+``test/camera`` checks it against scipy.ndimage and the normal distribution. Segmentation
+stays in scipy.ndimage.
 """
 
 import math
@@ -80,8 +83,83 @@ def rasterise(base: npt.NDArray[np.float32], front: npt.NDArray[np.float64], x_b
 
 
 def warm_up() -> None:
-    """Compile (or load from numba's cache) :func:`rasterise` now rather than mid-run."""
+    """Compile (or load from numba's cache) the kernels now rather than mid-run."""
     base = np.ones((1, 2, 2), dtype=np.float32)
     empty = np.zeros(0, dtype=np.intp)
     rasterise(base, np.zeros(1), 0.0, empty, empty, np.zeros(0), 0, 1, 0.0, 1.0, 0.0,
               np.zeros((1, 0, 5)), 1.0, np.empty_like(base))
+    table = np.array([-1.0, 1.0], dtype=np.float32)
+    expose(base, np.ones(1, dtype=np.float32), np.zeros_like(base), table, 1.0, 1.0, 1.0, 1,
+           np.empty_like(base), np.empty(base.shape, dtype=np.uint16))
+
+
+@njit(cache=True, fastmath=True)
+def expose(scene: npt.NDArray[np.float32], kernel: npt.NDArray[np.float32],
+           uniforms: npt.NDArray[np.float32], inverse_cdf: npt.NDArray[np.float32],
+           read_variance_e2: float, noise_scale: float, dn_per_electron: float, max_dn: int,
+           blurred: npt.NDArray[np.float32], out: npt.NDArray[np.uint16]) -> None:
+    """Optics, sensor and ADC of every view: blur, shot + read noise, quantisation.
+
+    ``scene`` (views, rows, cols) is the noise-free signal (electrons). The PSF is the
+    separable ``kernel`` along rows then columns of each view, edges repeated (what
+    ``scipy.ndimage.correlate1d(mode='nearest')`` computes). Noise: ``noise_scale ·
+    sqrt(S + σ_read²) · z`` with ``z`` standard normal, drawn by inverse-transform sampling
+    from ``uniforms`` in [0, 1) through ``inverse_cdf`` (Φ⁻¹ tabulated at ``k / n``,
+    k = 0 … n, interpolated linearly; see :func:`normal_inverse_cdf`). ``blurred`` is
+    scratch of the shape of ``scene``; ``out`` receives the digital numbers.
+    """
+    n_views, height, width = scene.shape
+    taps = kernel.size
+    radius = taps // 2
+    n_table = inverse_cdf.size - 1
+    row = np.empty(width + 2 * radius, dtype=np.float32)
+    gain = np.float32(dn_per_electron)
+    read = np.float32(read_variance_e2)
+    scale = np.float32(noise_scale)
+    for v in range(n_views):
+        for i in range(height):
+            for j in range(width):
+                blurred[v, i, j] = 0.0
+            for k in range(taps):
+                ii = min(max(i + k - radius, 0), height - 1)
+                w = kernel[k]
+                for j in range(width):
+                    blurred[v, i, j] += w * scene[v, ii, j]
+        for i in range(height):
+            for j in range(width):
+                row[radius + j] = blurred[v, i, j]
+            for j in range(radius):
+                row[j] = blurred[v, i, 0]
+                row[radius + width + j] = blurred[v, i, width - 1]
+            for j in range(width):
+                signal = np.float32(0.0)
+                for k in range(taps):
+                    signal += kernel[k] * row[j + k]
+                if noise_scale > 0.0:
+                    u = uniforms[v, i, j] * n_table
+                    cell = min(int(u), n_table - 1)
+                    lo = inverse_cdf[cell]
+                    z = lo + (u - cell) * (inverse_cdf[cell + 1] - lo)
+                    signal += scale * math.sqrt(max(signal, np.float32(0.0)) + read) * z
+                dn = int(np.rint(signal * gain))
+                out[v, i, j] = min(max(dn, 0), max_dn)
+
+
+def normal_inverse_cdf(n: int = 4096) -> npt.NDArray[np.float32]:
+    """Φ⁻¹ of the standard normal at ``k / n``, k = 0 … n, for :func:`expose`.
+
+    The two end points (±∞) are replaced by the values that give each end interval the
+    mean of the normal's tail beyond it (no infinite draw, the mean stays 0); the draws then
+    have the normal's variance within 0.1 % and are exact inside 3.5 σ up to the linear
+    interpolation (< 10⁻³ σ at n = 4096).
+    """
+    from scipy import special, stats
+
+    q = special.ndtri(np.arange(n + 1) / n)
+    edge = float(q[1])
+    # Tail beyond the first interior point: its conditional mean is −φ(a)/Φ(a); a linear
+    # segment from a to q0 has mean (a + q0) / 2, matched to it.
+    tail_mean = -stats.norm.pdf(edge) / stats.norm.cdf(edge)
+    q[0] = 2.0 * tail_mean - edge
+    q[-1] = -q[0]
+    return q.astype(np.float32)

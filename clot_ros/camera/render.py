@@ -25,14 +25,14 @@ from dataclasses import dataclass
 
 import numpy as np
 import numpy.typing as npt
-from scipy import ndimage
 
 from clot_ros.camera.config import CameraConfig
-from clot_ros.camera.raster import rasterise
+from clot_ros.camera.raster import expose, normal_inverse_cdf, rasterise
 from clot_ros.physics.clot_geometry import ClotShape
 
 FloatArray = npt.NDArray[np.float64]
 VIEWS = ('side', 'top')
+_INVERSE_CDF = normal_inverse_cdf()
 
 
 @dataclass(frozen=True)
@@ -222,7 +222,12 @@ class Renderer:
         self._merged: dict[tuple[bytes, int, tuple[str, ...]], _RayTable | None] = {}
         self._base = {name: self._background_e(view) for name, view in self.views.items()}
         self._base_stack = np.stack(list(self._base.values()))
-        self._kernel = gaussian_kernel(cfg.blur_sigma_px)
+        # No blur is a one-tap kernel (the compiled exposure always convolves).
+        kernel = gaussian_kernel(cfg.blur_sigma_px)
+        self._kernel = np.ones(1, dtype=np.float32) if kernel is None else kernel
+        self._inverse_cdf = _INVERSE_CDF
+        self._uniforms = np.empty((0, 0, 0), dtype=np.float32)
+        self._blurred = self._uniforms
 
     def _background_e(self, view: ViewGeometry) -> npt.NDArray[np.float32]:
         """Back light through fluid and walls, no clot, no robot (electrons)."""
@@ -334,8 +339,10 @@ class Renderer:
                names: tuple[str, ...] = VIEWS) -> dict[str, npt.NDArray[np.uint16]]:
         """One frame of the views ``names``: blurred, noisy, quantised digital numbers.
 
-        The views are processed as one (views, height, width) stack (one call per operation;
-        the blur runs along each view's own rows and columns, never across views).
+        The views are one (views, height, width) stack: the scene is rasterised by one
+        compiled call, then blurred (along each view's own rows and columns, never across
+        views), given shot and read noise and quantised by another
+        (:func:`clot_ros.camera.raster.expose`), from one seeded stream of uniform draws.
         """
         cfg = self.cfg
         density = 1.0
@@ -343,14 +350,13 @@ class Renderer:
             density = max(0.0, 1.0 + cfg.noise_scale * cfg.clot_density_jitter
                           * float(self._rng.standard_normal()))
         stack = self.scene_e(shape, pose, density, names)
-        if self._kernel is not None:
-            stack = ndimage.correlate1d(stack, self._kernel, axis=1, mode='nearest')
-            stack = ndimage.correlate1d(stack, self._kernel, axis=2, mode='nearest')
+        if self._uniforms.shape != stack.shape:
+            self._uniforms = np.empty_like(stack)
+            self._blurred = np.empty_like(stack)
         if cfg.noise_scale > 0.0:
-            sd = np.sqrt(np.maximum(stack, 0.0) + np.float32(cfg.read_noise_e ** 2))
-            sd *= self._rng.standard_normal(stack.shape, dtype=np.float32)
-            sd *= np.float32(cfg.noise_scale)
-            stack += sd
-        stack *= np.float32(1.0 / cfg.electrons_per_dn)
-        dn = np.clip(np.rint(stack, out=stack), 0, cfg.max_dn).astype(np.uint16)
+            self._rng.random(dtype=np.float32, out=self._uniforms)
+        dn = np.empty(stack.shape, dtype=np.uint16)
+        expose(stack, self._kernel, self._uniforms, self._inverse_cdf,
+               cfg.read_noise_e ** 2, cfg.noise_scale, 1.0 / cfg.electrons_per_dn, cfg.max_dn,
+               self._blurred, dn)
         return {name: dn[i] for i, name in enumerate(names)}
