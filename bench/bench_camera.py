@@ -9,17 +9,15 @@ summary to stderr and one JSON object to stdout; also writes ``bench/out/camera.
   depth and, for comparison, the two-view silhouette method);
 - rig rubbing: the same on the rig physics (RigSimulation, 35 Hz, 10 ml/h), when it loads;
 - cost: CPU time per frame (render + estimate), the node's cost per frame with message
-  building and publishing, and the camera's share of sim_node's CPU in real sim_node runs
-  (60 simulated s, as fast as possible), i.e. how much it slows the rig.
+  building and publishing, and how much the camera slows sim_node (60 simulated s, as fast
+  as possible, recorder on; with and without the camera, alternately).
 """
 
 import argparse
 import json
 import os
 from pathlib import Path
-import subprocess
 import sys
-import tempfile
 import time
 
 import numpy as np
@@ -154,62 +152,40 @@ def node_cost(n_frames: int) -> dict:
                     'at 20x real time; a slowdown of sim_node by 1/(1-x) at most if x < 1'}
 
 
-SIM_NODE_SCRIPT = r"""
-import json, sys, time
-from clot_ros.nodes import sim_node
-from clot_ros.nodes.lifecycle import run_nodes
-from clot_ros.nodes import virtual_camera_node as vcn
-start = []
-on_frame = vcn.VirtualCameraNode._on_frame
-def timed(self):
-    if not start:
-        start.append(time.process_time())
-    on_frame(self)
-vcn.VirtualCameraNode._on_frame = timed
-def finish(nodes, completed):
-    total = time.process_time() - start[0]
-    cam = next(n for n in nodes if n.get_name() == 'virtual_camera')
-    robot = sim_node.robot_of(nodes)
-    print(json.dumps({'process_cpu_s': total, 'camera_cpu_s': cam._cpu_s,
-                      'frames': cam._frames, 'camera_cpu_ms_per_frame': cam.mean_frame_cpu_ms,
-                      'camera_wall_ms_per_frame': cam.mean_frame_cost_ms,
-                      'sim_s': robot.sim_time_s, 'wall_s': robot.wall_time_s}))
-run_nodes('sim_node', sim_node.build, sys.argv[1:],
-          done=lambda nodes: sim_node.robot_of(nodes).finished_future, finish=finish)
-"""
+def sim_node_slowdown(runs: int, duration_s: float) -> dict:
+    """Measure how much the camera slows sim_node: the rig with and without it, same process.
 
-
-def sim_node_share(runs: int, duration_s: float) -> dict:
-    """Measure the camera's share of sim_node's CPU (one process, as fast as possible).
-
-    sim_node runs its nodes on one executor thread, so the camera's CPU share s of the run
-    slows the rig by 1 / (1 − s). CPU time, not wall time: the development machine is shared.
+    Runs ``bench_sim_node.run_once`` (the full rig at real_time_factor 0, recorder on) with
+    and without the camera, alternately, ``runs`` times each. A CPU-share estimate (the
+    camera's callback time over the process's) undercounts: it misses what the camera costs
+    outside its callbacks (its subscriptions and /clock, the recorder writing its messages,
+    DDS delivery), so the slowdown is measured directly, in wall time and per CPU second.
     """
-    env = dict(os.environ, ROS_DOMAIN_ID='39', ROS_AUTOMATIC_DISCOVERY_RANGE='LOCALHOST')
-    results = []
-    with tempfile.TemporaryDirectory() as out_dir:
-        for _ in range(runs):
-            proc = subprocess.run(
-                [sys.executable, '-c', SIM_NODE_SCRIPT, '--ros-args', '-p',
-                 f'duration_s:={duration_s}', '-p', 'real_time_factor:=0.0', '-p',
-                 f'output_dir:={out_dir}'], capture_output=True, text=True, env=env,
-                timeout=600, check=False)
-            lines = [ln for ln in proc.stdout.splitlines() if ln.startswith('{')]
-            if not lines:
-                return {'skipped': (proc.stderr or proc.stdout).strip().splitlines()[-1:]}
-            results.append(json.loads(lines[-1]))
-    share = [r['camera_cpu_s'] / r['process_cpu_s'] for r in results]
-    return {'runs': results, 'camera_cpu_share': share,
-            'slowdown': [1.0 / (1.0 - x) for x in share],
-            'median_slowdown': float(np.median([1.0 / (1.0 - x) for x in share]))}
+    sys.path.insert(0, str(Path(__file__).resolve().parent))
+    os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
+    import bench_sim_node
+
+    bench_sim_node.run_once(2.0, True, True)  # warm-up
+    rows = []
+    for _ in range(runs):
+        for camera in (True, False):
+            r = bench_sim_node.run_once(duration_s, camera, True)
+            rows.append({k: r[k] for k in ('camera', 'real_time_factor',
+                                           'real_time_factor_per_cpu', 'cpu_s', 'wall_s')})
+    ratio = [a['real_time_factor'] / b['real_time_factor'] for a, b in zip(rows[::2], rows[1::2])]
+    ratio_cpu = [a['real_time_factor_per_cpu'] / b['real_time_factor_per_cpu']
+                 for a, b in zip(rows[::2], rows[1::2])]
+    return {'runs': rows, 'with_over_without': ratio, 'with_over_without_per_cpu': ratio_cpu,
+            'median_slowdown': float(np.median([1.0 / x for x in ratio])),
+            'median_slowdown_per_cpu': float(np.median([1.0 / x for x in ratio_cpu]))}
 
 
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument('--quick', action='store_true', help='2 frames/s, shorter runs')
     parser.add_argument('--sim-node', type=int, default=3, metavar='N',
-                        help='sim_node runs (60 simulated s each) for the camera CPU share '
-                             '(0 skips them; default 3)')
+                        help='sim_node runs with and without the camera (60 simulated s '
+                             'each) for its slowdown (0 skips them; default 3)')
     args = parser.parse_args()
     frame_dt = 0.5 if args.quick else 0.1
     report: dict = {'camera': {
@@ -252,16 +228,19 @@ def main() -> int:
         f"20x real time and {c['frame_rate_hz']:.0f} fps the camera needs "
         f"{c['camera_wall_s_per_wall_s_at_20x']:.2f} s per wall second")
     if args.sim_node > 0:
-        log(f'sim_node with the camera, {args.sim_node} x 60 simulated s ...')
+        log(f'sim_node with and without the camera, {args.sim_node} x 60 simulated s ...')
         try:
-            report['sim_node'] = sim_node_share(args.sim_node, 60.0)
-        except (OSError, subprocess.SubprocessError) as exc:
+            report['sim_node'] = sim_node_slowdown(args.sim_node, 60.0)
+        except (OSError, RuntimeError) as exc:
             report['sim_node'] = {'skipped': str(exc)}
         r = report['sim_node']
         if 'skipped' not in r:
-            log('  camera share of sim_node CPU: '
-                + ', '.join(f'{x:.0%}' for x in r['camera_cpu_share'])
-                + f"; slowdown x{r['median_slowdown']:.2f} (median)")
+            log('  rig with / without camera: '
+                + ', '.join(f'{x:.2f}' for x in r['with_over_without'])
+                + ' (per CPU second: '
+                + ', '.join(f'{x:.2f}' for x in r['with_over_without_per_cpu'])
+                + f"); slowdown x{r['median_slowdown']:.2f} (median; "
+                f"x{r['median_slowdown_per_cpu']:.2f} per CPU second)")
     OUT.parent.mkdir(parents=True, exist_ok=True)
     OUT.write_text(json.dumps(report, indent=2))
     print(json.dumps(report))

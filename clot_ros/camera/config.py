@@ -64,8 +64,11 @@ class CameraConfig:
     # the minimum and already gives 6000 volume samples over a 10-minute trial.
     frame_rate_hz: float = 10.0
     # The top camera takes a frame every this many side-camera frames: the paper's second
-    # camera (a Sony XCD-X710 FireWire camera) is slower than its 120 fps Basler. Between
-    # top frames the volume uses the latest top measurement (≤ 0.1 s old at the defaults).
+    # camera (a Sony XCD-X710 FireWire camera, 30 fps at full resolution) is 4 times slower
+    # than its 120 fps Basler avA1000-120kc, so 2.5 fps at the default 10 fps. Between top
+    # frames the volume uses the latest top measurement (≤ 0.3 s old at the defaults; the
+    # clot loses ~0.005 mm³ in that time at the paper's 35 Hz rate). It also keeps the
+    # camera's cost in sim_node down: a top frame costs about as much as a side frame.
     top_view_every: int = 4
     # --- optics: pinhole model, scaled orthographic (weak perspective) projection ---------
     # Sensor pixel pitch: 5.5 µm, the KAI-01050-class CCD of the paper's Basler aviator
