@@ -90,6 +90,8 @@ def run_once(duration_s: float, camera: bool, recorder: bool, profile: bool = Fa
             if hasattr(node, 'close'):
                 node.close()
         if profiler:
+            if os.environ.get('BENCH_PROFILE_OUT'):  # pstats file for print_callees & co.
+                profiler.dump_stats(os.environ['BENCH_PROFILE_OUT'])
             stats = pstats.Stats(profiler, stream=sys.stderr)
             stats.sort_stats('tottime').print_stats(25)
             stats.sort_stats('cumulative').print_stats(25)

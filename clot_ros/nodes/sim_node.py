@@ -8,6 +8,10 @@ node that declares ``name`` (``-p frequency_hz:=40.0`` sets the driver's set poi
 ``-p seed:=3`` robot_sim's and the camera's seed); ``-p magnet_driver:frequency_hz:=40.0``
 addresses one node.
 
+The nodes on simulated time share one ``/clock`` subscription (:func:`share_clock`): in one
+process each would otherwise take its own copy of every tick, the most frequent message of
+the rig. Their clocks, stamps and timers are the same; ``use_sim_time`` is read at start-up.
+
 robot_sim starts the clock once every node's publishers and subscriptions are matched. When
 ``duration_s`` (> 0) of simulated time has passed, sim_node lets the last messages arrive,
 closes the recorder (finalising the MCAP log), prints one summary line on stdout and exits 0;
@@ -61,6 +65,24 @@ def all_matched(nodes: Sequence[Node]) -> bool:
     return True
 
 
+def share_clock(nodes: Sequence[Node]) -> int:
+    """Drive the ROS clocks of every ``use_sim_time`` node from one ``/clock`` subscription.
+
+    rclpy gives each node on simulated time a TimeSource with its own subscription to
+    ``/clock``; here the first such node's TimeSource drives the other nodes' clocks (rclpy's
+    ``TimeSource.attach_clock``) and theirs drop their subscriptions. Returns how many
+    subscriptions were saved.
+    """
+    on_sim_time = [n for n in nodes if n._time_source.ros_time_is_active]
+    if len(on_sim_time) < 2:
+        return 0
+    shared = on_sim_time[0]._time_source
+    for node in on_sim_time[1:]:
+        node._time_source.detach_node()
+        shared.attach_clock(node.get_clock())
+    return len(on_sim_time) - 1
+
+
 def build(context: Context) -> list[Node]:
     nodes: list[Node] = []
     try:
@@ -74,6 +96,7 @@ def build(context: Context) -> list[Node]:
         for node in reversed(nodes):
             node.destroy_node()
         raise
+    share_clock(nodes)
     robot.start(ready=lambda: all_matched(nodes))
     return nodes
 
