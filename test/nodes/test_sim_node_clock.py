@@ -1,0 +1,40 @@
+"""sim_node's nodes on simulated time share one /clock subscription and all follow it."""
+
+import rclpy
+from rclpy.context import Context
+
+from clot_ros import topics
+from clot_ros.nodes import lifecycle, sim_node
+from clot_ros.nodes.lockstep import TICK_NS
+
+DOMAIN = 17
+
+
+def test_one_clock_subscription_drives_every_sim_time_node(tmp_path):
+    context = Context()
+    rclpy.init(args=['--ros-args', '-p', 'duration_s:=0.4', '-p', 'real_time_factor:=0.0',
+                     '-p', f'output_dir:={tmp_path}'], context=context, domain_id=DOMAIN)
+    nodes = []
+    try:
+        nodes = sim_node.build(context)
+        executor = lifecycle.make_executor(context)
+        for node in nodes:
+            executor.add_node(node)
+        typed_clock_subs = [s for n in nodes for s in n.subscriptions
+                            if s.topic_name == topics.CLOCK and not s.raw]
+        assert len(typed_clock_subs) == 1
+        robot = sim_node.robot_of(nodes)
+        lifecycle.spin_until(executor, context, robot.finished_future)
+        lifecycle.drain(executor, context)
+        assert robot.tick * TICK_NS == 400_000_000
+        for node in nodes:
+            if node is not robot:
+                assert node.get_clock().now().nanoseconds == robot.tick * TICK_NS, \
+                    node.get_name()
+        for node in nodes:
+            if hasattr(node, 'close'):
+                node.close()
+    finally:
+        for node in reversed(nodes):
+            node.destroy_node()
+        rclpy.try_shutdown(context=context)
