@@ -180,7 +180,10 @@ def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument('--steps', type=int, default=3000, help='simulated 10 ms steps')
     parser.add_argument('--image', default='132x144', help='camera image WxH (mono8)')
-    parser.add_argument('--domain-id', type=int, default=int(os.environ.get('BENCH_DOMAIN', 57)))
+    parser.add_argument('--domain-id', type=int,
+                        default=int(os.environ.get('BENCH_DOMAIN', 50 + os.getpid() % 40)),
+                        help='ROS domain (default: 50-89 from the process id, private to this '
+                        'run: a shared domain mixes in the messages of other runs)')
     args = parser.parse_args()
     width, height = (int(v) for v in args.image.split('x'))
     data = make_data(args.steps, width, height)
