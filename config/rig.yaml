@@ -50,14 +50,14 @@ wall_contact:                     # eqs. 9-10 penalty
 
 clot:
   length_m: 7.5e-3                # paper III
-  front_x_m: 0.0265999  # clot front position along x (calibrated placement)
+  front_x_m: 0.0260115  # clot front position along x (calibrated placement)
   tensile_strength_pa: 1.0e3      # paper III (tau in eqs. 11, 12, 14)
-  contact_stiffness_n_per_m: 15.5297  # k_bc of eqs. 13, 16 (calibrated)
-  damping_chi0: -19.0495  # chi = chi0 + exp(chi1 |Omega_x|) (calibrated)
-  damping_chi1_s: 0.0134081  # (calibrated)
+  contact_stiffness_n_per_m: 11.6169  # k_bc of eqs. 13, 16 (calibrated)
+  damping_chi0: -27.0173  # chi = chi0 + exp(chi1 |Omega_x|) (calibrated)
+  damping_chi1_s: 0.0144596  # (calibrated)
   removal_sigma: 0.5              # psi of eq. 18, assumption
   removal_eta: 0.0                # psi centre: channel centre (paper)
-  removal_kappa: 84.6946  # psi weight (calibrated)
+  removal_kappa: 59.4727  # psi weight (calibrated)
   quadrant_weights: [1.0, 1.0, 1.0, 1.0]  # kappa per quadrant of the tip's position
   n_rings: 12                     # clot front grid (area-uniform rings)
   n_sectors: 24                   # multiple of 4 (quadrants)
@@ -118,4 +118,5 @@ calibration:
   negligible_weight: 100.0              # (half the validation's "negligible" 0.05)
   peak_weight: 30.0                     # frequencies beyond validation.peak_tolerance_hz of the
                                         # peak removing faster than it
+  peak_margin_fraction: 0.03            # ... or slower by less than 3 %
   search_points: 0                      # global stage: Halton starting points before the simplex

@@ -71,7 +71,8 @@ def _load_targets(path: str | None, config):
         step_out_hz = base.step_out_hz if step_out is None else float(step_out)
         targets = CalibrationTargets(freqs, rates, weights, step_out_hz,
                                      base.negligible_target, base.negligible_weight,
-                                     base.peak_weight, base.peak_window_hz)
+                                     base.peak_weight, base.peak_window_hz,
+                                     base.peak_margin)
     except (KeyError, TypeError, ValueError) as exc:
         raise UserError(f'{path}: {exc}') from exc
     return targets, step_out is not None

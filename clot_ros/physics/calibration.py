@@ -64,6 +64,7 @@ class CalibrationTargets:
     negligible_weight: float = 0.0
     peak_weight: float = 1.0
     peak_window_hz: float = 0.0
+    peak_margin: float = 0.0
 
     def __post_init__(self) -> None:
         n = len(self.frequencies_hz)
@@ -71,7 +72,7 @@ class CalibrationTargets:
             raise ValueError('targets need equally many frequencies, rates and weights (> 0)')
         values = (*self.frequencies_hz, *self.removal_rate_mm3_per_min, *self.weights,
                   self.step_out_hz, self.negligible_target, self.negligible_weight,
-                  self.peak_weight, self.peak_window_hz)
+                  self.peak_weight, self.peak_window_hz, self.peak_margin)
         if not all(math.isfinite(v) for v in values):
             raise ValueError('targets must be finite')
 
@@ -81,7 +82,7 @@ class CalibrationTargets:
         return cls(tuple(c.target_frequencies_hz), tuple(c.target_removal_mm3_per_min),
                    tuple(c.target_weights), c.target_step_out_hz,
                    c.negligible_target_mm3_per_min, c.negligible_weight, c.peak_weight,
-                   config.validation.peak_tolerance_hz)
+                   config.validation.peak_tolerance_hz, c.peak_margin_fraction)
 
 
 @dataclass(frozen=True)
@@ -149,7 +150,8 @@ def shape_penalty(config: RigConfig, targets: CalibrationTargets, frequencies: S
     ``targets.peak_window_hz`` of the peak frequency count as the peak (the validation's
     peak tolerance); any frequency outside that window removing faster than the fastest
     rate inside it (the peak target's model rate ``peak_rate`` included, else the peak
-    target) is penalised, weighted by ``targets.peak_weight``.
+    target), or slower than it by less than the fraction ``targets.peak_margin``, is
+    penalised, weighted by ``targets.peak_weight``.
     """
     if not frequencies:
         return 0.0
@@ -161,7 +163,7 @@ def shape_penalty(config: RigConfig, targets: CalibrationTargets, frequencies: S
     reference = float(np.min(t)) if peak_rate is None else peak_rate
     if np.any(inside):
         reference = min(reference, float(np.min(rates[inside])))
-    excess = np.maximum(reference - rates[~inside], 0.0)
+    excess = np.maximum(reference * (1.0 - targets.peak_margin) - rates[~inside], 0.0)
     return targets.peak_weight * float(np.sum(excess ** 2))
 
 

@@ -192,6 +192,7 @@ class CalibrationConfig:
     negligible_target_mm3_per_min: float = _non_negative()
     negligible_weight: float = _non_negative()
     peak_weight: float = _non_negative()
+    peak_margin_fraction: float = field(metadata={'min': 0.0, 'max': 1.0})
     search_points: int = field(metadata={'min': 0})
 
 
