@@ -46,9 +46,8 @@ from rcl_interfaces.msg import (
     ParameterType,
 )
 from rcl_interfaces.srv import GetParameters, ListParameters
-import rclpy
 from rclpy.clock import Clock, ClockType
-from rclpy.executors import Executor, ExternalShutdownException
+from rclpy.executors import Executor
 from rclpy.node import Node
 from rclpy.parameter import Parameter, parameter_value_to_python
 from rclpy.qos import (
@@ -67,6 +66,7 @@ from clot_ros.log.writer import (
     rename_log_file,
     write_parameters,
 )
+from clot_ros.nodes.lifecycle import run_nodes
 from clot_ros.qos import DIAGNOSTICS_QOS
 from clot_ros.topics import CLOCK, DIAGNOSTICS, RIG_TOPIC_TYPES
 
@@ -573,27 +573,13 @@ def _to_python(value):
 
 
 def main(args=None) -> int:
-    rclpy.init(args=args)
-    node = None
-    code = 0
-    try:
-        node = RecorderNode()
-        rclpy.spin(node)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    except Exception as exc:  # noqa: BLE001 - one line, never a traceback
-        if node is None or node.context.ok():
-            print(f'recorder: error: {type(exc).__name__}: {exc}', file=sys.stderr)
-            code = 1
-        # else: SIGINT/SIGTERM shut the context down in the middle of a callback
-    finally:
-        if node is not None:
-            node.close()
-            if node.log_path:
-                print(f'recorder: log {node.log_path}', file=sys.stderr)
-            node.destroy_node()
-        rclpy.try_shutdown()
-    return code
+    """Record until Ctrl-C / SIGTERM (the shared rig main); the log is finalised on the way out."""
+    def report_log(nodes, completed: bool) -> None:
+        if nodes[0].log_path:
+            print(f'recorder: log {nodes[0].log_path}', file=sys.stderr)
+
+    return run_nodes('recorder', lambda context: [RecorderNode(context=context)], args,
+                     finish=report_log)
 
 
 if __name__ == '__main__':

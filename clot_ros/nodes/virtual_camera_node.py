@@ -32,9 +32,6 @@ from rcl_interfaces.msg import (
     ParameterDescriptor,
     SetParametersResult,
 )
-import rclpy
-from rclpy.exceptions import InvalidParameterValueException
-from rclpy.executors import ExternalShutdownException
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.serialization import deserialize_message, serialize_message
@@ -54,6 +51,7 @@ from clot_ros.camera.config import (
 from clot_ros.camera.pipeline import VirtualCamera
 from clot_ros.camera.render import RobotPose, ViewGeometry
 from clot_ros.clot_shape_msg import from_point_cloud
+from clot_ros.nodes.lifecycle import run_single
 from clot_ros.physics.clot_geometry import ClotShape
 
 NODE_NAME = 'virtual_camera'
@@ -478,23 +476,10 @@ class VirtualCameraNode(Node):
             self.get_logger().warning(message, throttle_duration_sec=5.0)
 
 
-def main(args: list[str] | None = None) -> None:
-    rclpy.init(args=args)
-    node = None
-    try:
-        node = VirtualCameraNode()
-        rclpy.spin(node)
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    except (InvalidParameterValueException, ValueError) as exc:
-        # A start-up override out of range: one line, no traceback.
-        print(f'{NODE_NAME}: invalid parameter: {exc}', file=sys.stderr)
-        raise SystemExit(2) from None
-    finally:
-        if node is not None:
-            node.destroy_node()
-        rclpy.try_shutdown()
+def main(args: list[str] | None = None) -> int:
+    """Run the camera alone (the shared rig main: clean Ctrl-C/SIGTERM, one-line bad input)."""
+    return run_single(NODE_NAME, VirtualCameraNode, args)
 
 
 if __name__ == '__main__':
-    main()
+    sys.exit(main())
