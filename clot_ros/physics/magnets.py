@@ -17,7 +17,6 @@ The gradient of the exact model is a central difference of the exact field (step
 round-off. Kernels are numba ``@njit`` functions so that the dynamics kernel can call them
 inside its time loop; thin numpy wrappers (:func:`field_at`, :func:`field_and_gradient`)
 serve everything else.
-
 """
 
 from dataclasses import dataclass
