@@ -33,10 +33,13 @@ os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
 import rclpy  # noqa: E402
 from rclpy.context import Context  # noqa: E402
 
+from clot_ros.camera.worker import NODE_THREAD as THREAD  # noqa: E402
+from clot_ros.camera.worker import WORKER_PROCESS as WORKER  # noqa: E402
 from clot_ros.nodes import lifecycle, sim_node  # noqa: E402
 
 
-def run_once(duration_s: float, camera: bool, recorder: bool, profile: bool = False) -> dict:
+def run_once(duration_s: float, camera: bool, recorder: bool, profile: bool = False,
+             processing: str = 'worker_process') -> dict:
     excluded = set()
     if not camera:
         excluded.add('VirtualCameraNode')
@@ -47,7 +50,8 @@ def run_once(duration_s: float, camera: bool, recorder: bool, profile: bool = Fa
     out_dir = tempfile.mkdtemp(prefix='bench_sim_node_')
     context = Context()
     rclpy.init(args=['--ros-args', '-p', f'duration_s:={duration_s}',
-                     '-p', 'real_time_factor:=0.0', '-p', f'output_dir:={out_dir}'],
+                     '-p', 'real_time_factor:=0.0', '-p', f'output_dir:={out_dir}',
+                     '-p', f'frame_processing:={processing}'],
                context=context)
     nodes = []
     try:
@@ -69,6 +73,7 @@ def run_once(duration_s: float, camera: bool, recorder: bool, profile: bool = Fa
         cpu_s = time.process_time() - cpu0
         if profiler:
             profiler.disable()
+        camera_node = next((n for n in nodes if hasattr(n, 'mean_node_thread_ms')), None)
         result = {
             'camera': camera, 'recorder': recorder,
             'nodes': [n.get_name() for n in nodes],
@@ -82,6 +87,13 @@ def run_once(duration_s: float, camera: bool, recorder: bool, profile: bool = Fa
             'executor': type(executor).__name__,
             'domain_id': int(os.environ['ROS_DOMAIN_ID']),
         }
+        if camera_node is not None:
+            result['camera_frame_processing'] = camera_node.frame_processing
+            result['camera_frame_ms'] = round(camera_node.mean_frame_cost_ms, 3)
+            result['camera_frame_cpu_ms'] = round(camera_node.mean_frame_cpu_ms, 3)
+            result['camera_executor_thread_ms_per_frame'] = round(
+                camera_node.mean_node_thread_ms, 3)
+            result['camera_worker_wait_ms'] = round(camera_node.worker_wait_ms, 1)
         recorder_node = next((n for n in nodes if hasattr(n, 'message_count')), None)
         if recorder_node is not None:
             result['recorded_messages'] = recorder_node.message_count
@@ -110,21 +122,31 @@ def main() -> int:
                         help='also without camera / recorder / both')
     parser.add_argument('--profile', action='store_true', help='cProfile the full rig')
     args = parser.parse_args()
-    configs = [(True, True)]
+    # (camera, recorder, where the camera processes its frames)
+    configs = [(True, True, WORKER)]
     if args.compare:
-        configs += [(False, True), (True, False), (False, False)]
+        configs += [(True, True, THREAD), (False, True, WORKER), (True, False, WORKER),
+                    (False, False, WORKER)]
     run_once(2.0, True, True)  # warm-up: numba caches, imports, DDS
     results = []
-    for camera, recorder in configs:
+    for camera, recorder, processing in configs:
         start = time.monotonic()
-        result = run_once(args.duration_s, camera, recorder, args.profile)
+        result = run_once(args.duration_s, camera, recorder, args.profile, processing)
         result['process_wall_s'] = round(time.monotonic() - start, 2)
         results.append(result)
+        where = f' ({processing})' if camera else ''
         print(f"camera={camera!s:5} recorder={recorder!s:5} {result['sim_s']:.0f} s simulated "
               f"in {result['wall_s']:.2f} s: {result['real_time_factor']:.1f}x real time "
-              f"({result['real_time_factor_per_cpu']:.1f}x per CPU second; load "
-              f"{result['load_average_1min']:.1f}; "
-              f"{result.get('recorded_messages', '-')} messages recorded)", file=sys.stderr)
+              f"({result['real_time_factor_per_cpu']:.1f}x per CPU second of this process; "
+              f"load {result['load_average_1min']:.1f}; "
+              f"{result.get('recorded_messages', '-')} messages recorded){where}",
+              file=sys.stderr)
+        if camera:
+            print(f"    camera: {result['camera_frame_ms']:.3f} ms per frame processing "
+                  f"({result['camera_frame_cpu_ms']:.3f} ms CPU), "
+                  f"{result['camera_executor_thread_ms_per_frame']:.3f} ms per frame on the "
+                  f"executor thread, {result['camera_worker_wait_ms']:.0f} ms waited for "
+                  f"the worker in all", file=sys.stderr)
     print(json.dumps({'benchmark': 'sim_node', 'results': results}, indent=1))
     return 0
 

@@ -128,14 +128,31 @@ def drain(executor: Executor, context: Context, limit_s: float = DRAIN_LIMIT_S) 
     """Spin until no callback is pending (one idle ``DRAIN_IDLE_S``) or ``limit_s`` passed.
 
     After the run's end, so that the last messages reach their subscribers (the recorder)
-    before the nodes are closed.
+    before the nodes are closed. Nodes with work in progress publish it first (their
+    ``flush()``: the camera's frame in its worker process).
     """
+    for node in executor.get_nodes():
+        flush = getattr(node, 'flush', None)
+        if callable(flush):
+            flush()
     end = time.monotonic() + limit_s
     while context.ok() and time.monotonic() < end:
         start = time.monotonic()
         executor.spin_once(timeout_sec=DRAIN_IDLE_S)
         if time.monotonic() - start >= 0.9 * DRAIN_IDLE_S:
             return
+
+
+def wait_until_ready(nodes: Sequence[Node]) -> None:
+    """Let nodes with start-up work in the background finish it (``wait_until_ready()``).
+
+    The camera's worker process imports and loads its kernels meanwhile (~2 s); waiting
+    before the clock starts keeps that out of the first frames.
+    """
+    for node in nodes:
+        wait = getattr(node, 'wait_until_ready', None)
+        if callable(wait):
+            wait()
 
 
 def run_nodes(program: str, build: Callable[[Context], Sequence[Node]],
@@ -157,6 +174,7 @@ def run_nodes(program: str, build: Callable[[Context], Sequence[Node]],
     completed = False
     try:
         nodes = list(build(context))
+        wait_until_ready(nodes)
         executor = make_executor(context)
         for node in nodes:
             if uses_events_executor(executor):

@@ -25,7 +25,7 @@ import sys
 from rclpy.context import Context
 from rclpy.node import Node
 
-from clot_ros.nodes.lifecycle import run_nodes
+from clot_ros.nodes.lifecycle import run_nodes, wait_until_ready
 from clot_ros.nodes.magnet_driver_node import MagnetDriverNode
 from clot_ros.nodes.robot_sim_node import RobotSimNode
 from clot_ros.nodes.syringe_pump_node import SyringePumpNode
@@ -97,6 +97,7 @@ def build(context: Context) -> list[Node]:
             node.destroy_node()
         raise
     share_clock(nodes)
+    wait_until_ready(nodes)  # the camera's worker process: before the clock starts
     robot.start(ready=lambda: all_matched(nodes))
     return nodes
 

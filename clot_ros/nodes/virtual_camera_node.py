@@ -14,10 +14,16 @@ defaults to true)
     the frame.
 Parameters: the fields of :class:`~clot_ros.camera.config.CameraConfig` and
 :class:`~clot_ros.camera.config.EstimatorConfig` (same names and units), each with a
-descriptor and range; all can be changed at run time.
+descriptor and range; all can be changed at run time. ``frame_processing`` (read-only):
+``worker_process`` (default) renders and measures the frames in a child process, so the
+executor thread, which sim_node's other nodes share, only hands each frame over and publishes
+what comes back (:mod:`clot_ros.camera.worker`); ``node_thread`` does it in the callback.
+A frame is published as soon as it is done (seen at the next input message), and always
+before the next frame is taken; nothing is dropped: if the worker is still busy when the next
+frame is due, the executor waits for it.
 """
 
-from dataclasses import fields
+from dataclasses import fields, replace
 import math
 import struct
 import sys
@@ -48,10 +54,21 @@ from clot_ros.camera.config import (
     EstimatorConfig,
     robot_geometry_from_rig,
 )
-from clot_ros.camera.pipeline import VirtualCamera
-from clot_ros.camera.render import RobotPose, ViewGeometry
+from clot_ros.camera.estimate import Calibration
+from clot_ros.camera.image_encoding import EncodedImage, encode_image
+from clot_ros.camera.render import ViewGeometry
+from clot_ros.camera.worker import (
+    FRAME_PROCESSING,
+    WORKER_PROCESS,
+    FrameOutput,
+    InlineFrames,
+    PoseValues,
+    WorkerExited,
+    WorkerProcessFrames,
+)
 from clot_ros.clot_shape_msg import from_point_cloud
 from clot_ros.nodes.lifecycle import run_single
+from clot_ros.nodes.parameters import ParameterError
 from clot_ros.physics.clot_geometry import ClotShape
 
 NODE_NAME = 'virtual_camera'
@@ -104,6 +121,9 @@ _DESCRIPTIONS = {
     'rate_period_s': 'How often the removal rate is refitted and published (simulated s).',
     'method': 'Volume estimator: optical_depth or silhouette.',
 }
+FRAME_PROCESSING_DESCRIPTION = (
+    'Where frames are rendered and measured: worker_process (a child process, off the '
+    'executor thread) or node_thread (in the frame callback). Read-only.')
 
 
 def _parameter_specs() -> list[tuple[str, object, ParameterDescriptor]]:
@@ -147,22 +167,19 @@ def camera_info(view: ViewGeometry, cfg: CameraConfig, header: Header) -> Camera
 
 def image_message(dn: np.ndarray, bit_depth: int, header: Header) -> Image:
     """sensor_msgs/Image of digital numbers: mono8, or mono16 MSB-aligned above 8 bits."""
+    return encoded_image_message(encode_image(dn, bit_depth), header)
+
+
+def encoded_image_message(image: EncodedImage, header: Header) -> Image:
+    """sensor_msgs/Image of an :class:`~clot_ros.camera.image_encoding.EncodedImage`."""
     msg = Image()
     msg.header = header
-    msg.height, msg.width = int(dn.shape[0]), int(dn.shape[1])
+    msg.height, msg.width = image.height_px, image.width_px
     msg.is_bigendian = 0
-    msg.encoding = 'mono8' if bit_depth <= 8 else 'mono16'
-    msg.step = msg.width * (1 if bit_depth <= 8 else 2)
-    msg.data = image_payload(dn, bit_depth)
+    msg.encoding = image.encoding
+    msg.step = image.step
+    msg.data = image.data
     return msg
-
-
-def image_payload(dn: np.ndarray, bit_depth: int) -> bytes:
-    """Return the ``data`` of :func:`image_message`: mono8, or mono16 (LE) MSB-aligned."""
-    if bit_depth <= 8:
-        return dn.astype(np.uint8).tobytes()
-    shifted = np.left_shift(dn, np.uint16(16 - bit_depth), dtype=np.uint16)
-    return shifted.astype('<u2', copy=False).tobytes()
 
 
 _PROBE_STAMP = (0x12345678, 0x0ABCDEF0)
@@ -223,24 +240,38 @@ class VirtualCameraNode(Node):
         for name, value, descriptor in _parameter_specs():
             self.declare_parameter(name, value, descriptor)
             self._names.append(name)
+        processing = self.declare_parameter(
+            'frame_processing', WORKER_PROCESS, ParameterDescriptor(
+                name='frame_processing', description=FRAME_PROCESSING_DESCRIPTION,
+                read_only=True, additional_constraints='one of: ' + ', '.join(
+                    FRAME_PROCESSING))).value
+        if processing not in FRAME_PROCESSING:
+            raise ParameterError(f'frame_processing must be one of {FRAME_PROCESSING}, '
+                                 f'got {processing!r}')
         self.add_on_set_parameters_callback(self._on_set_parameters)
         self.add_post_set_parameters_callback(self._on_parameters_set)
         self._robot = robot_geometry_from_rig()
-        raster.warm_up()  # compile before the clock runs, not in the first frame
         self._config_error: str | None = None
         camera, estimator = self._configs()
-        self._camera = VirtualCamera(camera or CameraConfig(robot=self._robot),
-                                     estimator or EstimatorConfig())
+        self._camera_cfg = camera or CameraConfig(robot=self._robot)
+        self._estimator_cfg = estimator or EstimatorConfig()
+        self._frames_runner: InlineFrames | WorkerProcessFrames = self._start_runner(processing)
         self._shape_msg: bytes | None = None  # latest /clot/shape, serialised, not decoded
         self._shape: ClotShape | None = None
         self._shape_error: str | None = 'no clot shape received yet'
         self._pose_msg: bytes | None = None  # latest /robot/pose, serialised, not decoded
-        self._pose: RobotPose | None = None
+        self._pose: PoseValues | None = None
+        self._last_volume: float | None = None
+        # Of the frames published so far: the camera settings and ROI they were taken with.
+        self._frame_cfg: CameraConfig = self._camera_cfg
+        self._frame_views: dict[str, ViewGeometry] = {}
+        self.calibration: Calibration | None = None
         self._frames = 0
         self._skipped = 0
-        self._cost_s = 0.0  # wall time spent in frames after the first
-        self._cpu_s = 0.0  # CPU time of this thread in those frames
-        self._startup_s = 0.0  # wall time of the first frame
+        self._cost_s = 0.0  # processing wall time of the frames after the first
+        self._cpu_s = 0.0  # processing CPU time (its thread) of those frames
+        self._startup_s = 0.0  # processing wall time of the first frame (flat field)
+        self._node_s = 0.0  # executor-thread wall time of all frames: hand-over + publishing
         self._infos: dict[str, tuple[tuple[ViewGeometry, CameraConfig], StampedCdr]] = {}
         # Per view: the serialised Image and CameraInfo, restamped every frame.
         self._images: dict[str, tuple[tuple, StampedCdr]] = {}
@@ -263,6 +294,71 @@ class VirtualCameraNode(Node):
         self.create_subscription(PoseStamped, topics.ROBOT_POSE, self._on_pose, qos.STATE_QOS,
                                  raw=True)
         self._timer = self.create_timer(1.0 / self._frame_rate(), self._on_frame)
+
+    # --- where frames are processed ---------------------------------------------------
+    def _start_runner(self, processing: str) -> InlineFrames | WorkerProcessFrames:
+        if processing == WORKER_PROCESS:
+            try:
+                return WorkerProcessFrames(self._camera_cfg, self._estimator_cfg)
+            except WorkerExited as exc:
+                self.get_logger().error(f'{exc}; frames are processed in the node thread')
+        raster.warm_up()  # compile before the clock runs, not in the first frame
+        return InlineFrames(self._camera_cfg, self._estimator_cfg)
+
+    @property
+    def frame_processing(self) -> str:
+        """Where frames are processed now: worker_process or node_thread."""
+        return self._frames_runner.processing
+
+    def wait_until_ready(self) -> None:
+        """Block until frame processing has started (the worker's imports: ~2 s).
+
+        sim_node calls it before its clock starts, so that the first frames do not wait.
+        """
+        try:
+            self._frames_runner.wait_ready()
+        except WorkerExited as exc:
+            self._worker_failed(exc)
+
+    def _worker_failed(self, exc: WorkerExited) -> None:
+        """Go on in the node's thread, calibrated on the last estimated volume."""
+        self._frames_runner.close()
+        estimator = self._estimator_cfg
+        if self._last_volume is not None:
+            estimator = replace(estimator, calibration_volume_mm3=self._last_volume)
+        raster.warm_up()
+        self._frames_runner = InlineFrames(self._camera_cfg, estimator)
+        self._skipped += 1
+        message = f'{exc}; frames go on in the node thread, recalibrating'
+        self._report(DiagnosticStatus.ERROR, message)
+        self.get_logger().error(message)
+
+    def _collect(self, block: bool) -> None:
+        """Publish the frames that have come back (``block``: all in flight)."""
+        runner = self._frames_runner
+        if not runner.in_flight:
+            return
+        try:
+            outputs = runner.collect(block)
+        except WorkerExited as exc:
+            return self._worker_failed(exc)
+        for out in outputs:
+            self._publish_output(out)
+
+    def flush(self) -> None:
+        """Publish the frame in flight, if any (sim_node's end: before the log closes)."""
+        started = time.perf_counter()
+        self._collect(block=True)
+        self._node_s += time.perf_counter() - started
+
+    def close(self) -> None:
+        """Stop the worker process (publishing what it had finished)."""
+        self.flush()
+        self._frames_runner.close()
+
+    def destroy_node(self) -> None:
+        self._frames_runner.close()
+        super().destroy_node()
 
     # --- parameters ------------------------------------------------------------------
     def _values(self, overrides: dict[str, object] | None = None) -> dict[str, object]:
@@ -317,7 +413,12 @@ class VirtualCameraNode(Node):
             return
         camera, estimator = self._configs()
         if camera is not None and estimator is not None:
-            self._camera.reconfigure(camera, estimator)
+            # Frames already handed over keep the settings they were taken with.
+            self._camera_cfg, self._estimator_cfg = camera, estimator
+            try:
+                self._frames_runner.reconfigure(camera, estimator)
+            except WorkerExited as exc:
+                self._worker_failed(exc)
         if 'frame_rate_hz' in names:
             self._timer.cancel()
             self.destroy_timer(self._timer)
@@ -326,23 +427,27 @@ class VirtualCameraNode(Node):
     # --- inputs ----------------------------------------------------------------------
     def _on_shape(self, data: bytes) -> None:
         self._shape_msg = data  # decoded at the next frame (robot_sim may publish faster)
+        if self._frames_runner.in_flight:
+            self._collect(block=False)
 
     def _on_pose(self, data: bytes) -> None:
         self._pose_msg = data  # decoded at the next frame: poses come 5 times per frame
+        if self._frames_runner.in_flight:
+            self._collect(block=False)  # publish a frame the worker has finished
 
-    def _current_pose(self, time_s: float) -> RobotPose | None:
+    def _current_pose(self) -> PoseValues | None:
+        """Return the latest robot pose (position, quaternion); the frame processor checks it."""
         if self._pose_msg is not None:
             data, self._pose_msg = self._pose_msg, None
-            try:
-                values = pose_from_cdr(data)
-                if values is None:
+            values = pose_from_cdr(data)
+            if values is None:  # not the plain layout: let rclpy decode it
+                try:
                     msg = deserialize_message(data, PoseStamped)
                     p, q = msg.pose.position, msg.pose.orientation
                     values = (p.x, p.y, p.z, q.x, q.y, q.z, q.w)
-                self._pose = RobotPose.from_quaternion(values[:3], values[3:])
-            except Exception as exc:  # a bad sample must not stop the camera
-                self._pose = None
-                self._problem(time_s, DiagnosticStatus.WARN, f'bad robot pose ignored: {exc}')
+                except Exception:  # undecodable bytes: keep no pose, the frame says so
+                    values = (math.nan,) * 7
+            self._pose = values
         return self._pose
 
     def _current_shape(self) -> ClotShape | None:
@@ -358,56 +463,72 @@ class VirtualCameraNode(Node):
 
     # --- frames ----------------------------------------------------------------------
     def _on_frame(self) -> None:
-        now = self.get_clock().now()
-        time_s = now.nanoseconds * 1e-9
-        started, started_cpu = time.perf_counter(), time.thread_time()
+        started = time.perf_counter()
+        # The previous frame first: frames are published in order, each before the next.
+        self._collect(block=True)
+        now_ns = self.get_clock().now().nanoseconds
+        time_s = now_ns * 1e-9
         shape = self._current_shape()
-        pose = self._current_pose(time_s)
+        pose = self._current_pose()
         if self._config_error is not None:
-            return self._skip(time_s, f'unusable camera settings: {self._config_error}')
-        if shape is None:
-            return self._skip(time_s, self._shape_error or 'no clot shape')
-        try:
-            result = self._camera.frame(time_s, shape, pose)
-        except ValueError as exc:  # e.g. a clot far outside the ROI geometry
-            return self._skip(time_s, f'frame failed: {exc}')
-        sec, nanosec = divmod(now.nanoseconds, 1_000_000_000)
-        cfg = self._camera.camera
-        for name, dn in result.images.items():
-            self._publish_view(name, dn, cfg, sec, nanosec)
-        if result.volume_mm3 is not None:
-            self._pub_volume.publish(Float64(data=result.volume_mm3))
-        if result.rate_mm3_per_min is not None:
-            self._pub_rate.publish(Float64(data=result.rate_mm3_per_min))
-        cost_s = time.perf_counter() - started
-        if self._frames == 0:
-            self._startup_s = cost_s  # flat field, compiled-kernel load: once
+            self._skip(time_s, f'unusable camera settings: {self._config_error}')
+        elif shape is None:
+            self._skip(time_s, self._shape_error or 'no clot shape')
         else:
-            self._cost_s += cost_s
-            self._cpu_s += time.thread_time() - started_cpu
+            try:
+                self._frames_runner.submit(now_ns, shape, pose)
+            except WorkerExited as exc:
+                self._worker_failed(exc)
+                self._frames_runner.submit(now_ns, shape, pose)
+            self._collect(block=False)  # in the node thread it is done already
+        self._node_s += time.perf_counter() - started
+
+    def _publish_output(self, out: FrameOutput) -> None:
+        started = time.perf_counter()
+        time_s = out.stamp_ns * 1e-9
+        if out.camera is not None:
+            self._frame_cfg = out.camera
+        if out.views is not None:
+            self._frame_views = out.views
+        if out.warning is not None:
+            self._problem(time_s, DiagnosticStatus.WARN, out.warning)
+        if out.failure is not None:
+            return self._skip(time_s, out.failure)
+        sec, nanosec = divmod(out.stamp_ns, 1_000_000_000)
+        for name, image in out.images.items():
+            self._publish_view(name, image, sec, nanosec)
+        if out.volume_mm3 is not None:
+            self._last_volume = out.volume_mm3
+            self._pub_volume.publish(Float64(data=out.volume_mm3))
+        if out.rate_mm3_per_min is not None:
+            self._pub_rate.publish(Float64(data=out.rate_mm3_per_min))
+        if self._frames == 0:
+            self._startup_s = out.cost_s  # flat field, compiled-kernel load: once
+        else:
+            self._cost_s += out.cost_s
+            self._cpu_s += out.cpu_s
         self._frames += 1
-        if result.calibrated:
-            cal = self._camera.calibration
+        if out.calibration is not None:
+            cal = self.calibration = out.calibration
             self._report(DiagnosticStatus.OK, 'calibrated on the initial clot', {
                 'calibration_volume_mm3': f'{cal.volume_mm3:.3f}',
                 'pixel_scale_x_um': f'{cal.pixel_scale_x_m * 1e6:.2f}',
-                'model_pixel_scale_um': f'{cfg.pixel_size_m * 1e6:.2f}'})
-        if result.skipped is not None and result.skipped != 'calibrating':
+                'model_pixel_scale_um': f'{self._frame_cfg.pixel_size_m * 1e6:.2f}'})
+        if out.skipped is not None and out.skipped != 'calibrating':
             self._skipped += 1
-            self._problem(time_s, DiagnosticStatus.WARN, f'frame skipped: {result.skipped}')
+            self._problem(time_s, DiagnosticStatus.WARN, f'frame skipped: {out.skipped}')
         self._routine_status(time_s)
+        self._node_s += time.perf_counter() - started
 
-    def _publish_view(self, name: str, dn: np.ndarray, cfg: CameraConfig, sec: int,
-                      nanosec: int) -> None:
+    def _publish_view(self, name: str, image: EncodedImage, sec: int, nanosec: int) -> None:
         """Publish one view's image and camera info, stamped (sec, nanosec), as bytes."""
-        payload = image_payload(dn, cfg.bit_depth)
-        key = (dn.shape, cfg.bit_depth)
-        image = self._images.get(name)
-        if image is None or image[0] != key:
-            msg = image_message(dn, cfg.bit_depth, Header(frame_id=OPTICAL_FRAMES[name]))
-            image = self._images[name] = (key, StampedCdr(msg, len(payload)))
+        key = (image.height_px, image.width_px, image.encoding)
+        cached = self._images.get(name)
+        if cached is None or cached[0] != key:
+            msg = encoded_image_message(image, Header(frame_id=OPTICAL_FRAMES[name]))
+            cached = self._images[name] = (key, StampedCdr(msg, len(image.data)))
         info = self._camera_info(name)
-        for publisher, template, data in ((self._pub_images[name], image[1], payload),
+        for publisher, template, data in ((self._pub_images[name], cached[1], image.data),
                                           (self._pub_infos[name], info, b'')):
             if template.ok:
                 publisher.publish(template.pack(sec, nanosec, data))
@@ -420,7 +541,7 @@ class VirtualCameraNode(Node):
 
     def _camera_info(self, name: str) -> StampedCdr:
         """Return the view's CameraInfo, rebuilt only when the camera or its ROI changes."""
-        view, cfg = self._camera.views[name], self._camera.camera
+        view, cfg = self._frame_views[name], self._frame_cfg
         cached = self._infos.get(name)
         if cached is None or not (cached[0][0] is view and cached[0][1] is cfg
                                   or cached[0] == (view, cfg)):
@@ -431,13 +552,23 @@ class VirtualCameraNode(Node):
 
     @property
     def mean_frame_cost_ms(self) -> float:
-        """Mean wall time of a frame after the first (render, estimate, publish), ms."""
+        """Mean wall time of processing a frame (render + estimate), after the first, ms."""
         return 1e3 * self._cost_s / (self._frames - 1) if self._frames > 1 else float('nan')
 
     @property
     def mean_frame_cpu_ms(self) -> float:
-        """Mean CPU time (this thread) of a frame after the first, ms."""
+        """Mean CPU time of processing a frame (its thread or process), after the first, ms."""
         return 1e3 * self._cpu_s / (self._frames - 1) if self._frames > 1 else float('nan')
+
+    @property
+    def mean_node_thread_ms(self) -> float:
+        """Mean executor-thread wall time per frame: hand-over, waiting, publishing, ms."""
+        return 1e3 * self._node_s / self._frames if self._frames else float('nan')
+
+    @property
+    def worker_wait_ms(self) -> float:
+        """Total time the executor waited for the worker to finish a frame, ms."""
+        return 1e3 * self._frames_runner.wait_s
 
     def _skip(self, time_s: float, reason: str) -> None:
         self._skipped += 1
@@ -459,10 +590,13 @@ class VirtualCameraNode(Node):
         self._last_status = time_s
         self._report(DiagnosticStatus.OK, 'running', {
             'frames': str(self._frames), 'skipped_frames': str(self._skipped),
+            'frame_processing': self.frame_processing,
             'mean_frame_cost_ms': f'{self.mean_frame_cost_ms:.3f}',
             'mean_frame_cpu_ms': f'{self.mean_frame_cpu_ms:.3f}',
+            'mean_node_thread_ms': f'{self.mean_node_thread_ms:.3f}',
+            'worker_wait_ms': f'{self.worker_wait_ms:.1f}',
             'first_frame_cost_ms': f'{1e3 * self._startup_s:.1f}',
-            'calibrated': str(self._camera.calibration is not None)})
+            'calibrated': str(self.calibration is not None)})
 
     def _report(self, level: bytes, message: str,
                 values: dict[str, str] | None = None) -> None:

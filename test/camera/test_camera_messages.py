@@ -8,12 +8,12 @@ from sensor_msgs.msg import CameraInfo, Image
 from std_msgs.msg import Header
 
 from clot_ros.camera.config import CameraConfig
+from clot_ros.camera.image_encoding import image_payload
 from clot_ros.camera.render import view_geometries
 from clot_ros.nodes.virtual_camera_node import (
     StampedCdr,
     camera_info,
     image_message,
-    image_payload,
     pose_from_cdr,
 )
 

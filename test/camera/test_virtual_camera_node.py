@@ -6,6 +6,7 @@ Every wait is on a condition with a wall-clock timeout.
 
 import math
 import os
+import signal
 import time
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
@@ -192,3 +193,29 @@ def test_no_clot_in_view_is_reported_and_skipped(ros):
     assert rig.volumes == []
     rig.shape_pub.publish(to_point_cloud(SHAPE, Header(frame_id='catheter')))
     assert spin_until(executor, rig, lambda: len(rig.volumes) >= 2)
+
+
+def test_frame_processing_is_read_only(ros):
+    _, camera, _ = ros
+    assert camera.get_parameter('frame_processing').value == 'worker_process'
+    result = camera.set_parameters([Parameter('frame_processing', Parameter.Type.STRING,
+                                              'node_thread')])[0]
+    assert not result.successful
+    assert camera.frame_processing == 'worker_process'
+
+
+def test_camera_goes_on_in_its_thread_when_the_worker_dies(ros):
+    """Last in this module: the fixture's camera runs in its own thread afterwards."""
+    executor, camera, rig = ros
+    rig.shape_pub.publish(to_point_cloud(SHAPE, Header(frame_id='catheter')))
+    assert spin_until(executor, rig, lambda: len(rig.volumes) >= 1)
+    os.kill(camera._frames_runner.pid, signal.SIGKILL)
+    rig.diagnostics.clear()
+    assert spin_until(executor, rig, lambda: any(
+        'camera worker process' in s.message and s.level == DiagnosticStatus.ERROR
+        for s in rig.diagnostics))
+    assert camera.frame_processing == 'node_thread'
+    rig.volumes.clear()
+    # It recalibrates on its last estimate, then estimates again.
+    assert spin_until(executor, rig, lambda: len(rig.volumes) >= 3)
+    assert rig.volumes[-1] == pytest.approx(SHAPE.volume_mm3(), rel=0.02)
