@@ -8,8 +8,14 @@ reports simulated time per CPU second of the process (all its threads): on a sha
 that is the steadier figure, and what an idle core would give.
 
     python bench/bench_sim_node.py                 # full rig (camera + recorder), 60 s
-    python bench/bench_sim_node.py --compare       # the four configurations
+    python bench/bench_sim_node.py --compare       # five configurations, 3 rounds, medians
     python bench/bench_sim_node.py --profile       # cProfile of the full rig, top 25
+
+``--compare`` runs, in each round: the full rig (camera frames in their worker process), the
+full rig with the camera in the executor thread (``frame_processing:=node_thread``), without
+the camera, without the recorder, and with neither. The summary gives each configuration's
+median real-time factor and the median, over rounds, of the speed ratio with/without the
+camera (issue 4: at least 0.75), both on stderr and in the JSON on stdout.
 
 Uses a private ROS_DOMAIN_ID on loopback (default: one of 50-89 picked from the process id,
 so that two engineers benchmarking on one machine do not receive each other's rig: with a
@@ -23,6 +29,7 @@ import cProfile
 import json
 import os
 import pstats
+import statistics
 import sys
 import tempfile
 import time
@@ -115,39 +122,108 @@ def run_once(duration_s: float, camera: bool, recorder: bool, profile: bool = Fa
         sim_node.OPTIONAL_NODES = saved
 
 
+TARGET_REAL_TIME_FACTOR = 20.0  # the project's target for the full rig (README)
+# Issue 4: the camera must not slow the rig "by more than a third". Read strictly: the run may
+# take at most 4/3 of its time without the camera, a speed ratio of at least 0.75 (the
+# lenient reading, a third less speed, would allow 2/3).
+MIN_CAMERA_SPEED_RATIO = 0.75
+
+
+def label(camera: bool, recorder: bool, processing: str) -> str:
+    parts = [f'camera ({processing})' if camera else 'no camera',
+             'recorder' if recorder else 'no recorder']
+    return ', '.join(parts)
+
+
+def print_run(result: dict, processing: str) -> None:
+    camera = result['camera']
+    if camera and result['camera_frame_processing'] != processing:
+        print(f"  (the camera's worker failed: it ran in the "
+              f"{result['camera_frame_processing']})", file=sys.stderr)
+    print(f"  {label(camera, result['recorder'], processing):38s} {result['sim_s']:.0f} s "
+          f"simulated in {result['wall_s']:.2f} s: {result['real_time_factor']:5.1f}x real "
+          f"time ({result['real_time_factor_per_cpu']:.1f}x per CPU s of this process; "
+          f"load {result['load_average_1min']:.1f}; "
+          f"{result.get('recorded_messages', '-')} messages recorded)", file=sys.stderr)
+    if camera:
+        print(f"      camera: {result['camera_frame_ms']:.3f} ms per frame processing "
+              f"({result['camera_frame_cpu_ms']:.3f} ms CPU), "
+              f"{result['camera_executor_thread_ms_per_frame']:.3f} ms per frame on the "
+              f"executor thread, {result['camera_worker_wait_ms']:.0f} ms waited for the "
+              f"worker in all", file=sys.stderr)
+
+
+def summarise(rounds: list[dict[tuple, dict]]) -> dict:
+    """Medians over rounds: each configuration's real-time factor, and the camera's cost.
+
+    The camera's cost is the ratio of the rig's speed with the camera to its speed without
+    it, taken within each round (adjacent runs: the machine's load drifts less between them).
+    """
+    def median(values: list[float]) -> float:
+        return float(statistics.median(values)) if values else float('nan')
+
+    keys = list(rounds[0])
+    summary = {'rounds': len(rounds), 'real_time_factor_median': {
+        label(*key): median([r[key]['real_time_factor'] for r in rounds]) for key in keys}}
+    pairs = {'camera speed ratio, recorder on (worker_process)':
+             ((True, True, WORKER), (False, True, WORKER)),
+             'camera speed ratio, recorder on (node_thread)':
+             ((True, True, THREAD), (False, True, WORKER)),
+             'camera speed ratio, recorder off (worker_process)':
+             ((True, False, WORKER), (False, False, WORKER))}
+    ratios = {}
+    for name, (with_camera, without) in pairs.items():
+        if with_camera in rounds[0] and without in rounds[0]:
+            ratios[name] = median([r[with_camera]['real_time_factor']
+                                   / r[without]['real_time_factor'] for r in rounds])
+    summary['camera_speed_ratio_median'] = ratios
+    return summary
+
+
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument('--duration-s', type=float, default=60.0)
     parser.add_argument('--compare', action='store_true',
-                        help='also without camera / recorder / both')
+                        help='also: camera in the node thread, without camera / recorder / both')
+    parser.add_argument('--repeat', type=int, default=None,
+                        help='rounds of all configurations, interleaved (default: 3 with '
+                             '--compare, else 1); the summary gives medians')
     parser.add_argument('--profile', action='store_true', help='cProfile the full rig')
     args = parser.parse_args()
+    repeat = args.repeat or (3 if args.compare else 1)
     # (camera, recorder, where the camera processes its frames)
     configs = [(True, True, WORKER)]
     if args.compare:
         configs += [(True, True, THREAD), (False, True, WORKER), (True, False, WORKER),
                     (False, False, WORKER)]
     run_once(2.0, True, True)  # warm-up: numba caches, imports, DDS
-    results = []
-    for camera, recorder, processing in configs:
-        start = time.monotonic()
-        result = run_once(args.duration_s, camera, recorder, args.profile, processing)
-        result['process_wall_s'] = round(time.monotonic() - start, 2)
-        results.append(result)
-        where = f' ({processing})' if camera else ''
-        print(f"camera={camera!s:5} recorder={recorder!s:5} {result['sim_s']:.0f} s simulated "
-              f"in {result['wall_s']:.2f} s: {result['real_time_factor']:.1f}x real time "
-              f"({result['real_time_factor_per_cpu']:.1f}x per CPU second of this process; "
-              f"load {result['load_average_1min']:.1f}; "
-              f"{result.get('recorded_messages', '-')} messages recorded){where}",
-              file=sys.stderr)
-        if camera:
-            print(f"    camera: {result['camera_frame_ms']:.3f} ms per frame processing "
-                  f"({result['camera_frame_cpu_ms']:.3f} ms CPU), "
-                  f"{result['camera_executor_thread_ms_per_frame']:.3f} ms per frame on the "
-                  f"executor thread, {result['camera_worker_wait_ms']:.0f} ms waited for "
-                  f"the worker in all", file=sys.stderr)
-    print(json.dumps({'benchmark': 'sim_node', 'results': results}, indent=1))
+    results, rounds = [], []
+    for index in range(repeat):
+        print(f'round {index + 1} of {repeat}', file=sys.stderr)
+        this_round = {}
+        for camera, recorder, processing in configs:
+            start = time.monotonic()
+            result = run_once(args.duration_s, camera, recorder, args.profile, processing)
+            result['process_wall_s'] = round(time.monotonic() - start, 2)
+            result['round'] = index + 1
+            results.append(result)
+            this_round[(camera, recorder, processing)] = result
+            print_run(result, processing)
+        rounds.append(this_round)
+    summary = summarise(rounds)
+    print(f'medians over {repeat} round(s):', file=sys.stderr)
+    for name, value in summary['real_time_factor_median'].items():
+        mark = ''
+        if name == label(True, True, WORKER):
+            mark = '  (target >= 20x: ' + ('met' if value >= TARGET_REAL_TIME_FACTOR
+                                          else 'NOT met') + ')'
+        print(f'  {name:38s} {value:5.1f}x real time{mark}', file=sys.stderr)
+    for name, value in summary['camera_speed_ratio_median'].items():
+        verdict = 'met' if value >= MIN_CAMERA_SPEED_RATIO else 'NOT met'
+        print(f'  {name:50s} {value:.2f} (target >= {MIN_CAMERA_SPEED_RATIO:.2f}: '
+              f'{verdict})', file=sys.stderr)
+    print(json.dumps({'benchmark': 'sim_node', 'summary': summary, 'results': results},
+                     indent=1))
     return 0
 
 

@@ -257,6 +257,7 @@ class VirtualCameraNode(Node):
         self._estimator_cfg = estimator or EstimatorConfig()
         self._frames_runner: InlineFrames | WorkerProcessFrames = self._start_runner(processing)
         self._shape_msg: bytes | None = None  # latest /clot/shape, serialised, not decoded
+        self._shape_bytes: bytes | None = None  # the one self._shape was decoded from
         self._shape: ClotShape | None = None
         self._shape_error: str | None = 'no clot shape received yet'
         self._pose_msg: bytes | None = None  # latest /robot/pose, serialised, not decoded
@@ -347,9 +348,7 @@ class VirtualCameraNode(Node):
 
     def flush(self) -> None:
         """Publish the frame in flight, if any (sim_node's end: before the log closes)."""
-        started = time.perf_counter()
-        self._collect(block=True)
-        self._node_s += time.perf_counter() - started
+        self._collect_timed(block=True)
 
     def close(self) -> None:
         """Stop the worker process (publishing what it had finished)."""
@@ -428,12 +427,17 @@ class VirtualCameraNode(Node):
     def _on_shape(self, data: bytes) -> None:
         self._shape_msg = data  # decoded at the next frame (robot_sim may publish faster)
         if self._frames_runner.in_flight:
-            self._collect(block=False)
+            self._collect_timed()
 
     def _on_pose(self, data: bytes) -> None:
         self._pose_msg = data  # decoded at the next frame: poses come 5 times per frame
         if self._frames_runner.in_flight:
-            self._collect(block=False)  # publish a frame the worker has finished
+            self._collect_timed()  # publish a frame the worker has finished
+
+    def _collect_timed(self, block: bool = False) -> None:
+        started = time.perf_counter()
+        self._collect(block)
+        self._node_s += time.perf_counter() - started
 
     def _current_pose(self) -> PoseValues | None:
         """Return the latest robot pose (position, quaternion); the frame processor checks it."""
@@ -453,6 +457,9 @@ class VirtualCameraNode(Node):
     def _current_shape(self) -> ClotShape | None:
         if self._shape_msg is not None:
             data, self._shape_msg = self._shape_msg, None
+            if data == self._shape_bytes and self._shape is not None:
+                return self._shape  # the clot has not changed: nothing to decode or send
+            self._shape_bytes = data
             try:
                 self._shape = from_point_cloud(deserialize_message(data, PointCloud2))
                 self._shape_error = None
@@ -484,7 +491,6 @@ class VirtualCameraNode(Node):
         self._node_s += time.perf_counter() - started
 
     def _publish_output(self, out: FrameOutput) -> None:
-        started = time.perf_counter()
         time_s = out.stamp_ns * 1e-9
         if out.camera is not None:
             self._frame_cfg = out.camera
@@ -518,7 +524,6 @@ class VirtualCameraNode(Node):
             self._skipped += 1
             self._problem(time_s, DiagnosticStatus.WARN, f'frame skipped: {out.skipped}')
         self._routine_status(time_s)
-        self._node_s += time.perf_counter() - started
 
     def _publish_view(self, name: str, image: EncodedImage, sec: int, nanosec: int) -> None:
         """Publish one view's image and camera info, stamped (sec, nanosec), as bytes."""
