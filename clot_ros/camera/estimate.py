@@ -77,51 +77,171 @@ def optical_depth(dn: npt.NDArray[np.uint16],
 
 
 def _fill_hidden(tau: npt.NDArray[np.float32], robot: npt.NDArray[np.bool_],
-                 clot: npt.NDArray[np.bool_],
-                 region: tuple[slice, slice] | None) -> tuple[npt.NDArray[np.float32],
-                                                              npt.NDArray[np.bool_]]:
-    """τ with robot pixels filled from the nearest visible pixel when that one is clot.
+                 mask: npt.NDArray[np.bool_],
+                 region: tuple[slice, slice] | None) -> list[int]:
+    """Fill τ under the robot from the nearest visible pixel when that one is clot.
 
-    On a (views, rows, cols) stack; ``region`` (rows, cols) holds every robot pixel of every
-    view with a one-pixel border of visible ones. Returns the filled τ (0 where the robot
-    hides only fluid) and the filled pixels. A column-wise linear interpolation across the
-    robot was tried too; it overestimates more, because the robot sits in the deepest
-    (thinnest) part of the crater it rubs.
+    On a (views, rows, cols) stack, in place: ``mask`` (the clot) gains the filled pixels,
+    τ becomes 0 where the robot hides only fluid. ``region`` (rows, cols) holds every robot
+    pixel of every view with a one-pixel border of visible ones. Returns the number of
+    filled pixels per view. A column-wise linear interpolation across the robot was tried
+    too; it overestimates more, because the robot sits in the deepest (thinnest) part of
+    the crater it rubs.
     """
-    tau_used = np.where(robot, np.float32(0.0), tau)
-    filled = np.zeros_like(clot)
+    n_filled = [0] * robot.shape[0]
     if region is None:
-        return tau_used, filled
+        return n_filled
     for i in range(robot.shape[0]):
-        # This view's robot pixels with a one-pixel border, inside ``region``.
-        hidden_region = robot[i][region]
-        rows = _extent(hidden_region.any(axis=1))
-        if rows is None:
+        in_region = robot[i:i + 1, region[0], region[1]]
+        extents = _extents(in_region)
+        if extents is None:
             continue
-        cols = _extent(hidden_region.any(axis=0))
-        r0, c0 = region[0].start + rows[0], region[1].start + cols[0]
-        box = (slice(max(r0 - 1, 0), region[0].start + rows[1] + 1),
-               slice(max(c0 - 1, 0), region[1].start + cols[1] + 1))
+        # This view's robot pixels with a one-pixel border (in ``region``).
+        part = _box(extents, 1, in_region.shape[1:])
+        box = (slice(region[0].start + part[0].start, region[0].start + part[0].stop),
+               slice(region[1].start + part[1].start, region[1].start + part[1].stop))
         hidden = robot[i][box]
-        # Index of the nearest pixel the robot does not hide, for every hidden pixel.
+        # Index of the nearest pixel the robot does not hide, for every pixel (itself when
+        # visible, so that visible pixels keep their τ below).
         near_r, near_c = ndimage.distance_transform_edt(hidden, return_distances=False,
                                                         return_indices=True)
-        from_clot = clot[i][box][near_r, near_c] & hidden
-        filled[i][box] = from_clot
-        tau_box = tau_used[i][box]
-        tau_box[from_clot] = tau[i][box][near_r, near_c][from_clot]
-    return tau_used, filled
+        mask_box = mask[i][box]
+        filled = mask_box[near_r, near_c]
+        filled &= hidden
+        tau_box = tau[i][box]
+        # Visible and filled pixels take τ at their nearest visible pixel, the others (fluid
+        # behind the robot) 0.
+        np.multiply(tau_box[near_r, near_c], filled | ~hidden, out=tau_box)
+        mask_box |= filled
+        n_filled[i] = int(np.count_nonzero(filled))
+    return n_filled
 
 
 # Connectivity inside each view of a (views, rows, cols) stack, none across views.
 _IN_VIEW = np.zeros((3, 3, 3), dtype=bool)
 _IN_VIEW[1] = ndimage.generate_binary_structure(2, 1)
+# Axes of the rows and the columns of a (views, rows, cols) stack.
+_ROWS, _COLS = 1, 2
+# First and one-past-last row, then column, where a mask is set.
+Extents = tuple[tuple[int, int], tuple[int, int]]
 
 
 def _extent(flags: npt.NDArray[np.bool_]) -> tuple[int, int] | None:
     """First and one-past-last index where ``flags`` (1-D) is set, or None."""
-    where = np.flatnonzero(flags)
-    return None if where.size == 0 else (int(where[0]), int(where[-1]) + 1)
+    first = int(np.argmax(flags))
+    if not flags[first]:
+        return None
+    return first, flags.size - int(np.argmax(flags[::-1]))
+
+
+def _extents(mask: npt.NDArray[np.bool_]) -> Extents | None:
+    """Rows and columns holding set pixels of a (views, rows, cols) mask (None: none)."""
+    rows = _extent(mask.any(axis=(0, _COLS)))
+    if rows is None:
+        return None
+    cols = _extent(mask.any(axis=(0, _ROWS)))
+    assert cols is not None
+    return rows, cols
+
+
+def _box(extents: Extents, pad: int, shape: tuple[int, ...]) -> tuple[slice, slice]:
+    """(rows, cols) slices of ``extents`` padded by ``pad`` pixels, clipped to ``shape``."""
+    (r0, r1), (c0, c1) = extents
+    return (slice(max(r0 - pad, 0), min(r1 + pad, shape[0])),
+            slice(max(c0 - pad, 0), min(c1 + pad, shape[1])))
+
+
+def _square_filter(mask: npt.NDArray[np.bool_], size: int, grow: bool) -> None:
+    """Dilate (``grow``) or erode ``mask`` in place by a ``size`` square within each view.
+
+    Two 1-D passes (the square is separable): ``ndimage.maximum_filter`` /
+    ``minimum_filter`` with ``size=(1, size, size)``, without their per-call set-up (an
+    output array given costs less than one made by name of its dtype).
+    """
+    pass_1d = ndimage.maximum_filter1d if grow else ndimage.minimum_filter1d
+    along_rows = np.empty_like(mask)
+    pass_1d(mask, size, axis=_ROWS, output=along_rows)
+    pass_1d(along_rows, size, axis=_COLS, output=mask)
+
+
+def _reach(size: int) -> int:
+    """Return how far a square filter of ``size`` pixels reaches from its centre, either way."""
+    return size // 2
+
+
+def _robot_mask(tau: npt.NDArray[np.float32], cfg: EstimatorConfig) -> tuple[
+        npt.NDArray[np.bool_], tuple[slice, slice] | None]:
+    """Return the robot in a (views, rows, cols) stack of τ and a (rows, cols) box holding it.
+
+    Opaque cores ``τ > robot_optical_depth``, grown by hysteresis into the connected pixels
+    ``τ > robot_optical_depth_low`` (a thin, blurred tail may not reach the high threshold
+    everywhere), then by ``robot_margin_px``, all within ``robot_margin_px + 2`` pixels of
+    the cores' box. The returned box holds the robot with a one-pixel border; it is None
+    when there is no robot.
+    """
+    robot = tau > cfg.robot_optical_depth
+    cores = _extents(robot)
+    if cores is None:
+        return robot, None
+    grow = cfg.robot_margin_px + 2
+    region = (slice(None), *_box(cores, grow, tau.shape[1:]))
+    labels, n_low = ndimage.label(tau[region] > cfg.robot_optical_depth_low,
+                                  structure=_IN_VIEW)
+    has_core = np.zeros(n_low + 1, dtype=bool)
+    has_core[labels[robot[region]]] = True
+    has_core[0] = False
+    grown = has_core[labels]
+    if cfg.robot_margin_px > 0:
+        _square_filter(grown, 2 * cfg.robot_margin_px + 1, grow=True)
+    robot[region] = grown
+    return robot, _box(cores, grow + 1, tau.shape[1:])
+
+
+def _open_and_close(kept: npt.NDArray[np.bool_],
+                    cfg: EstimatorConfig) -> tuple[slice, slice] | None:
+    """Open, then close ``kept`` (views, rows, cols) in place with square elements.
+
+    Only on the box of its set pixels, padded by what the filters reach: outside it the
+    result is empty as on the whole image, and inside it identical. Returns that (rows,
+    cols) box, which holds every pixel left set (None when none is set).
+    """
+    opening = cfg.opening_px if cfg.opening_px > 1 else 0
+    closing = cfg.closing_px if cfg.closing_px > 1 else 0
+    extents = _extents(kept)
+    if extents is None:
+        return None
+    # The closing's erosion sees the dilation's reach beyond the mask and its own beyond that.
+    box = _box(extents, _reach(opening) + 2 * _reach(closing), kept.shape[1:])
+    part = kept[:, box[0], box[1]]
+    if opening:
+        _square_filter(part, opening, grow=False)
+        _square_filter(part, opening, grow=True)
+    if closing:
+        _square_filter(part, closing, grow=True)
+        _square_filter(part, closing, grow=False)
+    return box
+
+
+def _overlap(a: tuple[slice, slice], b: tuple[slice, slice]) -> bool:
+    """Tell whether two (rows, cols) boxes share a pixel."""
+    return all(p.start < q.stop and q.start < p.stop for p, q in zip(a, b))
+
+
+def _robot_only(labels: npt.NDArray[np.int32], n_labels: int, kept: npt.NDArray[np.bool_],
+                robot: npt.NDArray[np.bool_], region: tuple[slice, slice] | None) -> int:
+    """Count the components of clot and robot that hold robot pixels but no clot pixel.
+
+    A component holding both has a clot pixel next to a robot pixel, so within ``region``
+    (every robot pixel with a one-pixel border): only that region is looked at.
+    """
+    if region is None:
+        return 0
+    where = (slice(None), *region)
+    near = labels[where]
+    robot_only = np.zeros(n_labels + 1, dtype=bool)
+    robot_only[near[robot[where]]] = True
+    robot_only[near[kept[where]]] = False
+    return int(np.count_nonzero(robot_only))
 
 
 def segment_views(dn: npt.NDArray[np.uint16], flat: npt.NDArray[np.float32],
@@ -139,83 +259,73 @@ def segment_views(dn: npt.NDArray[np.uint16], flat: npt.NDArray[np.float32],
         dark_below = flat * np.float32(np.exp(-cfg.clot_optical_depth))
     # τ > clot_optical_depth ⇔ DN < F·exp(−clot_optical_depth): no logarithm outside the box.
     dark = dn < dark_below
-    present = dark.any(axis=(1, 2))
+    dark_cols = dark.any(axis=_ROWS)
+    present = dark_cols.any(axis=1)
     for i in range(n_views):
         if not present[i]:
             raise NoClotInView(f'no clot pixels in view {i}')
     # Work on the box of everything darker than the fluid (clot and robot) in any view,
     # padded so the morphology sees the same neighbourhood as on the whole image.
-    pad = max(cfg.opening_px, cfg.closing_px) // 2 + max(cfg.robot_margin_px, cfg.rim_px) + 1
-    (r0, r1), (c0, c1) = _extent(dark.any(axis=(0, 2))), _extent(dark.any(axis=(0, 1)))
-    height, width = dn.shape[1:]
-    box = (slice(max(r0 - pad, 0), min(r1 + pad, height)),
-           slice(max(c0 - pad, 0), min(c1 + pad, width)))
+    pad = _reach(max(cfg.opening_px, cfg.closing_px)) + max(cfg.robot_margin_px, cfg.rim_px) + 1
+    rows, cols = _extent(dark.any(axis=(0, _COLS))), _extent(dark_cols.any(axis=0))
+    assert rows is not None and cols is not None  # every view has dark pixels
+    box = _box((rows, cols), pad, dn.shape[1:])
     tau = dn[:, box[0], box[1]].astype(np.float32)
     np.maximum(tau, np.float32(0.5), out=tau)
     np.divide(flat[:, box[0], box[1]], tau, out=tau)
     np.log(tau, out=tau)  # optical depth, as optical_depth()
-    robot = tau > cfg.robot_optical_depth
-    rows = _extent(robot.any(axis=(0, 2)))
-    fill_region = None
-    if rows is not None:
-        cols = _extent(robot.any(axis=(0, 1)))
-        grow = cfg.robot_margin_px + 2
-        bh, bw = tau.shape[1:]
-        robot_box = (slice(max(rows[0] - grow, 0), min(rows[1] + grow, bh)),
-                     slice(max(cols[0] - grow, 0), min(cols[1] + grow, bw)))
-        fill_region = (slice(max(robot_box[0].start - 1, 0), min(robot_box[0].stop + 1, bh)),
-                       slice(max(robot_box[1].start - 1, 0), min(robot_box[1].stop + 1, bw)))
-        region = (slice(None), *robot_box)
-        # Hysteresis: grow the opaque cores into connected pixels above the low threshold
-        # (a thin, blurred tail may not reach the high one everywhere).
-        low = tau[region] > cfg.robot_optical_depth_low
-        labels, n_low = ndimage.label(low, structure=_IN_VIEW)
-        cores = np.zeros(n_low + 1, dtype=bool)
-        cores[labels[robot[region]]] = True
-        cores[0] = False
-        grown = cores[labels]
-        if cfg.robot_margin_px > 0:
-            size = (1, 2 * cfg.robot_margin_px + 1, 2 * cfg.robot_margin_px + 1)
-            grown = ndimage.maximum_filter(grown, size=size)
-        robot[region] = grown
+    robot, robot_box = _robot_mask(tau, cfg)
     kept = tau > cfg.clot_optical_depth
-    kept &= ~robot
-    # Opening then closing with square structuring elements (separable 1-D passes).
-    if cfg.opening_px > 1:
-        size = (1, cfg.opening_px, cfg.opening_px)
-        kept = ndimage.maximum_filter(ndimage.minimum_filter(kept, size=size), size=size)
+    if robot_box is not None:  # no robot pixel lies outside its box
+        region = (slice(None), *robot_box)
+        kept[region] &= ~robot[region]
+    clot_box = _open_and_close(kept, cfg)
     if cfg.closing_px > 1:
-        size = (1, cfg.closing_px, cfg.closing_px)
-        kept = ndimage.minimum_filter(ndimage.maximum_filter(kept, size=size), size=size)
         kept &= ~robot
+    has_clot = kept.any(axis=(1, 2))
+    for i in range(n_views):
+        if not has_clot[i]:
+            raise NoClotInView(f'no clot left in view {i} after morphological filtering')
+    assert clot_box is not None  # every view holds clot
     # Components of clot and robot together: a robot lying across the clot in the image cuts
     # it in parts that are still one clot; fragments away from both stay apart.
-    labels, n_labels = ndimage.label(kept | robot, structure=_IN_VIEW)
-    labels[~kept] = 0
-    largest = np.zeros((n_views, 1, 1), dtype=labels.dtype)
-    others = False
-    for i in range(n_views):
-        sizes = np.bincount(labels[i].ravel(), minlength=n_labels + 1)
-        sizes[0] = 0
-        if not sizes.any():
-            raise NoClotInView(f'no clot left in view {i} after morphological filtering')
-        largest[i] = np.argmax(sizes)
-        others = others or np.count_nonzero(sizes) > 1
-    clot = labels == largest
-    tau_used, filled = _fill_hidden(tau, robot, clot, fill_region)
-    mask = clot | filled
+    if robot_box is None or not _overlap(robot_box, clot_box):
+        # No robot pixel touches a clot pixel: the components are the clot's own.
+        where = (slice(None), *clot_box)
+        labels, n_labels = ndimage.label(kept[where], structure=_IN_VIEW)
+        n_robot_only = 0
+    else:
+        where = (slice(None), slice(None), slice(None))
+        labels, n_labels = ndimage.label(kept | robot, structure=_IN_VIEW)
+        n_robot_only = _robot_only(labels, n_labels, kept, robot, robot_box)
+    others = n_labels - n_robot_only > n_views
+    if others:
+        np.multiply(labels, kept[where], out=labels)  # the robot's pixels do not count
+        largest = np.zeros((n_views, 1, 1), dtype=labels.dtype)
+        for i in range(n_views):
+            sizes = np.bincount(labels[i].ravel(), minlength=n_labels + 1)
+            sizes[0] = 0
+            largest[i] = np.argmax(sizes)
+        mask = np.zeros_like(kept)
+        mask[where] = labels == largest
+        rest = kept & ~mask  # the other components (the filling below adds to ``mask``)
+    else:
+        # Every view holds clot in exactly one component: the clot is all of it.
+        mask = kept
+    n_filled = _fill_hidden(tau, robot, mask, robot_box)
     # Integrate over the whole box (the blurred rim and sub-threshold edges count; fluid
     # and walls add only zero-mean noise) except the other components and their rims.
     if others:
-        rest = kept & ~clot
         if cfg.rim_px > 0:
-            rest = ndimage.maximum_filter(rest, size=(1, 2 * cfg.rim_px + 1,
-                                                      2 * cfg.rim_px + 1))
-        tau_used[rest] = 0.0
-    sums = tau_used.sum(axis=(1, 2), dtype=np.float64)
-    n_filled = np.count_nonzero(filled, axis=(1, 2))
+            rest_extents = _extents(rest)
+            assert rest_extents is not None
+            # The rims lie inside this box, as on the whole image.
+            rim = _box(rest_extents, cfg.rim_px, rest.shape[1:])
+            _square_filter(rest[:, rim[0], rim[1]], 2 * cfg.rim_px + 1, grow=True)
+        tau[rest] = 0.0
+    sums = tau.sum(axis=(1, 2), dtype=np.float64)
     return [ViewMeasurement(optical_depth_sum=float(sums[i]), box=box, shape=dn.shape[1:],
-                            clot_box=mask[i], robot_box=robot[i], filled_px=int(n_filled[i]))
+                            clot_box=mask[i], robot_box=robot[i], filled_px=n_filled[i])
             for i in range(n_views)]
 
 
@@ -297,7 +407,7 @@ class VolumeEstimator:
         assert cal is not None
         if self.cfg.method == 'silhouette':
             return cal.silhouette_gain * self._visual_hull(meas)
-        return float(np.mean([cal.gains[n] * m.optical_depth_sum for n, m in meas.items()]))
+        return sum(cal.gains[n] * m.optical_depth_sum for n, m in meas.items()) / len(meas)
 
     def _calibrate(self, pending: list[dict[str, ViewMeasurement]],
                    volume_mm3: float) -> Calibration:

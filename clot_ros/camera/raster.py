@@ -17,7 +17,7 @@ import numpy as np
 import numpy.typing as npt
 
 
-@njit(cache=True)
+@njit(cache=True, nogil=True)
 def rasterise(base: npt.NDArray[np.float32], front: npt.NDArray[np.float64], x_back: float,
               rows: npt.NDArray[np.intp], cells: npt.NDArray[np.intp],
               weights: npt.NDArray[np.float64], row_lo: int, n_rows: int, x_left: float,
@@ -53,10 +53,15 @@ def rasterise(base: npt.NDArray[np.float32], front: npt.NDArray[np.float64], x_b
             view = r // n_rows
             i = row_lo + r % n_rows
             chord = 0.0
+            # Past the last ray's front the chord stays the same up to the rear face: the
+            # exponential is taken once per distinct chord, not once per pixel.
+            last_chord, transmission = 0.0, 1.0
             for j in range(width):
                 chord += diff[r, j]
                 if chord > 0.0:
-                    out[view, i, j] *= math.exp(-mu * chord)
+                    if chord != last_chord:
+                        last_chord, transmission = chord, math.exp(-mu * chord)
+                    out[view, i, j] *= transmission
     for view in range(segments.shape[0]):
         for part in range(segments.shape[1]):
             ac, ar, bc, br, radius = segments[view, part]
@@ -93,7 +98,7 @@ def warm_up() -> None:
            np.empty_like(base), np.empty(base.shape, dtype=np.uint16))
 
 
-@njit(cache=True, fastmath=True)
+@njit(cache=True, nogil=True, fastmath=True)
 def expose(scene: npt.NDArray[np.float32], kernel: npt.NDArray[np.float32],
            uniforms: npt.NDArray[np.float32], inverse_cdf: npt.NDArray[np.float32],
            read_variance_e2: float, noise_scale: float, dn_per_electron: float, max_dn: int,
@@ -113,6 +118,11 @@ def expose(scene: npt.NDArray[np.float32], kernel: npt.NDArray[np.float32],
     radius = taps // 2
     n_table = inverse_cdf.size - 1
     row = np.empty(width + 2 * radius, dtype=np.float32)
+    # One image row at a time, each step its own loop over the row so that it vectorises.
+    signal = np.empty(width, dtype=np.float32)
+    z = np.zeros(width)  # standard normal draws of the row (none without noise)
+    # Index and interpolate in single precision, the table's: the loop then vectorises.
+    cells = np.float32(n_table)
     gain = np.float32(dn_per_electron)
     read = np.float32(read_variance_e2)
     scale = np.float32(noise_scale)
@@ -132,16 +142,21 @@ def expose(scene: npt.NDArray[np.float32], kernel: npt.NDArray[np.float32],
                 row[j] = blurred[v, i, 0]
                 row[radius + width + j] = blurred[v, i, width - 1]
             for j in range(width):
-                signal = np.float32(0.0)
-                for k in range(taps):
-                    signal += kernel[k] * row[j + k]
-                if noise_scale > 0.0:
-                    u = uniforms[v, i, j] * n_table
-                    cell = min(int(u), n_table - 1)
+                signal[j] = 0.0
+            for k in range(taps):
+                w = kernel[k]
+                for j in range(width):
+                    signal[j] += w * row[j + k]
+            if noise_scale > 0.0:
+                for j in range(width):
+                    u = uniforms[v, i, j] * cells
+                    cell = min(np.int32(u), n_table - 1)
                     lo = inverse_cdf[cell]
-                    z = lo + (u - cell) * (inverse_cdf[cell + 1] - lo)
-                    signal += scale * math.sqrt(max(signal, np.float32(0.0)) + read) * z
-                dn = int(np.rint(signal * gain))
+                    z[j] = lo + (u - np.float32(cell)) * (inverse_cdf[cell + 1] - lo)
+            for j in range(width):
+                s = signal[j]
+                noisy = s + scale * math.sqrt(max(s, np.float32(0.0)) + read) * z[j]
+                dn = int(np.rint(noisy * gain))
                 out[v, i, j] = min(max(dn, 0), max_dn)
 
 

@@ -32,6 +32,8 @@ from clot_ros.physics.clot_geometry import ClotShape
 
 FloatArray = npt.NDArray[np.float64]
 VIEWS = ('side', 'top')
+# Catheter-frame axes (x, y, z = 0, 1, 2) along each view's image columns and rows.
+_VIEW_AXES = {'side': (0, 2), 'top': (0, 1)}
 _INVERSE_CDF = normal_inverse_cdf()
 
 
@@ -76,8 +78,9 @@ class ViewGeometry:
     def row_centres_m(self) -> FloatArray:
         return self.v_top_m - (np.arange(self.height_px) + 0.5) * self.pixel_m
 
-    def to_pixel(self, x_m: FloatArray, v_m: FloatArray) -> tuple[FloatArray, FloatArray]:
-        """Continuous (column, row) of points, pixel centres at integers."""
+    def to_pixel(self, x_m: FloatArray | float,
+                 v_m: FloatArray | float) -> tuple[FloatArray | float, FloatArray | float]:
+        """Continuous (column, row) of points (arrays or floats), pixel centres at integers."""
         return ((x_m - self.x_left_m) / self.pixel_m - 0.5,
                 (self.v_top_m - v_m) / self.pixel_m - 0.5)
 
@@ -176,7 +179,7 @@ def robot_coverage(view: ViewGeometry, cfg: CameraConfig,
     opaque helix envelope). Returns ``((rows, cols), coverage in [0, 1])`` for the parts
     inside the ROI.
     """
-    keep = (0, 2) if view.name == 'side' else (0, 1)
+    keep = _VIEW_AXES[view.name]
     parts = []
     for start, end, radius_m in _robot_segments(cfg, pose):
         a = np.array(view.to_pixel(start[keep[0]], start[keep[1]]))
@@ -221,7 +224,7 @@ class Renderer:
         self._tables: dict[tuple[bytes, int], dict[str, _RayTable]] = {}
         self._merged: dict[tuple[bytes, int, tuple[str, ...]], _RayTable | None] = {}
         self._base = {name: self._background_e(view) for name, view in self.views.items()}
-        self._base_stack = np.stack(list(self._base.values()))
+        self._base_stacks: dict[tuple[str, ...], npt.NDArray[np.float32]] = {}
         # No blur is a one-tap kernel (the compiled exposure always convolves).
         kernel = gaussian_kernel(cfg.blur_sigma_px)
         self._kernel = np.ones(1, dtype=np.float32) if kernel is None else kernel
@@ -280,15 +283,23 @@ class Renderer:
         """Robot parts per view in pixels: (views, parts, [c0, r0, c1, r1, radius])."""
         if pose is None:
             return np.zeros((len(names), 0, 5))
-        parts = _robot_segments(self.cfg, pose)
-        out = np.zeros((len(names), len(parts), 5))
-        for v, view in enumerate(self.views[n] for n in names):
-            keep = (0, 2) if view.name == 'side' else (0, 1)
-            for p, (start, end, radius_m) in enumerate(parts):
-                out[v, p, 0:2] = view.to_pixel(start[keep[0]], start[keep[1]])
-                out[v, p, 2:4] = view.to_pixel(end[keep[0]], end[keep[1]])
-                out[v, p, 4] = radius_m / view.pixel_m
-        return out
+        # A handful of numbers: Python floats cost less than numpy calls on them.
+        parts = [(start.tolist(), end.tolist(), radius_m)
+                 for start, end, radius_m in _robot_segments(self.cfg, pose)]
+        out = []
+        for name in names:
+            view = self.views[name]
+            along, across = _VIEW_AXES[name]
+            out.append([(*view.to_pixel(start[along], start[across]),
+                         *view.to_pixel(end[along], end[across]), radius_m / view.pixel_m)
+                        for start, end, radius_m in parts])
+        return np.array(out)
+
+    def _base_stack(self, names: tuple[str, ...]) -> npt.NDArray[np.float32]:
+        """Return the background of the views ``names`` (views, rows, cols), kept per tuple."""
+        if names not in self._base_stacks:
+            self._base_stacks[names] = np.stack([self._base[n] for n in names])
+        return self._base_stacks[names]
 
     def scene_e(self, shape: ClotShape | None, pose: RobotPose | None,
                 density: float = 1.0,
@@ -302,7 +313,7 @@ class Renderer:
         if shape is not None and table is None:
             return np.stack([self.signal_e(name, shape, pose, density) for name in names])
         view = self.views[names[0]]
-        base = self._base_stack if names == VIEWS else np.stack([self._base[n] for n in names])
+        base = self._base_stack(names)
         out = np.empty_like(base)
         if table is None:
             empty = np.zeros(0, dtype=np.intp)
