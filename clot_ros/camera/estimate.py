@@ -128,10 +128,8 @@ Extents = tuple[tuple[int, int], tuple[int, int]]
 
 def _extent(flags: npt.NDArray[np.bool_]) -> tuple[int, int] | None:
     """First and one-past-last index where ``flags`` (1-D) is set, or None."""
-    first = int(np.argmax(flags))
-    if not flags[first]:
-        return None
-    return first, flags.size - int(np.argmax(flags[::-1]))
+    where = flags.nonzero()[0]
+    return (int(where[0]), int(where[-1]) + 1) if where.size else None
 
 
 def _extents(mask: npt.NDArray[np.bool_]) -> Extents | None:
@@ -188,8 +186,7 @@ def _robot_mask(tau: npt.NDArray[np.float32], cfg: EstimatorConfig) -> tuple[
     labels, n_low = ndimage.label(tau[region] > cfg.robot_optical_depth_low,
                                   structure=_IN_VIEW)
     has_core = np.zeros(n_low + 1, dtype=bool)
-    has_core[labels[robot[region]]] = True
-    has_core[0] = False
+    has_core[labels[robot[region]]] = True  # cores lie above the low threshold: never 0
     grown = has_core[labels]
     if cfg.robot_margin_px > 0:
         _square_filter(grown, 2 * cfg.robot_margin_px + 1, grow=True)
@@ -270,8 +267,7 @@ def segment_views(dn: npt.NDArray[np.uint16], flat: npt.NDArray[np.float32],
     rows, cols = _extent(dark.any(axis=(0, _COLS))), _extent(dark_cols.any(axis=0))
     assert rows is not None and cols is not None  # every view has dark pixels
     box = _box((rows, cols), pad, dn.shape[1:])
-    tau = dn[:, box[0], box[1]].astype(np.float32)
-    np.maximum(tau, np.float32(0.5), out=tau)
+    tau = np.maximum(dn[:, box[0], box[1]], np.float32(0.5))  # float32, as optical_depth()
     np.divide(flat[:, box[0], box[1]], tau, out=tau)
     np.log(tau, out=tau)  # optical depth, as optical_depth()
     robot, robot_box = _robot_mask(tau, cfg)
@@ -289,16 +285,18 @@ def segment_views(dn: npt.NDArray[np.uint16], flat: npt.NDArray[np.float32],
     assert clot_box is not None  # every view holds clot
     # Components of clot and robot together: a robot lying across the clot in the image cuts
     # it in parts that are still one clot; fragments away from both stay apart.
-    if robot_box is None or not _overlap(robot_box, clot_box):
+    if robot_box is not None and _overlap(robot_box, clot_box):
+        where = (slice(None), slice(None), slice(None))
+        labels, n_labels = ndimage.label(kept | robot, structure=_IN_VIEW)
+        touch_box = robot_box  # where robot pixels may touch clot pixels
+    else:
         # No robot pixel touches a clot pixel: the components are the clot's own.
         where = (slice(None), *clot_box)
         labels, n_labels = ndimage.label(kept[where], structure=_IN_VIEW)
-        n_robot_only = 0
-    else:
-        where = (slice(None), slice(None), slice(None))
-        labels, n_labels = ndimage.label(kept | robot, structure=_IN_VIEW)
-        n_robot_only = _robot_only(labels, n_labels, kept, robot, robot_box)
-    others = n_labels - n_robot_only > n_views
+        touch_box = None
+    # As many components as views: one in each (each holds clot), so none is robot-only.
+    others = n_labels > n_views and (
+        n_labels - _robot_only(labels, n_labels, kept, robot, touch_box) > n_views)
     if others:
         np.multiply(labels, kept[where], out=labels)  # the robot's pixels do not count
         largest = np.zeros((n_views, 1, 1), dtype=labels.dtype)
@@ -375,7 +373,8 @@ class VolumeEstimator:
             self._flat_stacks[key] = (
                 flat, flat * np.float32(np.exp(-self.cfg.clot_optical_depth)))
         flat, dark_below = self._flat_stacks[key]
-        meas = segment_views(np.stack([frames[n] for n in names]), flat, self.cfg, dark_below)
+        # np.array stacks the equal-shaped views as np.stack would, at less set-up cost.
+        meas = segment_views(np.array([frames[n] for n in names]), flat, self.cfg, dark_below)
         return dict(zip(names, meas))
 
     @staticmethod
