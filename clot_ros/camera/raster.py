@@ -21,14 +21,17 @@ import numpy.typing as npt
 def rasterise(base: npt.NDArray[np.float32], front: npt.NDArray[np.float64], x_back: float,
               rows: npt.NDArray[np.intp], cells: npt.NDArray[np.intp],
               weights: npt.NDArray[np.float64], row_lo: int, n_rows: int, x_left: float,
-              pixel: float, mu: float, segments: npt.NDArray[np.float64], opacity: float,
-              out: npt.NDArray[np.float32]) -> None:
+              v_top: float, pixel: float, mu: float, robot_ends: npt.NDArray[np.float64],
+              robot_radii: npt.NDArray[np.float64], across_axes: npt.NDArray[np.intp],
+              opacity: float, out: npt.NDArray[np.float32]) -> None:
     """Write ``base · exp(−μ·L) · T_robot`` of every view into ``out`` (views, rows, cols).
 
     ``rows`` index the stacked lumen rows (view k's rows are ``k·n_rows …``), ``cells`` the
-    flat clot grid, ``weights`` the ray samples' lengths (m). ``segments`` is
-    (views, parts, 5): start column, start row, end column, end row, radius (pixels);
-    a radius ≤ 0 marks an absent part.
+    flat clot grid, ``weights`` the ray samples' lengths (m). The robot's parts are
+    cylinders from ``robot_ends[part, 0]`` to ``robot_ends[part, 1]`` (x, y, z in metres) of
+    radius ``robot_radii[part]``; view k images x along its columns and the axis
+    ``across_axes[k]`` along its rows, every view from ``x_left``, ``v_top`` with square
+    pixels of ``pixel`` metres (as :meth:`clot_ros.camera.render.ViewGeometry.to_pixel`).
     """
     n_views, height, width = base.shape
     out[:] = base
@@ -62,11 +65,15 @@ def rasterise(base: npt.NDArray[np.float32], front: npt.NDArray[np.float64], x_b
                     if chord != last_chord:
                         last_chord, transmission = chord, math.exp(-mu * chord)
                     out[view, i, j] *= transmission
-    for view in range(segments.shape[0]):
-        for part in range(segments.shape[1]):
-            ac, ar, bc, br, radius = segments[view, part]
-            if radius <= 0.0:
-                continue
+    for view in range(n_views):
+        v_axis = across_axes[view]
+        for part in range(robot_radii.size):
+            # Continuous (column, row) of the part's ends, pixel centres at integers.
+            ac = (robot_ends[part, 0, 0] - x_left) / pixel - 0.5
+            ar = (v_top - robot_ends[part, 0, v_axis]) / pixel - 0.5
+            bc = (robot_ends[part, 1, 0] - x_left) / pixel - 0.5
+            br = (v_top - robot_ends[part, 1, v_axis]) / pixel - 0.5
+            radius = robot_radii[part] / pixel
             dc, dr = bc - ac, br - ar
             length = math.hypot(dc, dr)
             if length > 1e-9:
@@ -91,8 +98,9 @@ def warm_up() -> None:
     """Compile (or load from numba's cache) the kernels now rather than mid-run."""
     base = np.ones((1, 2, 2), dtype=np.float32)
     empty = np.zeros(0, dtype=np.intp)
-    rasterise(base, np.zeros(1), 0.0, empty, empty, np.zeros(0), 0, 1, 0.0, 1.0, 0.0,
-              np.zeros((1, 0, 5)), 1.0, np.empty_like(base))
+    rasterise(base, np.zeros(1), 0.0, empty, empty, np.zeros(0), 0, 1, 0.0, 1.0, 1.0, 0.0,
+              np.zeros((0, 2, 3)), np.zeros(0), np.zeros(1, dtype=np.intp), 1.0,
+              np.empty_like(base))
     table = np.array([-1.0, 1.0], dtype=np.float32)
     expose(base, np.ones(1, dtype=np.float32), np.zeros_like(base), table, 1.0, 1.0, 1.0, 1,
            np.empty_like(base), np.empty(base.shape, dtype=np.uint16))

@@ -22,6 +22,7 @@ noise and the ADC quantises it.
 """
 
 from dataclasses import dataclass
+import math
 
 import numpy as np
 import numpy.typing as npt
@@ -35,6 +36,8 @@ VIEWS = ('side', 'top')
 # Catheter-frame axes (x, y, z = 0, 1, 2) along each view's image columns and rows.
 _VIEW_AXES = {'side': (0, 2), 'top': (0, 1)}
 _INVERSE_CDF = normal_inverse_cdf()
+# The robot's segments when there is none: no ends, no radii.
+_NO_ROBOT = (np.zeros((0, 2, 3)), np.zeros(0))
 
 
 @dataclass(frozen=True)
@@ -78,9 +81,8 @@ class ViewGeometry:
     def row_centres_m(self) -> FloatArray:
         return self.v_top_m - (np.arange(self.height_px) + 0.5) * self.pixel_m
 
-    def to_pixel(self, x_m: FloatArray | float,
-                 v_m: FloatArray | float) -> tuple[FloatArray | float, FloatArray | float]:
-        """Continuous (column, row) of points (arrays or floats), pixel centres at integers."""
+    def to_pixel(self, x_m: FloatArray, v_m: FloatArray) -> tuple[FloatArray, FloatArray]:
+        """Continuous (column, row) of points, pixel centres at integers."""
         return ((x_m - self.x_left_m) / self.pixel_m - 0.5,
                 (self.v_top_m - v_m) / self.pixel_m - 0.5)
 
@@ -159,16 +161,19 @@ def clot_chord_m(view: ViewGeometry, table: _RayTable, shape: ClotShape) -> Floa
     return np.cumsum(diff, axis=1)[:, :width]
 
 
-def _robot_segments(cfg: CameraConfig, pose: RobotPose) -> list[tuple[FloatArray, FloatArray,
-                                                                       float]]:
-    """3-D segments (start, end, radius) of the robot: head, then neck + tail."""
+def _robot_segments(cfg: CameraConfig, pose: RobotPose) -> tuple[FloatArray, FloatArray]:
+    """3-D segments of the robot, head then neck + tail: ends (parts, 2, xyz) and radii (m)."""
     geo = cfg.robot
-    axis = pose.axis / np.linalg.norm(pose.axis)
-    back = pose.position_m - 0.5 * geo.head_length_m * axis
-    head_end = pose.position_m + 0.5 * geo.head_length_m * axis
-    tip = pose.position_m + geo.tip_offset_m * axis
-    return [(back, head_end, 0.5 * geo.head_diameter_m),
-            (head_end, tip, 0.5 * geo.tail_diameter_m)]
+    # A handful of numbers, once per frame: Python floats cost less than numpy calls on them
+    # (and round the same: ``norm`` is what ``np.linalg.norm`` computes).
+    norm = math.sqrt(pose.axis.dot(pose.axis))
+    axis = [a / norm for a in pose.axis.tolist()]
+    # Back of the head, its front end and the tail tip, along the axis from the head's centre.
+    back, head_end, tip = ([p + d * a for p, a in zip(pose.position_m.tolist(), axis)]
+                           for d in (-0.5 * geo.head_length_m, 0.5 * geo.head_length_m,
+                                     geo.tip_offset_m))
+    return (np.array([[back, head_end], [head_end, tip]]),
+            np.array([0.5 * geo.head_diameter_m, 0.5 * geo.tail_diameter_m]))
 
 
 def robot_coverage(view: ViewGeometry, cfg: CameraConfig,
@@ -181,7 +186,7 @@ def robot_coverage(view: ViewGeometry, cfg: CameraConfig,
     """
     keep = _VIEW_AXES[view.name]
     parts = []
-    for start, end, radius_m in _robot_segments(cfg, pose):
+    for (start, end), radius_m in zip(*_robot_segments(cfg, pose)):
         a = np.array(view.to_pixel(start[keep[0]], start[keep[1]]))
         b = np.array(view.to_pixel(end[keep[0]], end[keep[1]]))
         radius = radius_m / view.pixel_m
@@ -224,7 +229,8 @@ class Renderer:
         self._tables: dict[tuple[bytes, int], dict[str, _RayTable]] = {}
         self._merged: dict[tuple[bytes, int, tuple[str, ...]], _RayTable | None] = {}
         self._base = {name: self._background_e(view) for name, view in self.views.items()}
-        self._base_stacks: dict[tuple[str, ...], npt.NDArray[np.float32]] = {}
+        self._view_stacks: dict[tuple[str, ...], tuple[npt.NDArray[np.float32],
+                                                       npt.NDArray[np.intp]]] = {}
         # No blur is a one-tap kernel (the compiled exposure always convolves).
         kernel = gaussian_kernel(cfg.blur_sigma_px)
         self._kernel = np.ones(1, dtype=np.float32) if kernel is None else kernel
@@ -279,27 +285,14 @@ class Renderer:
                     row_lo=first.row_lo, row_hi=first.row_hi)
         return self._merged[key]
 
-    def _segments(self, pose: RobotPose | None, names: tuple[str, ...]) -> FloatArray:
-        """Robot parts per view in pixels: (views, parts, [c0, r0, c1, r1, radius])."""
-        if pose is None:
-            return np.zeros((len(names), 0, 5))
-        # A handful of numbers: Python floats cost less than numpy calls on them.
-        parts = [(start.tolist(), end.tolist(), radius_m)
-                 for start, end, radius_m in _robot_segments(self.cfg, pose)]
-        out = []
-        for name in names:
-            view = self.views[name]
-            along, across = _VIEW_AXES[name]
-            out.append([(*view.to_pixel(start[along], start[across]),
-                         *view.to_pixel(end[along], end[across]), radius_m / view.pixel_m)
-                        for start, end, radius_m in parts])
-        return np.array(out)
-
-    def _base_stack(self, names: tuple[str, ...]) -> npt.NDArray[np.float32]:
-        """Return the background of the views ``names`` (views, rows, cols), kept per tuple."""
-        if names not in self._base_stacks:
-            self._base_stacks[names] = np.stack([self._base[n] for n in names])
-        return self._base_stacks[names]
+    def _view_stack(self, names: tuple[str, ...]) -> tuple[npt.NDArray[np.float32],
+                                                         npt.NDArray[np.intp]]:
+        """Return the views' background (views, rows, cols) and row axes, kept per tuple."""
+        if names not in self._view_stacks:
+            self._view_stacks[names] = (
+                np.stack([self._base[n] for n in names]),
+                np.array([_VIEW_AXES[n][1] for n in names], dtype=np.intp))
+        return self._view_stacks[names]
 
     def scene_e(self, shape: ClotShape | None, pose: RobotPose | None,
                 density: float = 1.0,
@@ -313,7 +306,7 @@ class Renderer:
         if shape is not None and table is None:
             return np.stack([self.signal_e(name, shape, pose, density) for name in names])
         view = self.views[names[0]]
-        base = self._base_stack(names)
+        base, across_axes = self._view_stack(names)
         out = np.empty_like(base)
         if table is None:
             empty = np.zeros(0, dtype=np.intp)
@@ -323,9 +316,10 @@ class Renderer:
             rows, cells, weights = table.rows, table.cells, table.weight_m
             row_lo, n_rows = table.row_lo, table.row_hi - table.row_lo
             front, x_back = shape.x_front_m.ravel(), shape.x_back_m
-        rasterise(base, front, float(x_back), rows, cells, weights, row_lo,
-                  n_rows, view.x_left_m, view.pixel_m,
-                  self.cfg.clot_attenuation_per_m * density, self._segments(pose, names),
+        ends, radii = _NO_ROBOT if pose is None else _robot_segments(self.cfg, pose)
+        rasterise(base, front, float(x_back), rows, cells, weights, row_lo, n_rows,
+                  view.x_left_m, view.v_top_m, view.pixel_m,
+                  self.cfg.clot_attenuation_per_m * density, ends, radii, across_axes,
                   1.0 - self.cfg.robot_transmittance, out)
         return out
 
