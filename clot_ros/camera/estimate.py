@@ -310,7 +310,15 @@ def segment_views(dn: npt.NDArray[np.uint16], flat: npt.NDArray[np.float32],
     else:
         # Every view holds clot in exactly one component: the clot is all of it.
         mask = kept
-    n_filled = _fill_hidden(tau, robot, mask, robot_box)
+    if touch_box is not None:
+        n_filled = _fill_hidden(tau, robot, mask, touch_box)
+    else:
+        # No clot pixel in the robot's box: the nearest visible pixel of every hidden one (in
+        # that box) is fluid, so nothing is filled and τ under the robot is 0.
+        n_filled = [0] * n_views
+        if robot_box is not None:
+            near_robot = tau[:, robot_box[0], robot_box[1]]
+            near_robot[robot[:, robot_box[0], robot_box[1]]] = 0.0
     # Integrate over the whole box (the blurred rim and sub-threshold edges count; fluid
     # and walls add only zero-mean noise) except the other components and their rims.
     if others:
