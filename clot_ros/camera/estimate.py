@@ -77,8 +77,7 @@ def optical_depth(dn: npt.NDArray[np.uint16],
 
 
 def _fill_hidden(tau: npt.NDArray[np.float32], robot: npt.NDArray[np.bool_],
-                 mask: npt.NDArray[np.bool_],
-                 region: tuple[slice, slice] | None) -> list[int]:
+                 mask: npt.NDArray[np.bool_], region: tuple[slice, slice]) -> list[int]:
     """Fill τ under the robot from the nearest visible pixel when that one is clot.
 
     On a (views, rows, cols) stack, in place: ``mask`` (the clot) gains the filled pixels,
@@ -89,8 +88,6 @@ def _fill_hidden(tau: npt.NDArray[np.float32], robot: npt.NDArray[np.bool_],
     the crater it rubs.
     """
     n_filled = [0] * robot.shape[0]
-    if region is None:
-        return n_filled
     for i in range(robot.shape[0]):
         in_region = robot[i:i + 1, region[0], region[1]]
         extents = _extents(in_region)
@@ -317,8 +314,8 @@ def segment_views(dn: npt.NDArray[np.uint16], flat: npt.NDArray[np.float32],
         # that box) is fluid, so nothing is filled and τ under the robot is 0.
         n_filled = [0] * n_views
         if robot_box is not None:
-            near_robot = tau[:, robot_box[0], robot_box[1]]
-            near_robot[robot[:, robot_box[0], robot_box[1]]] = 0.0
+            tau_box = tau[:, robot_box[0], robot_box[1]]
+            tau_box[robot[:, robot_box[0], robot_box[1]]] = 0.0
     # Integrate over the whole box (the blurred rim and sub-threshold edges count; fluid
     # and walls add only zero-mean noise) except the other components and their rims.
     if others:

@@ -29,9 +29,10 @@ def rasterise(base: npt.NDArray[np.float32], front: npt.NDArray[np.float64], x_b
     ``rows`` index the stacked lumen rows (view k's rows are ``k·n_rows …``), ``cells`` the
     flat clot grid, ``weights`` the ray samples' lengths (m). The robot's parts are
     cylinders from ``robot_ends[part, 0]`` to ``robot_ends[part, 1]`` (x, y, z in metres) of
-    radius ``robot_radii[part]``; view k images x along its columns and the axis
-    ``across_axes[k]`` along its rows, every view from ``x_left``, ``v_top`` with square
-    pixels of ``pixel`` metres (as :meth:`clot_ros.camera.render.ViewGeometry.to_pixel`).
+    radius ``robot_radii[part]`` (≤ 0: an absent part); view k images x along its columns
+    and the axis ``across_axes[k]`` along its rows, every view from ``x_left``, ``v_top``
+    with square pixels of ``pixel`` metres (as
+    :meth:`clot_ros.camera.render.ViewGeometry.to_pixel`).
     """
     n_views, height, width = base.shape
     out[:] = base
@@ -74,6 +75,8 @@ def rasterise(base: npt.NDArray[np.float32], front: npt.NDArray[np.float64], x_b
             bc = (robot_ends[part, 1, 0] - x_left) / pixel - 0.5
             br = (v_top - robot_ends[part, 1, v_axis]) / pixel - 0.5
             radius = robot_radii[part] / pixel
+            if radius <= 0.0:
+                continue
             dc, dr = bc - ac, br - ar
             length = math.hypot(dc, dr)
             if length > 1e-9:
