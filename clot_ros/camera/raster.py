@@ -134,6 +134,7 @@ def expose(scene: npt.NDArray[np.float32], kernel: npt.NDArray[np.float32],
     z = np.zeros(width)  # standard normal draws of the row (none without noise)
     # Index and interpolate in single precision, the table's: the loop then vectorises.
     cells = np.float32(n_table)
+    last_cell = np.int32(n_table - 1)
     gain = np.float32(dn_per_electron)
     read = np.float32(read_variance_e2)
     scale = np.float32(noise_scale)
@@ -161,7 +162,7 @@ def expose(scene: npt.NDArray[np.float32], kernel: npt.NDArray[np.float32],
             if noise_scale > 0.0:
                 for j in range(width):
                     u = uniforms[v, i, j] * cells
-                    cell = min(np.int32(u), n_table - 1)
+                    cell = min(np.int32(u), last_cell)
                     lo = inverse_cdf[cell]
                     z[j] = lo + (u - np.float32(cell)) * (inverse_cdf[cell + 1] - lo)
             for j in range(width):
