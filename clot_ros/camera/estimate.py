@@ -76,44 +76,6 @@ def optical_depth(dn: npt.NDArray[np.uint16],
     return np.log(flat / np.maximum(dn.astype(np.float32), np.float32(0.5)))
 
 
-def _fill_hidden(tau: npt.NDArray[np.float32], robot: npt.NDArray[np.bool_],
-                 mask: npt.NDArray[np.bool_], region: tuple[slice, slice]) -> list[int]:
-    """Fill τ under the robot from the nearest visible pixel when that one is clot.
-
-    On a (views, rows, cols) stack, in place: ``mask`` (the clot) gains the filled pixels,
-    τ becomes 0 where the robot hides only fluid. ``region`` (rows, cols) holds every robot
-    pixel of every view with a one-pixel border of visible ones. Returns the number of
-    filled pixels per view. A column-wise linear interpolation across the robot was tried
-    too; it overestimates more, because the robot sits in the deepest (thinnest) part of
-    the crater it rubs.
-    """
-    n_filled = [0] * robot.shape[0]
-    for i in range(robot.shape[0]):
-        in_region = robot[i:i + 1, region[0], region[1]]
-        extents = _extents(in_region)
-        if extents is None:
-            continue
-        # This view's robot pixels with a one-pixel border (in ``region``).
-        part = _box(extents, 1, in_region.shape[1:])
-        box = (slice(region[0].start + part[0].start, region[0].start + part[0].stop),
-               slice(region[1].start + part[1].start, region[1].start + part[1].stop))
-        hidden = robot[i][box]
-        # Index of the nearest pixel the robot does not hide, for every pixel (itself when
-        # visible, so that visible pixels keep their τ below).
-        near_r, near_c = ndimage.distance_transform_edt(hidden, return_distances=False,
-                                                        return_indices=True)
-        mask_box = mask[i][box]
-        filled = mask_box[near_r, near_c]
-        filled &= hidden
-        tau_box = tau[i][box]
-        # Visible and filled pixels take τ at their nearest visible pixel, the others (fluid
-        # behind the robot) 0.
-        np.multiply(tau_box[near_r, near_c], filled | ~hidden, out=tau_box)
-        mask_box |= filled
-        n_filled[i] = int(np.count_nonzero(filled))
-    return n_filled
-
-
 # Connectivity inside each view of a (views, rows, cols) stack, none across views.
 _IN_VIEW = np.zeros((3, 3, 3), dtype=bool)
 _IN_VIEW[1] = ndimage.generate_binary_structure(2, 1)
@@ -183,7 +145,7 @@ def _robot_mask(tau: npt.NDArray[np.float32], cfg: EstimatorConfig) -> tuple[
     labels, n_low = ndimage.label(tau[region] > cfg.robot_optical_depth_low,
                                   structure=_IN_VIEW)
     has_core = np.zeros(n_low + 1, dtype=bool)
-    has_core[labels[robot[region]]] = True  # cores lie above the low threshold: never 0
+    has_core[labels[robot[region]]] = True  # cores lie above the low threshold: never label 0
     grown = has_core[labels]
     if cfg.robot_margin_px > 0:
         _square_filter(grown, 2 * cfg.robot_margin_px + 1, grow=True)
@@ -226,7 +188,8 @@ def _robot_only(labels: npt.NDArray[np.int32], n_labels: int, kept: npt.NDArray[
     """Count the components of clot and robot that hold robot pixels but no clot pixel.
 
     A component holding both has a clot pixel next to a robot pixel, so within ``region``
-    (every robot pixel with a one-pixel border): only that region is looked at.
+    (every robot pixel with a one-pixel border): only that region is looked at. None: no
+    robot pixel lies next to a clot pixel.
     """
     if region is None:
         return 0
@@ -236,6 +199,44 @@ def _robot_only(labels: npt.NDArray[np.int32], n_labels: int, kept: npt.NDArray[
     robot_only[near[robot[where]]] = True
     robot_only[near[kept[where]]] = False
     return int(np.count_nonzero(robot_only))
+
+
+def _fill_hidden(tau: npt.NDArray[np.float32], robot: npt.NDArray[np.bool_],
+                 mask: npt.NDArray[np.bool_], region: tuple[slice, slice]) -> list[int]:
+    """Fill τ under the robot from the nearest visible pixel when that one is clot.
+
+    On a (views, rows, cols) stack, in place: ``mask`` (the clot) gains the filled pixels,
+    τ becomes 0 where the robot hides only fluid. ``region`` (rows, cols) holds every robot
+    pixel of every view with a one-pixel border of visible ones. Returns the number of
+    filled pixels per view. A column-wise linear interpolation across the robot was tried
+    too; it overestimates more, because the robot sits in the deepest (thinnest) part of
+    the crater it rubs.
+    """
+    n_filled = [0] * robot.shape[0]
+    for i in range(robot.shape[0]):
+        in_region = robot[i:i + 1, region[0], region[1]]
+        extents = _extents(in_region)
+        if extents is None:
+            continue
+        # This view's robot pixels with a one-pixel border (in ``region``).
+        part = _box(extents, 1, in_region.shape[1:])
+        box = (slice(region[0].start + part[0].start, region[0].start + part[0].stop),
+               slice(region[1].start + part[1].start, region[1].start + part[1].stop))
+        hidden = robot[i][box]
+        # Index of the nearest pixel the robot does not hide, for every pixel (itself when
+        # visible, so that visible pixels keep their τ below).
+        near_r, near_c = ndimage.distance_transform_edt(hidden, return_distances=False,
+                                                        return_indices=True)
+        mask_box = mask[i][box]
+        filled = mask_box[near_r, near_c]
+        filled &= hidden
+        tau_box = tau[i][box]
+        # Visible and filled pixels take τ at their nearest visible pixel, the others (fluid
+        # behind the robot) 0.
+        np.multiply(tau_box[near_r, near_c], filled | ~hidden, out=tau_box)
+        mask_box |= filled
+        n_filled[i] = int(np.count_nonzero(filled))
+    return n_filled
 
 
 def segment_views(dn: npt.NDArray[np.uint16], flat: npt.NDArray[np.float32],
