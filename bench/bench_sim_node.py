@@ -100,6 +100,8 @@ def run_once(duration_s: float, camera: bool, recorder: bool, profile: bool = Fa
             result['camera_frame_cpu_ms'] = round(camera_node.mean_frame_cpu_ms, 3)
             result['camera_executor_thread_ms_per_frame'] = round(
                 camera_node.mean_node_thread_ms, 3)
+            result['camera_executor_thread_cpu_ms_per_frame'] = round(
+                camera_node.mean_node_thread_cpu_ms, 3)
             result['camera_worker_wait_ms'] = round(camera_node.worker_wait_ms, 1)
         recorder_node = next((n for n in nodes if hasattr(n, 'message_count')), None)
         if recorder_node is not None:
@@ -149,8 +151,9 @@ def print_run(result: dict, processing: str) -> None:
         print(f"      camera: {result['camera_frame_ms']:.3f} ms per frame processing "
               f"({result['camera_frame_cpu_ms']:.3f} ms CPU), "
               f"{result['camera_executor_thread_ms_per_frame']:.3f} ms per frame on the "
-              f"executor thread, {result['camera_worker_wait_ms']:.0f} ms waited for the "
-              f"worker in all", file=sys.stderr)
+              f"executor thread ({result['camera_executor_thread_cpu_ms_per_frame']:.3f} ms "
+              f"CPU), {result['camera_worker_wait_ms']:.0f} ms waited for the worker in all",
+              file=sys.stderr)
 
 
 def summarise(rounds: list[dict[tuple, dict]]) -> dict:

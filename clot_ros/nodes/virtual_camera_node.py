@@ -273,6 +273,7 @@ class VirtualCameraNode(Node):
         self._cpu_s = 0.0  # processing CPU time (its thread) of those frames
         self._startup_s = 0.0  # processing wall time of the first frame (flat field)
         self._node_s = 0.0  # executor-thread wall time of all frames: hand-over + publishing
+        self._node_cpu_s = 0.0  # executor-thread CPU time of the same
         self._infos: dict[str, tuple[tuple[ViewGeometry, CameraConfig], StampedCdr]] = {}
         # Per view: the serialised Image and CameraInfo, restamped every frame.
         self._images: dict[str, tuple[tuple, StampedCdr]] = {}
@@ -435,9 +436,10 @@ class VirtualCameraNode(Node):
             self._collect_timed()  # publish a frame the worker has finished
 
     def _collect_timed(self, block: bool = False) -> None:
-        started = time.perf_counter()
+        started, cpu = time.perf_counter(), time.thread_time()
         self._collect(block)
         self._node_s += time.perf_counter() - started
+        self._node_cpu_s += time.thread_time() - cpu
 
     def _current_pose(self) -> PoseValues | None:
         """Return the latest robot pose (position, quaternion); the frame processor checks it."""
@@ -470,7 +472,7 @@ class VirtualCameraNode(Node):
 
     # --- frames ----------------------------------------------------------------------
     def _on_frame(self) -> None:
-        started = time.perf_counter()
+        started, cpu = time.perf_counter(), time.thread_time()
         # The previous frame first: frames are published in order, each before the next.
         self._collect(block=True)
         now_ns = self.get_clock().now().nanoseconds
@@ -489,6 +491,7 @@ class VirtualCameraNode(Node):
                 self._frames_runner.submit(now_ns, shape, pose)
             self._collect(block=False)  # in the node thread it is done already
         self._node_s += time.perf_counter() - started
+        self._node_cpu_s += time.thread_time() - cpu
 
     def _publish_output(self, out: FrameOutput) -> None:
         time_s = out.stamp_ns * 1e-9
@@ -571,6 +574,11 @@ class VirtualCameraNode(Node):
         return 1e3 * self._node_s / self._frames if self._frames else float('nan')
 
     @property
+    def mean_node_thread_cpu_ms(self) -> float:
+        """Mean executor-thread CPU time per frame (the wall time less preemption), ms."""
+        return 1e3 * self._node_cpu_s / self._frames if self._frames else float('nan')
+
+    @property
     def worker_wait_ms(self) -> float:
         """Total time the executor waited for the worker to finish a frame, ms."""
         return 1e3 * self._frames_runner.wait_s
@@ -599,6 +607,7 @@ class VirtualCameraNode(Node):
             'mean_frame_cost_ms': f'{self.mean_frame_cost_ms:.3f}',
             'mean_frame_cpu_ms': f'{self.mean_frame_cpu_ms:.3f}',
             'mean_node_thread_ms': f'{self.mean_node_thread_ms:.3f}',
+            'mean_node_thread_cpu_ms': f'{self.mean_node_thread_cpu_ms:.3f}',
             'worker_wait_ms': f'{self.worker_wait_ms:.1f}',
             'first_frame_cost_ms': f'{1e3 * self._startup_s:.1f}',
             'calibrated': str(self.calibration is not None)})
