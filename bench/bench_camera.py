@@ -135,9 +135,13 @@ def node_cost(n_frames: int) -> dict:
 
         advance(30)  # flat field, calibration, caches
         camera._cost_s, camera._cpu_s, camera._frames = 0.0, 0.0, 1  # restart the means
+        camera._node_s, camera._node_cpu_s = 0.0, 0.0
         advance(n_frames)
         frames = camera._frames - 1
         cost_ms, cpu_ms = camera.mean_frame_cost_ms, camera.mean_frame_cpu_ms
+        # What the executor thread spends on each frame (hand-over, publishing), wall and CPU.
+        node_ms, node_cpu_ms = camera.mean_node_thread_ms, camera.mean_node_thread_cpu_ms
+        processing = camera.frame_processing
         executor.shutdown()
         camera.destroy_node()
         rig.destroy_node()
@@ -145,7 +149,10 @@ def node_cost(n_frames: int) -> dict:
         rclpy.try_shutdown(context=context)
     rate = CameraConfig().frame_rate_hz
     share = cost_ms * 1e-3 * rate * TARGET_REAL_TIME_FACTOR
-    return {'frames': frames, 'wall_ms_per_frame': cost_ms, 'cpu_ms_per_frame': cpu_ms,
+    return {'frames': frames, 'frame_processing': processing,
+            'wall_ms_per_frame': cost_ms, 'cpu_ms_per_frame': cpu_ms,
+            'executor_thread_ms_per_frame': node_ms,
+            'executor_thread_cpu_ms_per_frame': node_cpu_ms,
             'frame_rate_hz': rate,
             'camera_wall_s_per_wall_s_at_20x': share,
             'note': 'camera_wall_s_per_wall_s_at_20x = frame cost x frames per wall second '
@@ -224,8 +231,11 @@ def main() -> int:
     log('node cost per frame (render + estimate + messages) ...')
     report['node_cost'] = node_cost(200 if args.quick else 1000)
     c = report['node_cost']
-    log(f"  {c['wall_ms_per_frame']:.2f} ms/frame wall, {c['cpu_ms_per_frame']:.2f} ms CPU; at "
-        f"20x real time and {c['frame_rate_hz']:.0f} fps the camera needs "
+    log(f"  processing ({c['frame_processing']}): {c['wall_ms_per_frame']:.2f} ms/frame wall, "
+        f"{c['cpu_ms_per_frame']:.2f} ms CPU; executor thread "
+        f"{c['executor_thread_ms_per_frame']:.2f} ms/frame wall, "
+        f"{c['executor_thread_cpu_ms_per_frame']:.2f} ms CPU; at 20x real time and "
+        f"{c['frame_rate_hz']:.0f} fps the processing needs "
         f"{c['camera_wall_s_per_wall_s_at_20x']:.2f} s per wall second")
     if args.sim_node > 0:
         log(f'sim_node with and without the camera, {args.sim_node} x 60 simulated s ...')
