@@ -26,7 +26,6 @@ frame is due, the executor waits for it.
 from dataclasses import fields, replace
 import math
 import struct
-import sys
 import time
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
@@ -67,7 +66,6 @@ from clot_ros.camera.worker import (
     WorkerProcessFrames,
 )
 from clot_ros.clot_shape_msg import from_point_cloud
-from clot_ros.nodes.lifecycle import run_single
 from clot_ros.nodes.parameters import ParameterError
 from clot_ros.physics.clot_geometry import ClotShape
 
@@ -622,12 +620,3 @@ class VirtualCameraNode(Node):
         self._pub_diag.publish(array)
         if level != DiagnosticStatus.OK:
             self.get_logger().warning(message, throttle_duration_sec=5.0)
-
-
-def main(args: list[str] | None = None) -> int:
-    """Run the camera alone (the shared rig main: clean Ctrl-C/SIGTERM, one-line bad input)."""
-    return run_single(NODE_NAME, VirtualCameraNode, args)
-
-
-if __name__ == '__main__':
-    sys.exit(main())
