@@ -16,28 +16,14 @@ from pathlib import Path
 import typing
 from typing import Any
 
-import yaml
+from clot_ros.physics.config import ConfigError, find_config_file, read_yaml_mapping
 
-from clot_ros.physics.config import ConfigError
-
-PACKAGE_NAME = 'clot_ros'
 CONFIG_FILE_NAME = 'camera.yaml'
 
 
 def default_camera_config_path() -> Path:
     """Locate ``camera.yaml``: next to the package source, else the installed share dir."""
-    candidates = [Path(__file__).resolve().parents[2] / 'config' / CONFIG_FILE_NAME]
-    try:
-        from ament_index_python.packages import get_package_share_directory
-        candidates.append(Path(get_package_share_directory(PACKAGE_NAME)) / 'config'
-                          / CONFIG_FILE_NAME)
-    except Exception:  # noqa: BLE001 - ament index absent or package not installed
-        pass
-    for path in candidates:
-        if path.is_file():
-            return path
-    raise ConfigError(f'{CONFIG_FILE_NAME} not found (looked in '
-                      f'{", ".join(str(p) for p in candidates)})')
+    return find_config_file(CONFIG_FILE_NAME)
 
 
 class _Section:
@@ -73,14 +59,7 @@ class _Section:
 
 
 def _load_sections(path: Path) -> tuple[_Section, _Section]:
-    try:
-        raw = yaml.safe_load(path.read_text())
-    except OSError as exc:
-        raise ConfigError(f'{path}: cannot read ({exc.strerror})') from exc
-    except yaml.YAMLError as exc:
-        raise ConfigError(f'{path}: not valid YAML ({str(exc).splitlines()[0]})') from exc
-    if not isinstance(raw, dict):
-        raise ConfigError(f'{path}: top level must be a mapping')
+    raw = read_yaml_mapping(path)
     unknown = sorted(set(raw) - {'camera', 'estimator'})
     if unknown:
         raise ConfigError(f'{path}: {unknown[0]}: unknown section')

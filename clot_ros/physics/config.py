@@ -216,26 +216,29 @@ class RigConfig:
         return _build(RigConfig, _merge(_to_dict(self), _nest(overrides)), '')
 
 
-def default_config_path() -> Path:
-    """Locate ``rig.yaml``: next to the package source, else the installed share dir."""
-    candidates = [Path(__file__).resolve().parents[2] / 'config' / CONFIG_FILE_NAME]
+def find_config_file(file_name: str) -> Path:
+    """Locate a default config file: ``config/`` next to the package source, else the share dir."""
+    candidates = [Path(__file__).resolve().parents[2] / 'config' / file_name]
     try:
         from ament_index_python.packages import get_package_share_directory
         share = get_package_share_directory(PACKAGE_NAME)
-        candidates.append(Path(share) / 'config' / CONFIG_FILE_NAME)
+        candidates.append(Path(share) / 'config' / file_name)
     except Exception:  # noqa: BLE001 - ament index absent or package not installed
         pass
     for path in candidates:
         if path.is_file():
             return path
-    raise ConfigError(f'{CONFIG_FILE_NAME} not found (looked in '
+    raise ConfigError(f'{file_name} not found (looked in '
                       f'{", ".join(str(p) for p in candidates)})')
 
 
-def load_rig_config(path: str | os.PathLike[str] | None = None,
-                    overrides: dict[str, Any] | None = None) -> RigConfig:
-    """Load and validate the rig configuration (default file: ``config/rig.yaml``)."""
-    config_path = Path(path) if path is not None else default_config_path()
+def default_config_path() -> Path:
+    """Locate ``rig.yaml``: next to the package source, else the installed share dir."""
+    return find_config_file(CONFIG_FILE_NAME)
+
+
+def read_yaml_mapping(config_path: Path) -> dict[str, Any]:
+    """Read a YAML file whose top level is a mapping; ConfigError (one line) otherwise."""
     try:
         raw = yaml.safe_load(config_path.read_text())
     except OSError as exc:
@@ -244,6 +247,14 @@ def load_rig_config(path: str | os.PathLike[str] | None = None,
         raise ConfigError(f'{config_path}: not valid YAML ({str(exc).splitlines()[0]})') from exc
     if not isinstance(raw, dict):
         raise ConfigError(f'{config_path}: top level must be a mapping')
+    return raw
+
+
+def load_rig_config(path: str | os.PathLike[str] | None = None,
+                    overrides: dict[str, Any] | None = None) -> RigConfig:
+    """Load and validate the rig configuration (default file: ``config/rig.yaml``)."""
+    config_path = Path(path) if path is not None else default_config_path()
+    raw = read_yaml_mapping(config_path)
     if overrides:
         raw = _merge(raw, _nest(overrides))
     return _build(RigConfig, raw, '')
