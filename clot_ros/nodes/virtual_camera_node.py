@@ -30,7 +30,6 @@ import time
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
 from geometry_msgs.msg import PoseStamped
-import numpy as np
 from rcl_interfaces.msg import (
     FloatingPointRange,
     IntegerRange,
@@ -54,7 +53,7 @@ from clot_ros.camera.config import (
     robot_geometry_from_rig,
 )
 from clot_ros.camera.estimate import Calibration
-from clot_ros.camera.image_encoding import EncodedImage, encode_image
+from clot_ros.camera.image_encoding import EncodedImage
 from clot_ros.camera.render import ViewGeometry
 from clot_ros.camera.worker import (
     FRAME_PROCESSING,
@@ -161,11 +160,6 @@ def camera_info(view: ViewGeometry, cfg: CameraConfig, header: Header) -> Camera
     info.r = [1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0]
     info.p = [f, 0.0, cx, 0.0, 0.0, f, cy, 0.0, 0.0, 0.0, 1.0, 0.0]
     return info
-
-
-def image_message(dn: np.ndarray, bit_depth: int, header: Header) -> Image:
-    """sensor_msgs/Image of digital numbers: mono8, or mono16 MSB-aligned above 8 bits."""
-    return encoded_image_message(encode_image(dn, bit_depth), header)
 
 
 def encoded_image_message(image: EncodedImage, header: Header) -> Image:

@@ -8,12 +8,12 @@ from sensor_msgs.msg import CameraInfo, Image
 from std_msgs.msg import Header
 
 from clot_ros.camera.config import CameraConfig
-from clot_ros.camera.image_encoding import image_payload
+from clot_ros.camera.image_encoding import encode_image, image_payload
 from clot_ros.camera.render import view_geometries
 from clot_ros.nodes.virtual_camera_node import (
     StampedCdr,
     camera_info,
-    image_message,
+    encoded_image_message,
     pose_from_cdr,
 )
 
@@ -35,11 +35,12 @@ def test_image_and_info_bytes_deserialise_to_the_messages(bit_depth):
     rng = np.random.default_rng(1)
     dn = rng.integers(0, 1 << bit_depth, (72, 132)).astype(np.uint16)
     header = Header(frame_id='camera_side_optical')
-    template = StampedCdr(image_message(dn, bit_depth, header),
+    template = StampedCdr(encoded_image_message(encode_image(dn, bit_depth), header),
                           len(image_payload(dn, bit_depth)))
     assert template.ok
     got = deserialize_message(template.pack(7, 123456789, image_payload(dn, bit_depth)), Image)
-    want = image_message(dn, bit_depth, Header(frame_id='camera_side_optical'))
+    want = encoded_image_message(encode_image(dn, bit_depth),
+                                 Header(frame_id='camera_side_optical'))
     want.header.stamp.sec, want.header.stamp.nanosec = 7, 123456789
     assert got == want
     cfg = CameraConfig()
