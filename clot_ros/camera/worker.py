@@ -253,13 +253,19 @@ class WorkerProcessFrames:
 
     @property
     def ready(self) -> bool:
-        """Whether the worker has started (imports done, kernels loaded); never waits."""
-        if not self._ready and self._poll(0.0):
+        """Whether the worker has started (imports done, kernels loaded); never waits.
+
+        Asked before the first frame: once frames are in flight, :meth:`collect` reads the
+        start-up message in its turn.
+        """
+        if not self._ready and self._in_flight == 0 and self._poll(0.0):
             self._handle(self._recv())
         return self._ready
 
     def wait_ready(self) -> None:
         """Wait until the worker has started; WorkerExited if it fails or takes too long."""
+        if self._in_flight > 0:
+            raise RuntimeError('wait_ready() is for before the first frame')
         waits, wait_s = self.waits, self.wait_s  # start-up is not waiting for frames
         while not self.ready:
             self._wait_one()
