@@ -20,7 +20,7 @@ $(STAMP): requirements.txt
 	test -x $(VENV)/bin/python || $(PYTHON) -m venv $(VENV)
 	$(VENV)/bin/python -m pip install --quiet --disable-pip-version-check -r requirements.txt
 	touch $(VENV)/COLCON_IGNORE
-	$(VENV)/bin/python -m clot_ros.ros2_frontend --install $(VENV)/bin
+	$(VENV)/bin/python -m clot_ros.ros2cli_standin --install $(VENV)/bin
 	printf '#!/bin/sh\nexec "%s" -m clot_ros "$$@"\n' "$(CURDIR)/$(VENV)/bin/python" > $(VENV)/bin/clot-ros
 	chmod +x $(VENV)/bin/clot-ros
 	rm -f $(VENV)/.requirements-* && touch $@

@@ -13,7 +13,7 @@ NODE_EXECUTABLES = {
     'magnet_driver': 'clot_ros.nodes.magnet_driver_node:main',
     'syringe_pump': 'clot_ros.nodes.syringe_pump_node:main',
     'robot_sim': 'clot_ros.nodes.robot_sim_node:main',
-    'virtual_camera': 'clot_ros.nodes.virtual_camera_main:main',
+    'virtual_camera': 'clot_ros.nodes.virtual_camera_node:main',
     'recorder': 'clot_ros.nodes.recorder_node:main',
     'replay': 'clot_ros.nodes.replay_node:main',
 }

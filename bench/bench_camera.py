@@ -23,7 +23,10 @@ import time
 import numpy as np
 from scipy import stats
 
-from clot_ros.camera.config import CameraConfig, EstimatorConfig
+from clot_ros.camera.config import (
+    default_camera_config,
+    default_estimator_config,
+)
 from clot_ros.camera.pipeline import VirtualCamera
 from clot_ros.camera.render import RobotPose
 from clot_ros.camera.synthetic import ErosionScenario, eroding_clot, rig_simulation_frames
@@ -40,7 +43,7 @@ def log(text: str) -> None:
 def static(n_frames: int) -> dict:
     shape = ClotShape.cylinder(0.002, 0.006, 0.0075, 12, 24)
     pose = RobotPose(np.array([0.006 - 4.5e-3, 0.3e-3, -0.2e-3]), np.array([1.0, 0.0, 0.0]))
-    camera = VirtualCamera(CameraConfig(), EstimatorConfig())
+    camera = VirtualCamera(default_camera_config(), default_estimator_config())
     errors = []
     for k in range(n_frames):
         result = camera.frame(0.1 * k, shape, pose)
@@ -96,9 +99,9 @@ def node_cost(n_frames: int) -> dict:
     from rosgraph_msgs.msg import Clock
     from std_msgs.msg import Header
 
-    from clot_ros import qos, topics
-    from clot_ros.clot_shape_msg import to_point_cloud
     from clot_ros.nodes.virtual_camera_node import VirtualCameraNode
+    from clot_ros.ros import qos, topics
+    from clot_ros.ros.messages import to_point_cloud
 
     context = Context()
     rclpy.init(context=context, domain_id=39)
@@ -106,7 +109,7 @@ def node_cost(n_frames: int) -> dict:
         executor = SingleThreadedExecutor(context=context)
         camera = VirtualCameraNode(context=context)
         rig = Node('bench_rig', context=context)
-        clock = rig.create_publisher(Clock, topics.CLOCK, qos.CLOCK_QOS)
+        clock = rig.create_publisher(Clock, topics.CLOCK, qos.RELIABLE_QOS)
         shape = ClotShape.cylinder(0.002, 0.006, 0.0075, 12, 24)
         shape_pub = rig.create_publisher(type(to_point_cloud(shape, Header())),
                                          topics.CLOT_SHAPE, qos.LATCHED_QOS)
@@ -123,8 +126,8 @@ def node_cost(n_frames: int) -> dict:
 
         def advance(frames: int) -> None:
             nonlocal sim_ns
-            target = camera._frames + frames
-            while camera._frames < target:
+            target = camera.costs.frames + frames
+            while camera.costs.frames < target:
                 sim_ns += period_ns
                 msg = Clock()
                 msg.clock.sec, msg.clock.nanosec = divmod(sim_ns, 1_000_000_000)
@@ -134,20 +137,20 @@ def node_cost(n_frames: int) -> dict:
                     executor.spin_once(timeout_sec=0.0)
 
         advance(30)  # flat field, calibration, caches
-        camera._cost_s, camera._cpu_s, camera._frames = 0.0, 0.0, 1  # restart the means
-        camera._node_s, camera._node_cpu_s = 0.0, 0.0
+        costs = camera.costs
+        costs.restart_means()
         advance(n_frames)
-        frames = camera._frames - 1
-        cost_ms, cpu_ms = camera.mean_frame_cost_ms, camera.mean_frame_cpu_ms
+        frames = costs.frames - costs.means_from_frame
+        cost_ms, cpu_ms = costs.mean_frame_cost_ms, costs.mean_frame_cpu_ms
         # What the executor thread spends on each frame (hand-over, publishing), wall and CPU.
-        node_ms, node_cpu_ms = camera.mean_node_thread_ms, camera.mean_node_thread_cpu_ms
+        node_ms, node_cpu_ms = costs.mean_node_thread_ms, costs.mean_node_thread_cpu_ms
         processing = camera.frame_processing
         executor.shutdown()
         camera.destroy_node()
         rig.destroy_node()
     finally:
         rclpy.try_shutdown(context=context)
-    rate = CameraConfig().frame_rate_hz
+    rate = default_camera_config().frame_rate_hz
     share = cost_ms * 1e-3 * rate * TARGET_REAL_TIME_FACTOR
     return {'frames': frames, 'frame_processing': processing,
             'wall_ms_per_frame': cost_ms, 'cpu_ms_per_frame': cpu_ms,
@@ -194,26 +197,27 @@ def main() -> int:
                         help='sim_node runs with and without the camera (60 simulated s '
                              'each) for its slowdown (0 skips them; default 3)')
     args = parser.parse_args()
+    camera_cfg = default_camera_config()
     frame_dt = 0.5 if args.quick else 0.1
     report: dict = {'camera': {
-        'pixel_size_um': CameraConfig().pixel_size_m * 1e6,
-        'width_px': CameraConfig().width_px, 'height_px': CameraConfig().height_px,
-        'frame_rate_hz': CameraConfig().frame_rate_hz}}
+        'pixel_size_um': camera_cfg.pixel_size_m * 1e6,
+        'width_px': camera_cfg.width_px, 'height_px': camera_cfg.height_px,
+        'frame_rate_hz': camera_cfg.frame_rate_hz}}
     log('static clot ...')
     report['static'] = static(100)
     log(f"  volume error: mean {report['static']['mean_error']:+.4f}, "
         f"max |e| {report['static']['max_abs_error']:.4f}")
     scenario = ErosionScenario()
-    est = EstimatorConfig()
-    cam_cfg = CameraConfig(frame_rate_hz=1.0 / frame_dt)
+    est = default_estimator_config()
+    cam_cfg = default_camera_config(frame_rate_hz=1.0 / frame_dt)
     log('synthetic rubbing, 10 min, optical depth ...')
     report['synthetic_rubbing'] = rubbing(eroding_clot(scenario, frame_dt, 600.0),
                                           VirtualCamera(cam_cfg, est))
     log('synthetic rubbing, 10 min, silhouette (2 frames/s) ...')
     report['synthetic_rubbing_silhouette'] = rubbing(
         eroding_clot(scenario, 0.5, 600.0),
-        VirtualCamera(CameraConfig(frame_rate_hz=2.0),
-                      EstimatorConfig(method='silhouette')))
+        VirtualCamera(default_camera_config(frame_rate_hz=2.0),
+                      default_estimator_config(method='silhouette')))
     try:
         log('rig physics rubbing, 35 Hz, 10 ml/h, 10 min ...')
         report['rig_rubbing'] = rubbing(rig_simulation_frames(35.0, 600.0, frame_dt),

@@ -49,11 +49,11 @@ from rosgraph_msgs.msg import Clock  # noqa: E402
 from sensor_msgs.msg import Image, JointState  # noqa: E402
 from std_msgs.msg import Float64  # noqa: E402
 
-from clot_ros import qos  # noqa: E402
 from clot_ros.log import msgdefs  # noqa: E402
 from clot_ros.log.writer import LogWriter, create_log_file  # noqa: E402
 from clot_ros.nodes.recorder_node import RecorderNode  # noqa: E402
-from clot_ros.topics import RIG_TOPIC_TYPES  # noqa: E402
+from clot_ros.ros import qos  # noqa: E402
+from clot_ros.ros.topics import RIG_TOPIC_TYPES  # noqa: E402
 
 DT_NS = 10_000_000
 BURST = 50

@@ -42,18 +42,13 @@ from rclpy.context import Context  # noqa: E402
 
 from clot_ros.camera.worker import NODE_THREAD as THREAD  # noqa: E402
 from clot_ros.camera.worker import WORKER_PROCESS as WORKER  # noqa: E402
-from clot_ros.nodes import lifecycle, sim_node  # noqa: E402
+from clot_ros.nodes import sim_node  # noqa: E402
+from clot_ros.nodes.virtual_camera_node import VirtualCameraNode  # noqa: E402
+from clot_ros.ros import runner  # noqa: E402
 
 
 def run_once(duration_s: float, camera: bool, recorder: bool, profile: bool = False,
              processing: str = 'worker_process') -> dict:
-    excluded = set()
-    if not camera:
-        excluded.add('VirtualCameraNode')
-    if not recorder:
-        excluded.add('RecorderNode')
-    saved = sim_node.OPTIONAL_NODES
-    sim_node.OPTIONAL_NODES = tuple(o for o in saved if o[1] not in excluded)
     out_dir = tempfile.mkdtemp(prefix='bench_sim_node_')
     context = Context()
     rclpy.init(args=['--ros-args', '-p', f'duration_s:={duration_s}',
@@ -62,11 +57,9 @@ def run_once(duration_s: float, camera: bool, recorder: bool, profile: bool = Fa
                context=context)
     nodes = []
     try:
-        nodes = sim_node.build(context)
-        executor = lifecycle.make_executor(context)
+        nodes = sim_node.build(context, camera=camera, recorder=recorder)
+        executor = runner.make_executor(context)
         for node in nodes:
-            if lifecycle.uses_events_executor(executor):
-                lifecycle.adapt_message_info_callbacks(node)
             executor.add_node(node)
         robot = sim_node.robot_of(nodes)
         profiler = cProfile.Profile() if profile else None
@@ -76,11 +69,11 @@ def run_once(duration_s: float, camera: bool, recorder: bool, profile: bool = Fa
         while not robot.started:
             executor.spin_once(timeout_sec=0.01)
         cpu0 = time.process_time()
-        lifecycle.spin_until(executor, context, robot.finished_future)
+        runner.spin_until(executor, context, robot.finished_future)
         cpu_s = time.process_time() - cpu0
         if profiler:
             profiler.disable()
-        camera_node = next((n for n in nodes if hasattr(n, 'mean_node_thread_ms')), None)
+        camera_node = next((n for n in nodes if isinstance(n, VirtualCameraNode)), None)
         result = {
             'camera': camera, 'recorder': recorder,
             'nodes': [n.get_name() for n in nodes],
@@ -96,17 +89,17 @@ def run_once(duration_s: float, camera: bool, recorder: bool, profile: bool = Fa
         }
         if camera_node is not None:
             result['camera_frame_processing'] = camera_node.frame_processing
-            result['camera_frame_ms'] = round(camera_node.mean_frame_cost_ms, 3)
-            result['camera_frame_cpu_ms'] = round(camera_node.mean_frame_cpu_ms, 3)
-            result['camera_executor_thread_ms_per_frame'] = round(
-                camera_node.mean_node_thread_ms, 3)
+            costs = camera_node.costs
+            result['camera_frame_ms'] = round(costs.mean_frame_cost_ms, 3)
+            result['camera_frame_cpu_ms'] = round(costs.mean_frame_cpu_ms, 3)
+            result['camera_executor_thread_ms_per_frame'] = round(costs.mean_node_thread_ms, 3)
             result['camera_executor_thread_cpu_ms_per_frame'] = round(
-                camera_node.mean_node_thread_cpu_ms, 3)
+                costs.mean_node_thread_cpu_ms, 3)
             result['camera_worker_wait_ms'] = round(camera_node.worker_wait_ms, 1)
         recorder_node = next((n for n in nodes if hasattr(n, 'message_count')), None)
         if recorder_node is not None:
             result['recorded_messages'] = recorder_node.message_count
-        lifecycle.drain(executor, context)
+        runner.drain(executor, context)
         for node in nodes:
             if hasattr(node, 'close'):
                 node.close()
@@ -121,7 +114,6 @@ def run_once(duration_s: float, camera: bool, recorder: bool, profile: bool = Fa
         for node in reversed(nodes):
             node.destroy_node()
         rclpy.try_shutdown(context=context)
-        sim_node.OPTIONAL_NODES = saved
 
 
 TARGET_REAL_TIME_FACTOR = 20.0  # the project's target for the full rig (README)

@@ -1,8 +1,9 @@
 """The `clot-ros` command line: offline work (sweep, validate, calibrate, info, report).
 
 Each subcommand lives in its own module under :mod:`clot_ros.commands` and exposes
-``add_arguments(parser)`` and ``run(args) -> int``. Modules are imported lazily so that
-``clot-ros info`` does not pay for numba and ``clot-ros sweep`` does not import matplotlib.
+``add_arguments(parser)`` and ``run(args) -> int``. The modules import their heavy
+dependencies inside ``run`` so that ``clot-ros info`` does not pay for numba and
+``clot-ros sweep`` does not import matplotlib.
 """
 
 import argparse
@@ -33,23 +34,13 @@ def build_parser() -> argparse.ArgumentParser:
     for name, (module_name, help_text) in SUBCOMMANDS.items():
         sub = subparsers.add_parser(name, help=help_text, description=help_text)
         sub.set_defaults(_module=module_name)
-        try:
-            module = importlib.import_module(module_name)
-        except ModuleNotFoundError as exc:
-            if exc.name != module_name:
-                raise
-            sub.set_defaults(_missing=True)
-            continue
-        module.add_arguments(sub)
+        importlib.import_module(module_name).add_arguments(sub)
     return parser
 
 
 def main(argv: list[str] | None = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
-    if getattr(args, '_missing', False):
-        print(f'clot-ros: error: {args.command} is not available in this build', file=sys.stderr)
-        return 2
     module = importlib.import_module(args._module)
     try:
         return int(module.run(args) or 0)

@@ -26,9 +26,13 @@ import numpy as np
 import numpy.typing as npt
 from scipy import ndimage
 
-from clot_ros.camera.config import CATHETER_INNER_RADIUS_M, CLOT_LENGTH_M, EstimatorConfig
+from clot_ros.camera.config import EstimatorConfig
 
-M3_TO_MM3 = 1e9
+# The paper's clot (Section III: 4 mm x 7.5 mm): its known length and diameter turn the
+# calibration frames' extents into the pixel scales reported on /diagnostics.
+CLOT_LENGTH_M = 7.5e-3
+CLOT_DIAMETER_M = 4.0e-3
+
 
 
 class NoClotInView(ValueError):
@@ -425,5 +429,5 @@ class VolumeEstimator:
         return Calibration(
             volume_mm3=volume_mm3, gains=gains, silhouette_gain=volume_mm3 / hull,
             pixel_scale_x_m=CLOT_LENGTH_M / max(length_px, 1.0),
-            pixel_scale_v_m={n: 2.0 * CATHETER_INNER_RADIUS_M / max(d, 1.0)
+            pixel_scale_v_m={n: CLOT_DIAMETER_M / max(d, 1.0)
                              for n, d in diam_px.items()})

@@ -18,7 +18,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from scipy import ndimage, stats
 
-SECONDS_PER_MINUTE = 60.0
+from clot_ros.units import SECONDS_PER_MINUTE
 
 
 @dataclass

@@ -100,7 +100,7 @@ def roi_left_for_clot(cfg: CameraConfig, x_back_m: float) -> float:
 
 
 @dataclass(frozen=True)
-class _RayTable:
+class RayTable:
     """Ray samples of one view through the lumen: image row, clot grid cell, length (m)."""
 
     rows: npt.NDArray[np.intp]
@@ -111,13 +111,13 @@ class _RayTable:
 
 
 def _ray_table(view: ViewGeometry, edges: FloatArray, n_sectors: int,
-               n_samples: int) -> _RayTable:
+               n_samples: int) -> RayTable:
     radius = float(edges[-1])
     v = view.row_centres_m()
     in_lumen = np.flatnonzero(np.abs(v) < radius)
     if in_lumen.size == 0:
         empty = np.zeros(0, dtype=np.intp)
-        return _RayTable(empty, empty, np.zeros(0), 0, 0)
+        return RayTable(empty, empty, np.zeros(0), 0, 0)
     du = 2.0 * radius / n_samples
     u = -radius + (np.arange(n_samples) + 0.5) * du
     vv, uu = np.meshgrid(v[in_lumen], u, indexing='ij')
@@ -130,12 +130,12 @@ def _ray_table(view: ViewGeometry, edges: FloatArray, n_sectors: int,
     theta = np.mod(np.arctan2(z[inside], y[inside]), 2.0 * np.pi)
     sector = np.clip((theta * n_sectors / (2.0 * np.pi)).astype(np.intp), 0, n_sectors - 1)
     row_lo, row_hi = int(in_lumen[0]), int(in_lumen[-1]) + 1
-    return _RayTable(rows=(rows[inside] - row_lo).astype(np.intp),
+    return RayTable(rows=(rows[inside] - row_lo).astype(np.intp),
                      cells=(ring * n_sectors + sector).astype(np.intp),
                      weight_m=np.full(int(inside.sum()), du), row_lo=row_lo, row_hi=row_hi)
 
 
-def clot_chord_m(view: ViewGeometry, table: _RayTable, shape: ClotShape) -> FloatArray:
+def clot_chord_m(view: ViewGeometry, table: RayTable, shape: ClotShape) -> FloatArray:
     """Chord length (m) through the clot of every ray of rows ``row_lo … row_hi − 1``.
 
     The clot spans ``[x_front, x_back]`` along x in each grid cell; a pixel column covers
@@ -226,8 +226,8 @@ class Renderer:
         self.cfg = cfg
         self.views = view_geometries(cfg, x_left_m)
         self._rng = np.random.default_rng(cfg.seed)
-        self._tables: dict[tuple[bytes, int], dict[str, _RayTable]] = {}
-        self._merged: dict[tuple[bytes, int, tuple[str, ...]], _RayTable | None] = {}
+        self._tables: dict[tuple[bytes, int], dict[str, RayTable]] = {}
+        self._merged: dict[tuple[bytes, int, tuple[str, ...]], RayTable | None] = {}
         self._base = {name: self._background_e(view) for name, view in self.views.items()}
         self._view_stacks: dict[tuple[str, ...], tuple[npt.NDArray[np.float32],
                                                        npt.NDArray[np.intp]]] = {}
@@ -255,7 +255,8 @@ class Renderer:
         wall = np.exp(-cfg.wall_attenuation_per_m * wall_chord)[:, None]
         return (cfg.exposure_fill * cfg.full_well_e * gain * wall).astype(np.float32)
 
-    def _table(self, shape: ClotShape, name: str) -> _RayTable:
+    def ray_table(self, shape: ClotShape, name: str) -> RayTable:
+        """Return the rays of view ``name`` through the clot grid of ``shape`` (cached)."""
         key = (shape.ring_edges_m.tobytes(), shape.n_sectors)
         if key not in self._tables:
             if len(self._tables) > 8:
@@ -267,18 +268,18 @@ class Renderer:
         return self._tables[key][name]
 
     def _merged_table(self, shape: ClotShape,
-                      names: tuple[str, ...]) -> _RayTable | None:
+                      names: tuple[str, ...]) -> RayTable | None:
         """Return the views' ray tables stacked (view k's rows from k·n_rows), or None."""
         key = (shape.ring_edges_m.tobytes(), shape.n_sectors, names)
         if key not in self._merged:
-            tables = [self._table(shape, name) for name in names]
+            tables = [self.ray_table(shape, name) for name in names]
             first = tables[0]
             if any((t.row_lo, t.row_hi) != (first.row_lo, first.row_hi) for t in tables) \
                     or first.row_hi <= first.row_lo:
                 self._merged[key] = None
             else:
                 rows = first.row_hi - first.row_lo
-                self._merged[key] = _RayTable(
+                self._merged[key] = RayTable(
                     rows=np.concatenate([t.rows + k * rows for k, t in enumerate(tables)]),
                     cells=np.concatenate([t.cells for t in tables]),
                     weight_m=np.concatenate([t.weight_m for t in tables]),
@@ -329,7 +330,7 @@ class Renderer:
         view = self.views[name]
         signal = self._base[name].copy()
         if shape is not None:
-            table = self._table(shape, name)
+            table = self.ray_table(shape, name)
             if table.row_hi > table.row_lo:
                 chord = clot_chord_m(view, table, shape)
                 mu = np.float32(-self.cfg.clot_attenuation_per_m * density)

@@ -12,9 +12,10 @@ from dataclasses import dataclass
 import numpy as np
 from scipy import optimize
 
-from clot_ros.camera.config import RobotGeometry
+from clot_ros.camera.config import RobotGeometry, default_camera_config
 from clot_ros.camera.render import RobotPose
-from clot_ros.physics.clot_geometry import M3_TO_MM3, ClotShape
+from clot_ros.physics.clot_geometry import ClotShape
+from clot_ros.units import MM3_PER_M3
 
 
 @dataclass(frozen=True)
@@ -28,7 +29,7 @@ class ErosionScenario:
     length_m: float = 0.0075
     n_rings: int = 12
     n_sectors: int = 24
-    robot: RobotGeometry = RobotGeometry()
+    robot: RobotGeometry | None = None  # None: the robot of config/rig.yaml
 
 
 def _erode(shape: ClotShape, centre_yz: tuple[float, float], footprint_m: float,
@@ -38,14 +39,14 @@ def _erode(shape: ClotShape, centre_yz: tuple[float, float], footprint_m: float,
     psi = np.exp(-((y - centre_yz[0]) ** 2 + (z - centre_yz[1]) ** 2) / (2 * footprint_m ** 2))
     room = shape.thickness_m()
     area = shape.cell_areas_m2()
-    capacity = float(np.sum(room * area) * M3_TO_MM3)
+    capacity = float(np.sum(room * area) * MM3_PER_M3)
     if volume_mm3 <= 0.0:
         return shape
     if volume_mm3 >= capacity:
         return ClotShape(shape.ring_edges_m, np.full_like(room, shape.x_back_m), shape.x_back_m)
 
     def removed(scale: float) -> float:
-        return float(np.sum(np.minimum(scale * psi, room) * area) * M3_TO_MM3) - volume_mm3
+        return float(np.sum(np.minimum(scale * psi, room) * area) * MM3_PER_M3) - volume_mm3
 
     high = 1e-6
     while removed(high) < 0.0:
@@ -59,6 +60,7 @@ def eroding_clot(scenario: ErosionScenario, dt_s: float,
                  duration_s: float) -> Iterator[tuple[float, ClotShape, RobotPose]]:
     """Yield (time, shape, robot pose) every ``dt_s`` of simulated time, t = 0 first."""
     sc = scenario
+    robot = sc.robot if sc.robot is not None else default_camera_config().robot
     shape = ClotShape.cylinder(sc.radius_m, sc.front_x_m, sc.length_m, sc.n_rings,
                                sc.n_sectors)
     steps = int(round(duration_s / dt_s))
@@ -73,7 +75,7 @@ def eroding_clot(scenario: ErosionScenario, dt_s: float,
         nearest = np.argmin((y - centre[0]) ** 2 + (z - centre[1]) ** 2)
         tip_x = float(shape.x_front_m.ravel()[nearest])
         wobble = 0.1e-3 * np.sin(2.0 * np.pi * 0.7 * t)
-        pose = RobotPose(np.array([tip_x - sc.robot.tip_offset_m, centre[0] + wobble,
+        pose = RobotPose(np.array([tip_x - robot.tip_offset_m, centre[0] + wobble,
                                    centre[1] - wobble]),
                          np.array([1.0, 0.0, 0.0]))
         yield t, shape, pose

@@ -248,6 +248,11 @@ class WorkerProcessFrames:
         return self._process.pid
 
     @property
+    def returncode(self) -> int | None:
+        """The worker process's exit status once it has ended (None while it runs)."""
+        return self._process.poll()
+
+    @property
     def in_flight(self) -> int:
         return self._in_flight
 

@@ -44,21 +44,16 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def _load_targets(path: str | None, config):
-    import yaml
-
     from clot_ros.physics.calibration import CalibrationTargets
+    from clot_ros.schema import ConfigError, read_yaml_mapping
 
     base = CalibrationTargets.from_config(config)
     if path is None:
         return base, True
     try:
-        raw = yaml.safe_load(Path(path).read_text())
-    except OSError as exc:
-        raise UserError(f'cannot read {path}: {exc.strerror}') from exc
-    except yaml.YAMLError as exc:
-        raise UserError(f'{path}: not valid YAML/JSON') from exc
-    if not isinstance(raw, dict):
-        raise UserError(f'{path}: expected a mapping')
+        raw = read_yaml_mapping(Path(path))
+    except ConfigError as exc:
+        raise UserError(str(exc)) from exc
     known = {'frequencies_hz', 'removal_rate_mm3_per_min', 'weights', 'step_out_hz'}
     unknown = set(raw) - known
     if unknown:
@@ -82,7 +77,8 @@ def run(args: argparse.Namespace) -> int:
     import sys
 
     from clot_ros.physics import calibration
-    from clot_ros.physics.config import ConfigError, default_config_path, load_rig_config
+    from clot_ros.physics.config import default_config_path, load_rig_config
+    from clot_ros.schema import ConfigError
 
     try:
         config = load_rig_config(args.config)

@@ -63,7 +63,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 def run(args: argparse.Namespace) -> int:
     from clot_ros.commands._progress import ProgressBar
     from clot_ros.physics import experiments
-    from clot_ros.physics.config import ConfigError, load_rig_config
+    from clot_ros.physics.config import load_rig_config
+    from clot_ros.schema import ConfigError
 
     frequencies = parse_frequencies(args.freqs)
     if not (math.isfinite(args.duration_s) and args.duration_s > 0):

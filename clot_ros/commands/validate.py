@@ -88,7 +88,8 @@ def run_checks(config, trials: int, progress=None) -> list[dict]:
 
 def run(args: argparse.Namespace) -> int:
     from clot_ros.commands._progress import ProgressBar
-    from clot_ros.physics.config import ConfigError, load_rig_config
+    from clot_ros.physics.config import load_rig_config
+    from clot_ros.schema import ConfigError
 
     try:
         config = load_rig_config(args.config)

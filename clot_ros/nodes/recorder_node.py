@@ -1,12 +1,12 @@
 """``recorder``: writes every rig topic to one rosbag2-compatible MCAP file per run.
 
 Topics (subscribed, serialised bytes, no decoding): every name in parameter ``topics``
-(default: all of :data:`clot_ros.topics.RIG_TOPIC_TYPES`), plus ``/parameter_events``
+(default: all of :data:`clot_ros.ros.topics.RIG_TOPIC_TYPES`), plus ``/parameter_events``
 (decoded, for the run's parameters). Published: ``/diagnostics`` (recorder state, 1 Hz wall).
 
-Parameters (all read-only): ``output_dir`` (``runs``), ``topics``, ``flush_interval_s``
-(simulated seconds per chunk: the most a SIGKILL can lose, 0.5), ``compression``
-(``none``/``zstd``/``lz4``, ``none`` as in rosbag2).
+Parameters (all read-only): :class:`clot_ros.rig.parameters.RecorderParameters`
+(``output_dir``, ``topics``, ``flush_interval_s``: simulated seconds per chunk, the most a
+SIGKILL can lose; ``compression``: ``none`` as in rosbag2, ``zstd``, ``lz4``).
 
 QoS: like rosbag2, reliability and durability follow what the publishers offer (reliable /
 transient-local only if every publisher offers it); before any publisher is known it
@@ -15,9 +15,9 @@ deep queue (1000) so that bursts of a rig running as fast as possible are never 
 
 Log time (and MCAP publish time) is simulated time in ns: the message's own stamp when its
 first field is a std_msgs/Header or a Time (``/clock``, stamped messages; a zero stamp more
-than 1 s into the run counts as no stamp), otherwise the latest
-``/clock`` the recorder has handled (or the node's clock with ``use_sim_time`` when ``/clock``
-is not recorded). MCAP ``sequence`` is 0, as in rosbag2.
+than 1 s into the run counts as no stamp), otherwise the latest ``/clock`` the recorder has
+handled (:class:`clot_ros.log.timeline.SimTimeline`; the node's clock with ``use_sim_time``
+when ``/clock`` is not recorded). MCAP ``sequence`` is 0, as in rosbag2.
 
 Executors: under rclpy's EventsExecutor (sim_node) messages arrive in publication order. Under
 the Single/MultiThreadedExecutor, which take one message per subscription per wait, each
@@ -31,25 +31,20 @@ of every node are collected from their parameter services and from ``/parameter_
 written as a ``parameters`` MCAP metadata record whenever they change.
 """
 
-import bisect
+from collections.abc import Callable, Sequence
 from datetime import datetime, timezone
 import os
-import struct
 import sys
 import time
+from typing import Any
 
-from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus, KeyValue
-from rcl_interfaces.msg import (
-    FloatingPointRange,
-    ParameterDescriptor,
-    ParameterEvent,
-    ParameterType,
-)
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
+from rcl_interfaces.msg import ParameterEvent, ParameterValue
 from rcl_interfaces.srv import GetParameters, ListParameters
+from rclpy.client import Client
 from rclpy.clock import Clock, ClockType
-from rclpy.executors import Executor
 from rclpy.node import Node
-from rclpy.parameter import Parameter, parameter_value_to_python
+from rclpy.parameter import parameter_value_to_python
 from rclpy.qos import (
     DurabilityPolicy,
     HistoryPolicy,
@@ -57,8 +52,11 @@ from rclpy.qos import (
     ReliabilityPolicy,
     qos_profile_parameter_events,
 )
+from rclpy.subscription import Subscription
+from rclpy.task import Future
 
 from clot_ros.log import msgdefs
+from clot_ros.log.timeline import SimTimeline
 from clot_ros.log.writer import (
     LogWriter,
     create_log_file,
@@ -66,28 +64,28 @@ from clot_ros.log.writer import (
     rename_log_file,
     write_parameters,
 )
-from clot_ros.nodes.lifecycle import run_nodes
-from clot_ros.qos import DIAGNOSTICS_QOS
-from clot_ros.topics import CLOCK, DIAGNOSTICS, RIG_TOPIC_TYPES
+from clot_ros.rig.parameters import RecorderParameters
+from clot_ros.ros.cdr import header_stamp_ns
+from clot_ros.ros.messages import diagnostic_array, diagnostic_status
+from clot_ros.ros.parameters import NodeParameters, param_specs, use_sim_time_by_default
+from clot_ros.ros.qos import DEEP_QUEUE_DEPTH, RELIABLE_QOS
+from clot_ros.ros.rclpy_internals import ExecutorAwareNode, delivers_message_info
+from clot_ros.ros.runner import run_nodes
+from clot_ros.ros.topics import CLOCK, DIAGNOSTICS, RIG_TOPIC_TYPES
 
-SUBSCRIPTION_DEPTH = 1000
 DRAIN_LIMIT = 10000
-CLOCK_HISTORY = 10000
-UNSTAMPED_AFTER_NS = 1_000_000_000
 HOUSEKEEPING_PERIOD_S = 0.05
 DIAGNOSTICS_PERIOD_S = 1.0
 FSYNC_PERIOD_S = 1.0
 OPEN_AFTER_WALL_S = 2.0
 MAGNET_DRIVER = '/magnet_driver'
-_STAMP_LE = struct.Struct('<iI').unpack_from
-_STAMP_BE = struct.Struct('>iI').unpack_from
 
 
-def _qos_for_offers(offers: list) -> QoSProfile:
+def _qos_for_offers(offers: Sequence[QoSProfile]) -> QoSProfile:
     reliable = all(q.reliability == ReliabilityPolicy.RELIABLE for q in offers)
     latched = bool(offers) and all(q.durability == DurabilityPolicy.TRANSIENT_LOCAL
                                    for q in offers)
-    return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=SUBSCRIPTION_DEPTH,
+    return QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=DEEP_QUEUE_DEPTH,
                       reliability=ReliabilityPolicy.RELIABLE if reliable
                       else ReliabilityPolicy.BEST_EFFORT,
                       durability=DurabilityPolicy.TRANSIENT_LOCAL if latched
@@ -104,42 +102,26 @@ class _Topic:
         self.cls = msgdefs.message_class(type_name)
         self.stamped = msgdefs.has_header_stamp(type_name)
         self.is_clock = name == CLOCK
-        self.subscription = None
+        self.subscription: Subscription | None = None
         self.qos: QoSProfile | None = None
         self.count = 0
         self.publishers = 0
         self.registered = False  # has a channel in the open log
 
 
-class RecorderNode(Node):
+class RecorderNode(ExecutorAwareNode):
     """The MCAP recorder; see the module docstring. ``close()`` finalises the file."""
 
-    def __init__(self, **kwargs) -> None:
+    def __init__(self, **kwargs: Any) -> None:
         super().__init__('recorder', **kwargs)
-        # Simulated time by default (the rig owns /clock); an explicit override wins.
-        if 'use_sim_time' not in self._parameter_overrides:
-            self.set_parameters([Parameter('use_sim_time', value=True)])
-        self.output_dir: str = self.declare_parameter(
-            'output_dir', 'runs', ParameterDescriptor(
-                description='directory of the run logs (created if missing)',
-                read_only=True)).value
-        self.topic_names: list[str] = list(self.declare_parameter(
-            'topics', list(RIG_TOPIC_TYPES), ParameterDescriptor(
-                type=ParameterType.PARAMETER_STRING_ARRAY,
-                description='topics to record (default: every rig topic)',
-                read_only=True)).value)
-        flush_s = self.declare_parameter(
-            'flush_interval_s', 0.5, ParameterDescriptor(
-                description='simulated seconds per chunk: the most a hard kill can lose',
-                read_only=True, floating_point_range=[
-                    FloatingPointRange(from_value=0.01, to_value=10.0, step=0.0)])).value
-        self.compression: str = self.declare_parameter(
-            'compression', 'none', ParameterDescriptor(
-                description="chunk compression: 'none' (as rosbag2), 'zstd' or 'lz4'",
-                read_only=True)).value
-        if self.compression not in ('none', 'zstd', 'lz4'):
-            raise ValueError(f"compression must be 'none', 'zstd' or 'lz4', "
-                             f'got {self.compression!r}')
+        use_sim_time_by_default(self)  # the rig owns /clock; an explicit override wins
+        self.params = NodeParameters(self, param_specs(
+            RecorderParameters, {'topics': list(RIG_TOPIC_TYPES)}))
+        settings = self.params.build(RecorderParameters)
+        self.output_dir: str = settings.output_dir
+        self.topic_names: list[str] = list(settings.topics)
+        self.compression: str = settings.compression
+        flush_s = settings.flush_interval_s
         self._flush_ns = int(flush_s * 1e9)
         # Fail at start-up, not at the first message, if the logs cannot be written.
         try:
@@ -160,23 +142,22 @@ class RecorderNode(Node):
         self.diagnostics_published = 0
         self._events_sub = None
         self._closed = False
-        self._sim_ns = 0
-        self._clock_src: list[int] = []
-        self._clock_sim: list[int] = []
+        self._timeline = SimTimeline()
         self._have_clock = CLOCK in self.topic_names
         self._topics: dict[str, _Topic] = {}
-        self._params: dict[str, dict] = {}
+        # Every node's parameters, by fully qualified node name: the log's metadata.
+        self.run_parameters: dict[str, dict[str, Any]] = {}
         self._param_from_event: set[tuple[str, str]] = set()
-        self._params_dirty = False
+        self._parameters_dirty = False
         self._queried: set[str] = set()
-        self._clients: list = []
+        self._clients: list[Client] = []
         self._start_wall = time.monotonic()
         self._last_diag = 0.0
         self._last_fsync = time.monotonic()
         self._synced_count = 0
 
         steady = Clock(clock_type=ClockType.STEADY_TIME)
-        self._diag_pub = self.create_publisher(DiagnosticArray, DIAGNOSTICS, DIAGNOSTICS_QOS)
+        self._diag_pub = self.create_publisher(DiagnosticArray, DIAGNOSTICS, RELIABLE_QOS)
         self._events_sub = self.create_subscription(
             ParameterEvent, '/parameter_events', self._on_parameter_event,
             qos_profile_parameter_events)
@@ -242,18 +223,12 @@ class RecorderNode(Node):
         self._handle(topic, data, info)
         self._drain(topic)
 
-    def _callback(self, topic: _Topic):
+    def _callback(self, topic: _Topic) -> Callable[..., None]:
         if self._drains():
             return lambda data, info, _t=topic: self._on_message_info(_t, data, info)
         return lambda data, _t=topic: self._on_message(_t, data)
 
-    @property
-    def executor(self):
-        return Node.executor.fget(self)
-
-    @executor.setter
-    def executor(self, new_executor) -> None:
-        Node.executor.fset(self, new_executor)
+    def on_executor_changed(self, executor: Any) -> None:
         # rclpy reads a callback's signature whenever it is set: pick the form that this
         # executor supports before the first message arrives.
         for topic in getattr(self, '_topics', {}).values():
@@ -268,9 +243,9 @@ class RecorderNode(Node):
         the queues; the EventsExecutor hands over every message in arrival order (draining
         there would only break that order).
         """
-        return isinstance(self.executor, Executor)
+        return delivers_message_info(self.executor)
 
-    def _take(self, topic: _Topic):
+    def _take(self, topic: _Topic) -> tuple[bytes, dict[str, int]] | None:
         handle = getattr(topic.subscription, 'handle', None)
         if handle is None:
             return None
@@ -287,20 +262,21 @@ class RecorderNode(Node):
                 return
             self._handle(topic, taken[0], taken[1])
 
-    def _handle(self, topic: _Topic, data: bytes, info: dict | None) -> None:
+    def _handle(self, topic: _Topic, data: bytes, info: dict[str, int] | None) -> None:
         # The hot path (every message of the rig): few attribute look-ups, no allocations
         # beyond the record itself.
         if self._closed:
             return
         source_ns = info.get('source_timestamp') or 0 if info else 0
         t_ns = -1
-        if topic.stamped and len(data) >= 12:
-            sec, nsec = (_STAMP_LE if data[1] == 1 else _STAMP_BE)(data, 4)
-            t_ns = sec * 1_000_000_000 + nsec
-            if topic.is_clock:
-                self._on_clock(t_ns, source_ns)
-            elif t_ns == 0 and self._sim_ns > UNSTAMPED_AFTER_NS:
-                t_ns = -1  # a zero stamp long after the start: the publisher does not stamp
+        if topic.stamped:
+            stamp_ns = header_stamp_ns(data)
+            if stamp_ns is not None:
+                t_ns = stamp_ns
+                if topic.is_clock:
+                    self._timeline.on_clock(t_ns, source_ns)
+                elif self._timeline.is_unstamped(t_ns):
+                    t_ns = -1  # a zero stamp long after the start: the publisher does not stamp
         if t_ns < 0:
             t_ns = self._sim_time_of(source_ns)
         topic.count += 1
@@ -318,34 +294,14 @@ class RecorderNode(Node):
             if abs(t_ns - self._pending[0][1]) >= self._flush_ns:
                 self._try_open()
 
-    def _on_clock(self, sim_ns: int, source_ns: int) -> None:
-        if sim_ns > self._sim_ns:
-            self._sim_ns = sim_ns
-        if source_ns and (not self._clock_src or source_ns >= self._clock_src[-1]):
-            self._clock_src.append(source_ns)
-            self._clock_sim.append(sim_ns)
-            if len(self._clock_src) > 2 * CLOCK_HISTORY:
-                del self._clock_src[:CLOCK_HISTORY]
-                del self._clock_sim[:CLOCK_HISTORY]
-
     def _sim_time_of(self, source_ns: int) -> int:
-        """Return the simulated time at which a message without a stamp was published.
-
-        The latest /clock handled: exact under the EventsExecutor (messages come in arrival
-        order) for a rig that publishes /clock first in each step. Messages taken while
-        draining carry their DDS source timestamp, matched to the /clock published last before
-        it (the same host clock for every publisher of the rig).
-        """
+        """Return the simulated time at which a message without a stamp was published."""
         if not self._have_clock:
             return self.get_clock().now().nanoseconds
         clock = self._topics.get(CLOCK)
-        if source_ns and clock is not None and (not self._clock_src
-                                                or source_ns > self._clock_src[-1]):
+        if clock is not None and self._timeline.newer_than_clock(source_ns):
             self._drain(clock)  # its /clock may still be queued
-        if not source_ns or not self._clock_src:
-            return self._sim_ns
-        i = bisect.bisect_right(self._clock_src, source_ns) - 1
-        return self._clock_sim[i] if i >= 0 else self._clock_sim[0]
+        return self._timeline.sim_time_of(source_ns)
 
     def _register(self, topic: _Topic) -> None:
         """Add ``topic``'s channel to the log (at its first message in this file)."""
@@ -367,7 +323,7 @@ class RecorderNode(Node):
 
     # -- the file --------------------------------------------------------------------------
     def _frequency_hz(self) -> float | None:
-        value = self._params.get(MAGNET_DRIVER, {}).get('frequency_hz')
+        value = self.run_parameters.get(MAGNET_DRIVER, {}).get('frequency_hz')
         return float(value) if isinstance(value, (int, float)) else None
 
     def _try_open(self) -> None:
@@ -404,9 +360,9 @@ class RecorderNode(Node):
             'topics': self.topic_names,
             'log_time': 'simulated time (ns)',
         }))
-        if self._params:
-            write_parameters(self._writer, self._params)
-            self._params_dirty = False
+        if self.run_parameters:
+            write_parameters(self._writer, self.run_parameters)
+            self._parameters_dirty = False
         pending, self._pending = self._pending, []
         for name, t_ns, data, seq in pending:
             self._write(name, t_ns, data, seq)
@@ -421,7 +377,7 @@ class RecorderNode(Node):
                 self._open()
             self._closed = True
             if self._writer is not None:
-                write_parameters(self._writer, self._params)
+                write_parameters(self._writer, self.run_parameters)
                 self._writer.close()
                 if self.context.ok():  # after a signal, rosout is gone
                     self.get_logger().info(
@@ -444,13 +400,13 @@ class RecorderNode(Node):
     # -- parameters ------------------------------------------------------------------------
     def _on_parameter_event(self, event: ParameterEvent) -> None:
         node = event.node
-        params = self._params.setdefault(node, {})
+        params = self.run_parameters.setdefault(node, {})
         for p in list(event.new_parameters) + list(event.changed_parameters):
             params[p.name] = _to_python(p.value)
             self._param_from_event.add((node, p.name))
         for p in event.deleted_parameters:
             params.pop(p.name, None)
-        self._params_dirty = True
+        self._parameters_dirty = True
 
     def _query_parameters(self) -> None:
         me = self.get_fully_qualified_name()
@@ -460,9 +416,10 @@ class RecorderNode(Node):
                 continue
             if fqn == me:
                 self._queried.add(fqn)
-                self._params[me] = {n: _to_python(p.get_parameter_value())
-                                    for n, p in self._parameters.items()}
-                self._params_dirty = True
+                names = self.list_parameters([], 0).names
+                self.run_parameters[me] = {p.name: _to_python(p.get_parameter_value())
+                                           for p in self.get_parameters(names)}
+                self._parameters_dirty = True
                 continue
             client = self.create_client(ListParameters, f'{fqn}/list_parameters')
             if not client.service_is_ready():
@@ -473,7 +430,7 @@ class RecorderNode(Node):
             self._clients.append(client)
             future.add_done_callback(lambda f, _n=fqn, _c=client: self._on_list(_n, _c, f))
 
-    def _on_list(self, fqn: str, client, future) -> None:
+    def _on_list(self, fqn: str, client: Client, future: Future) -> None:
         self._drop_client(client)
         result = future.result()
         if result is None:
@@ -484,18 +441,18 @@ class RecorderNode(Node):
         future2 = get.call_async(GetParameters.Request(names=names))
         future2.add_done_callback(lambda f: self._on_get(fqn, names, get, f))
 
-    def _on_get(self, fqn: str, names: list[str], client, future) -> None:
+    def _on_get(self, fqn: str, names: list[str], client: Client, future: Future) -> None:
         self._drop_client(client)
         result = future.result()
         if result is None:
             return
-        params = self._params.setdefault(fqn, {})
+        params = self.run_parameters.setdefault(fqn, {})
         for name, value in zip(names, result.values):
             if (fqn, name) not in self._param_from_event:  # an event is newer than this reply
                 params[name] = _to_python(value)
-        self._params_dirty = True
+        self._parameters_dirty = True
 
-    def _drop_client(self, client) -> None:
+    def _drop_client(self, client: Client) -> None:
         if client in self._clients:
             self._clients.remove(client)
             self.destroy_client(client)
@@ -524,9 +481,9 @@ class RecorderNode(Node):
                                                 self._started_at))
             self.get_logger().info(f'renamed the log to {self.log_path}')
         if writer is not None:
-            if self._params_dirty:
-                write_parameters(writer, self._params)
-                self._params_dirty = False
+            if self._parameters_dirty:
+                write_parameters(writer, self.run_parameters)
+                self._parameters_dirty = False
             if now - self._last_fsync >= FSYNC_PERIOD_S:
                 # Wall-clock bound for a stalled sim and for power loss: flush + fsync.
                 if writer.message_count != self._synced_count:
@@ -539,13 +496,7 @@ class RecorderNode(Node):
 
     def _publish_diagnostics(self, now: float) -> None:
         writer = self._writer
-        status = DiagnosticStatus(name='recorder', hardware_id='clot_ros')
-        if writer is None:
-            status.level = DiagnosticStatus.OK
-            status.message = 'waiting for the first messages'
-        else:
-            status.level = DiagnosticStatus.OK
-            status.message = 'recording'
+        message = 'waiting for the first messages' if writer is None else 'recording'
         elapsed = max(now - self._start_wall, 1e-9)
         values = {
             'path': self.log_path or '',
@@ -554,14 +505,13 @@ class RecorderNode(Node):
             'megabytes': round((writer.bytes_written if writer else 0) / 1e6, 3),
             'topics_with_data': sum(1 for t in self._topics.values() if t.count),
         }
-        status.values = [KeyValue(key=k, value=str(v)) for k, v in values.items()]
-        array = DiagnosticArray(status=[status])
-        array.header.stamp = self.get_clock().now().to_msg()
-        self._diag_pub.publish(array)
+        status = diagnostic_status('recorder', 'clot_ros', DiagnosticStatus.OK, message,
+                                   {k: str(v) for k, v in values.items()})
+        self._diag_pub.publish(diagnostic_array(self.get_clock().now().nanoseconds, [status]))
         self.diagnostics_published += 1
 
 
-def _to_python(value):
+def _to_python(value: ParameterValue) -> Any:
     result = parameter_value_to_python(value)
     if isinstance(result, (bytes, bytearray)):
         return list(result)
@@ -572,11 +522,12 @@ def _to_python(value):
     return result
 
 
-def main(args=None) -> int:
+def main(args: list[str] | None = None) -> int:
     """Record until Ctrl-C / SIGTERM (the shared rig main); the log is finalised on the way out."""
-    def report_log(nodes, completed: bool) -> None:
-        if nodes[0].log_path:
-            print(f'recorder: log {nodes[0].log_path}', file=sys.stderr)
+    def report_log(nodes: Sequence[Node], completed: bool) -> None:
+        recorder = nodes[0]
+        if isinstance(recorder, RecorderNode) and recorder.log_path:
+            print(f'recorder: log {recorder.log_path}', file=sys.stderr)
 
     return run_nodes('recorder', lambda context: [RecorderNode(context=context)], args,
                      finish=report_log)

@@ -2,16 +2,16 @@
 
 ``ros2 run clot_ros replay --ros-args -p path:=runs/<file>.mcap``
 
-Parameters: ``path`` (the log), ``rate`` (speed factor, 0 = as fast as possible; 1.0),
-``loop`` (false), ``topics`` (subset; empty = all), ``start_offset_s`` (skip this much log
-time; 0.0), ``clock`` (publish /clock from the log times when the log's own /clock is not
-replayed; true), ``delay_s`` (wall seconds between creating the publishers and the first
-message, for subscribers in other processes to match; 0.5), ``follow_clock`` (false).
+Parameters (read-only): :class:`clot_ros.rig.parameters.ReplayParameters` (``path``: the
+log, ``rate``: speed factor, 0 = as fast as possible, ``loop``, ``topics``: subset, unset =
+all, ``start_offset_s``, ``clock``: publish /clock from the log times when the log's own
+/clock is not replayed, ``delay_s``: wall seconds between creating the publishers and the
+first message, for subscribers in other processes to match, ``follow_clock``).
 
 Re-simulation (``follow_clock:=true -p topics:="['/magnets/joint_states', ...]"``): a fresh
 robot_sim owns /clock; on each /clock t the player publishes the logged messages with log time
 <= t, which is what robot_sim's lock-step expects of its input publishers (see
-:mod:`clot_ros.nodes.lockstep`), so the same seed and inputs give the same outputs.
+:mod:`clot_ros.rig.lockstep`), so the same seed and inputs give the same outputs.
 
 Messages go out as the recorded bytes (no decoding), in log-time order, paced by log time on
 the wall clock. ``/clock`` carries the log's simulated time, so nodes with ``use_sim_time`` see
@@ -20,69 +20,56 @@ offered it (rosbag2's rule), keep-last with a queue deep enough for fast replay.
 
 Bad input gives one error line and exit status 2 (missing file, not an MCAP, no ROS 2
 channels, nothing readable); a truncated or damaged log gives a warning and its readable part
-is replayed.
+is replayed; a log that fails while playing gives one error line and exit status 1.
 """
 
+from collections.abc import Iterator, Sequence
 import sys
 import threading
 import time
+from typing import Any
 
-from rcl_interfaces.msg import FloatingPointRange, ParameterDescriptor
-import rclpy
-from rclpy.executors import ExternalShutdownException, SingleThreadedExecutor
+from rclpy.clock import Clock as RclpyClock
+from rclpy.clock import ClockType
 from rclpy.node import Node
-from rclpy.parameter import Parameter
+from rclpy.publisher import Publisher
+from rclpy.task import Future
 from rosgraph_msgs.msg import Clock
 
 from clot_ros.log import msgdefs, qos_yaml
-from clot_ros.log.reader import LogError, LogReader
-from clot_ros.qos import CLOCK_QOS
-from clot_ros.topics import CLOCK
+from clot_ros.log.reader import LogError, LogMessage, LogReader
+from clot_ros.rig.parameters import ReplayParameters
+from clot_ros.ros.messages import time_msg, time_ns
+from clot_ros.ros.parameters import NodeParameters, param_specs
+from clot_ros.ros.qos import RELIABLE_QOS
+from clot_ros.ros.runner import StartupError, run_nodes
+from clot_ros.ros.topics import CLOCK
 
+NODE_NAME = 'replay'
 REORDER_WINDOW_NS = 1_000_000_000
 CLOCK_MIN_STEP_NS = 1_000_000  # synthesised /clock: at most one per ms of log time
+DONE_POLL_S = 0.05  # how often the executor looks whether the player thread has finished
 
 
-class ReplayError(Exception):
+class ReplayError(StartupError):
     """Nothing can be replayed; one line for the user."""
-
-
-def _range(low: float, high: float) -> list[FloatingPointRange]:
-    return [FloatingPointRange(from_value=low, to_value=high, step=0.0)]
 
 
 class ReplayNode(Node):
     """The log player; see the module docstring. Raises ReplayError from the constructor."""
 
-    def __init__(self, **kwargs) -> None:
-        super().__init__('replay', **kwargs)
-        self.path: str = self.declare_parameter('path', '', ParameterDescriptor(
-            description='MCAP log to replay', read_only=True)).value
-        self.rate: float = self.declare_parameter('rate', 1.0, ParameterDescriptor(
-            description='speed factor (0 = as fast as possible)',
-            floating_point_range=_range(0.0, 1e6), read_only=True)).value
-        self.loop: bool = self.declare_parameter('loop', False, ParameterDescriptor(
-            description='start over at the end', read_only=True)).value
-        # Statically typed string array without a default (unset = every topic of the log).
-        self.topic_subset: list[str] = [t for t in self.declare_parameter(
-            'topics', Parameter.Type.STRING_ARRAY, ParameterDescriptor(
-                description='topics to replay (unset or empty: all)',
-                read_only=True)).value or () if t]
-        self.start_offset_s: float = self.declare_parameter(
-            'start_offset_s', 0.0, ParameterDescriptor(
-                description='skip this much log time from the start (s)',
-                floating_point_range=_range(0.0, 1e9), read_only=True)).value
-        self.publish_clock: bool = self.declare_parameter('clock', True, ParameterDescriptor(
-            description='publish /clock from log times if the log /clock is not replayed',
-            read_only=True)).value
-        self.delay_s: float = self.declare_parameter('delay_s', 0.5, ParameterDescriptor(
-            description='wall seconds between advertising and the first message',
-            floating_point_range=_range(0.0, 60.0), read_only=True)).value
-        self.follow_clock: bool = self.declare_parameter(
-            'follow_clock', False, ParameterDescriptor(
-                description='re-simulation: on each /clock t of a running simulator, publish '
-                            'the messages logged at or before t (no pacing, no /clock)',
-                read_only=True)).value
+    def __init__(self, **kwargs: Any) -> None:
+        super().__init__(NODE_NAME, **kwargs)
+        self.params = NodeParameters(self, param_specs(ReplayParameters))
+        settings = self.params.build(ReplayParameters)
+        self.path = settings.path
+        self.rate = settings.rate
+        self.loop = settings.loop
+        self.topic_subset: list[str] = [t for t in settings.topics if t]
+        self.start_offset_s = settings.start_offset_s
+        self.publish_clock = settings.clock
+        self.delay_s = settings.delay_s
+        self.follow_clock = settings.follow_clock
 
         if not self.path:
             raise ReplayError('parameter path is not set (--ros-args -p path:=LOG.mcap)')
@@ -104,7 +91,7 @@ class ReplayNode(Node):
             if topic not in ros_channels:
                 self.get_logger().warning(f'{topic} is not in {self.path}; skipped')
         counts = {t['topic']: t['count'] for t in summary['topics']}
-        self._players = {}
+        self._players: dict[str, Publisher] = {}
         for topic in wanted:
             channel = ros_channels.get(topic)
             if channel is None or not counts.get(topic):
@@ -125,7 +112,8 @@ class ReplayNode(Node):
             self._players.pop(CLOCK, None)
             self.topics = sorted(self._players)
         elif self.publish_clock and CLOCK not in self._players:
-            self._clock_pub = self.create_publisher(Clock, CLOCK, CLOCK_QOS)
+            self._clock_pub = self.create_publisher(Clock, CLOCK, RELIABLE_QOS)
+        self.finished_future = Future()  # completes when the player is done (not with loop)
         self.published = 0
         self.last_log_time_ns: int | None = None
         self.loops = 0
@@ -133,6 +121,8 @@ class ReplayNode(Node):
         self.done = threading.Event()
         self._stop = threading.Event()
         self._thread = threading.Thread(target=self._run, name='replay', daemon=True)
+        self._done_timer = self.create_timer(DONE_POLL_S, self._check_done,
+                                             clock=RclpyClock(clock_type=ClockType.STEADY_TIME))
         pace = 'following /clock' if self.follow_clock else f'at rate {self.rate:g}'
         self.get_logger().info(
             f'replaying {sum(counts.get(t, 0) for t in self._players)} messages on '
@@ -142,12 +132,17 @@ class ReplayNode(Node):
             self._next = next(self._pending, None)
             if self._next is None:
                 self.done.set()
-            self.create_subscription(Clock, CLOCK, self._on_clock, CLOCK_QOS)
+            self.create_subscription(Clock, CLOCK, self._on_clock, RELIABLE_QOS)
         else:
             self._thread.start()
 
     # -- re-simulation: follow a simulator's /clock ----------------------------------------
-    def _follow_messages(self):
+    def _check_done(self) -> None:
+        if self.done.is_set() and not self.finished_future.done():
+            self._done_timer.cancel()
+            self.finished_future.set_result(self.published)
+
+    def _follow_messages(self) -> Iterator[LogMessage]:
         start_log = None
         for msg in self._log.messages(topics=self._players,
                                       reorder_window_ns=REORDER_WINDOW_NS):
@@ -157,7 +152,7 @@ class ReplayNode(Node):
                 yield msg
 
     def _on_clock(self, clock: Clock) -> None:
-        now_ns = clock.clock.sec * 1_000_000_000 + clock.clock.nanosec
+        now_ns = time_ns(clock.clock)
         try:
             while self._next is not None and self._next.log_time_ns <= now_ns:
                 msg = self._next
@@ -212,9 +207,7 @@ class ReplayNode(Node):
             if self._clock_pub is not None and (
                     last_clock is None or msg.log_time_ns - last_clock >= CLOCK_MIN_STEP_NS):
                 last_clock = msg.log_time_ns
-                clock = Clock()
-                clock.clock.sec, clock.clock.nanosec = divmod(msg.log_time_ns, 1_000_000_000)
-                self._clock_pub.publish(clock)
+                self._clock_pub.publish(Clock(clock=time_msg(msg.log_time_ns)))
             self._players[msg.channel.topic].publish(msg.data)
             self.published += 1
             self.last_log_time_ns = msg.log_time_ns
@@ -231,32 +224,15 @@ class ReplayNode(Node):
         super().destroy_node()
 
 
-def main(args=None) -> int:
-    rclpy.init(args=args)
-    node = None
-    code = 0
-    try:
-        node = ReplayNode()
-        executor = SingleThreadedExecutor()
-        executor.add_node(node)
-        while rclpy.ok() and not node.done.is_set():
-            executor.spin_once(timeout_sec=0.1)
-        if node.error and rclpy.ok():
-            code = 1
-    except ReplayError as exc:
-        print(f'replay: error: {exc}', file=sys.stderr)
-        code = 2
-    except (KeyboardInterrupt, ExternalShutdownException):
-        pass
-    except Exception as exc:  # noqa: BLE001 - one line, never a traceback
-        if rclpy.ok():
-            print(f'replay: error: {type(exc).__name__}: {exc}', file=sys.stderr)
-            code = 1
-    finally:
-        if node is not None:
-            node.destroy_node()
-        rclpy.try_shutdown()
-    return code
+def _exit_code(nodes: Sequence[Node]) -> int:
+    replay = nodes[0]
+    return 1 if isinstance(replay, ReplayNode) and replay.error else 0
+
+
+def main(args: list[str] | None = None) -> int:
+    """Replay a log until it ends (or Ctrl-C / SIGTERM): the shared rig main."""
+    return run_nodes(NODE_NAME, lambda context: [ReplayNode(context=context)], args,
+                     done=lambda nodes: nodes[0].finished_future, exit_code=_exit_code)
 
 
 if __name__ == '__main__':

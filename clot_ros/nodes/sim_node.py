@@ -1,12 +1,11 @@
 """``sim_node``: the whole rig in one process.
 
-magnet_driver, syringe_pump, robot_sim, and — when their modules are present — virtual_camera
-and recorder, each its own Node in one rclpy context, on one executor (EventsExecutor),
-talking only over topics, exactly as when they run as separate processes
-(``launch/rig.launch.py``). Parameters given with ``--ros-args -p name:=value`` reach every
-node that declares ``name`` (``-p frequency_hz:=40.0`` sets the driver's set point,
-``-p seed:=3`` robot_sim's and the camera's seed); ``-p magnet_driver:frequency_hz:=40.0``
-addresses one node.
+magnet_driver, syringe_pump, robot_sim, virtual_camera and recorder, each its own Node in one
+rclpy context, on one executor (EventsExecutor), talking only over topics, exactly as when
+they run as separate processes (``launch/rig.launch.py``). Parameters given with
+``--ros-args -p name:=value`` reach every node that declares ``name`` (``-p
+frequency_hz:=40.0`` sets the driver's set point, ``-p seed:=3`` robot_sim's and the
+camera's seed); ``-p magnet_driver:frequency_hz:=40.0`` addresses one node.
 
 The nodes on simulated time share one ``/clock`` subscription (:func:`share_clock`): in one
 process each would otherwise take its own copy of every tick, the most frequent message of
@@ -19,38 +18,20 @@ Ctrl-C and SIGTERM do the same (the summary then says where the run stopped).
 """
 
 from collections.abc import Sequence
-import importlib
 import sys
 
 from rclpy.context import Context
 from rclpy.node import Node
 
-from clot_ros.nodes.lifecycle import run_nodes, wait_until_ready
 from clot_ros.nodes.magnet_driver_node import MagnetDriverNode
+from clot_ros.nodes.recorder_node import RecorderNode
 from clot_ros.nodes.robot_sim_node import RobotSimNode
 from clot_ros.nodes.syringe_pump_node import SyringePumpNode
+from clot_ros.nodes.virtual_camera_node import VirtualCameraNode
+from clot_ros.ros.rclpy_internals import time_source
+from clot_ros.ros.runner import run_nodes, wait_until_ready
 
 PROGRAM = 'sim_node'
-# Nodes that join sim_node when their modules are installed: (module, class).
-OPTIONAL_NODES = (
-    ('clot_ros.nodes.virtual_camera_node', 'VirtualCameraNode'),
-    ('clot_ros.nodes.recorder_node', 'RecorderNode'),
-)
-MATCH_CHECK_NODES = ('magnet_driver', 'syringe_pump', 'robot_sim', 'virtual_camera', 'recorder')
-
-
-def optional_node_classes() -> list[type]:
-    """Return the classes of the optional nodes whose modules can be imported."""
-    classes = []
-    for module_name, class_name in OPTIONAL_NODES:
-        try:
-            module = importlib.import_module(module_name)
-        except ModuleNotFoundError as exc:
-            if exc.name != module_name:
-                raise
-            continue
-        classes.append(getattr(module, class_name))
-    return classes
 
 
 def all_matched(nodes: Sequence[Node]) -> bool:
@@ -73,25 +54,28 @@ def share_clock(nodes: Sequence[Node]) -> int:
     ``TimeSource.attach_clock``) and theirs drop their subscriptions. Returns how many
     subscriptions were saved.
     """
-    on_sim_time = [n for n in nodes if n._time_source.ros_time_is_active]
+    on_sim_time = [n for n in nodes if time_source(n).ros_time_is_active]
     if len(on_sim_time) < 2:
         return 0
-    shared = on_sim_time[0]._time_source
+    shared = time_source(on_sim_time[0])
     for node in on_sim_time[1:]:
-        node._time_source.detach_node()
+        time_source(node).detach_node()
         shared.attach_clock(node.get_clock())
     return len(on_sim_time) - 1
 
 
-def build(context: Context) -> list[Node]:
+def build(context: Context, camera: bool = True, recorder: bool = True) -> list[Node]:
+    """Create the rig's nodes in ``context`` (``camera``/``recorder`` False: without them)."""
     nodes: list[Node] = []
     try:
         nodes.append(MagnetDriverNode(context=context))
         nodes.append(SyringePumpNode(context=context))
         robot = RobotSimNode(autostart=False, context=context)
         nodes.append(robot)
-        for cls in optional_node_classes():
-            nodes.append(cls(context=context))
+        if camera:
+            nodes.append(VirtualCameraNode(context=context))
+        if recorder:
+            nodes.append(RecorderNode(context=context))
     except BaseException:
         for node in reversed(nodes):
             node.destroy_node()
@@ -103,14 +87,14 @@ def build(context: Context) -> list[Node]:
 
 
 def robot_of(nodes: Sequence[Node]) -> RobotSimNode:
+    """Return the robot_sim node among ``nodes``."""
     return next(n for n in nodes if isinstance(n, RobotSimNode))
 
 
 def summary_line(nodes: Sequence[Node], completed: bool) -> str:
     """Return the one-line summary of a run (volumes, mean removal rate, log path)."""
     robot = robot_of(nodes)
-    log_path = next((getattr(n, 'log_path', None) for n in nodes
-                     if hasattr(n, 'log_path')), None)
+    log_path = next((n.log_path for n in nodes if isinstance(n, RecorderNode)), None)
     sim_s = robot.sim_time_s
     wall_s = robot.wall_time_s
     initial = robot.initial_volume_mm3

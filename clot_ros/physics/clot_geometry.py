@@ -15,8 +15,9 @@ from dataclasses import dataclass
 import numpy as np
 import numpy.typing as npt
 
+from clot_ros.units import MM3_PER_M3
+
 FloatArray = npt.NDArray[np.float64]
-M3_TO_MM3 = 1e9
 
 
 @dataclass(frozen=True)
@@ -85,4 +86,4 @@ class ClotShape:
         return self.x_back_m - self.x_front_m
 
     def volume_mm3(self) -> float:
-        return float(np.sum(self.thickness_m() * self.cell_areas_m2()) * M3_TO_MM3)
+        return float(np.sum(self.thickness_m() * self.cell_areas_m2()) * MM3_PER_M3)

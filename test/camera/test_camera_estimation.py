@@ -5,7 +5,12 @@ from dataclasses import replace
 import numpy as np
 import pytest
 
-from clot_ros.camera.config import CameraConfig, EstimatorConfig, RobotGeometry
+from clot_ros.camera.config import (
+    CameraConfig,
+    EstimatorConfig,
+    default_camera_config,
+    default_estimator_config,
+)
 from clot_ros.camera.estimate import NoClotInView, VolumeEstimator, segment_view
 from clot_ros.camera.pipeline import VirtualCamera
 from clot_ros.camera.rate import RemovalRateEstimator
@@ -29,13 +34,13 @@ def robot_in(shape: ClotShape, centre_yz=(0.5e-3, -0.3e-3)) -> RobotPose:
     """Robot with its tail tip at the bottom of ``shape``'s front near ``centre_yz``."""
     y, z = shape.cell_centres_yz_m()
     tip = shape.x_front_m.ravel()[np.argmin((y - centre_yz[0]) ** 2 + (z - centre_yz[1]) ** 2)]
-    return RobotPose(np.array([tip - RobotGeometry().tip_offset_m, *centre_yz]),
+    return RobotPose(np.array([tip - default_camera_config().robot.tip_offset_m, *centre_yz]),
                      np.array([1.0, 0.0, 0.0]))
 
 
 def calibrated(cfg: CameraConfig | None = None, est: EstimatorConfig | None = None,
                pose: RobotPose | None = None) -> tuple[Renderer, VolumeEstimator]:
-    cfg, est = cfg or CameraConfig(), est or EstimatorConfig()
+    cfg, est = cfg or default_camera_config(), est or default_estimator_config()
     renderer = Renderer(cfg, roi_left_for_clot(cfg, INTACT.x_back_m))
     flat = VolumeEstimator.flat_field([renderer.render(None, None)
                                        for _ in range(est.flat_field_frames)])
@@ -47,7 +52,7 @@ def calibrated(cfg: CameraConfig | None = None, est: EstimatorConfig | None = No
 
 
 def test_pixel_scale_follows_the_pinhole_model():
-    cfg = CameraConfig()
+    cfg = default_camera_config()
     assert cfg.pixel_size_m == pytest.approx(cfg.pixel_pitch_m * cfg.working_distance_m
                                              / cfg.focal_length_m)
     _, estimator = calibrated()
@@ -57,17 +62,17 @@ def test_pixel_scale_follows_the_pinhole_model():
 
 @pytest.mark.parametrize('shape', [INTACT, crater()], ids=['intact', 'crater'])
 def test_projected_chords_integrate_to_the_clot_volume(shape):
-    cfg = CameraConfig()
+    cfg = default_camera_config()
     renderer = Renderer(cfg, roi_left_for_clot(cfg, shape.x_back_m))
     for name, view in renderer.views.items():
-        chord = clot_chord_m(view, renderer._table(shape, name), shape)
+        chord = clot_chord_m(view, renderer.ray_table(shape, name), shape)
         volume_mm3 = chord.sum() * view.pixel_m ** 2 * 1e9
         assert volume_mm3 == pytest.approx(shape.volume_mm3(), rel=0.01), name
 
 
 def test_compiled_rasteriser_matches_the_numpy_path():
     shape = crater()
-    cfg = CameraConfig()
+    cfg = default_camera_config()
     renderer = Renderer(cfg, roi_left_for_clot(cfg, shape.x_back_m))
     pose = robot_in(shape)
     compiled = renderer.scene_e(shape, pose, density=1.01)
@@ -77,7 +82,7 @@ def test_compiled_rasteriser_matches_the_numpy_path():
 
 
 def test_same_seed_same_images_and_noise_is_present():
-    cfg = CameraConfig(seed=7)
+    cfg = default_camera_config(seed=7)
     pose = robot_in(INTACT)
     a = Renderer(cfg, 0.0).render(INTACT, pose)
     b = Renderer(cfg, 0.0).render(INTACT, pose)
@@ -88,7 +93,7 @@ def test_same_seed_same_images_and_noise_is_present():
 
 
 def test_image_shows_walls_clot_robot_and_gradient():
-    cfg = CameraConfig(noise_scale=0.0)
+    cfg = default_camera_config(noise_scale=0.0)
     renderer = Renderer(cfg, roi_left_for_clot(cfg, INTACT.x_back_m))
     pose = RobotPose(np.array([FRONT_M - 3.5e-3, 0.0, 0.0]), np.array([1.0, 0.0, 0.0]))
     side = renderer.render(INTACT, pose)['side'].astype(float)
@@ -125,7 +130,7 @@ def test_robot_overlapping_a_crater_is_handled():
 
 def test_silhouette_method_misses_a_crater_that_optical_depth_sees():
     shape = crater(depth_m=3e-3, centre_yz=(0.0, 0.0))
-    renderer, estimator = calibrated(cfg=CameraConfig(noise_scale=0.0))
+    renderer, estimator = calibrated(cfg=default_camera_config(noise_scale=0.0))
     frames = renderer.render(shape, None)
     by_depth = estimator.volume_mm3(estimator.measure(frames))
     estimator.cfg = replace(estimator.cfg, method='silhouette')
@@ -136,7 +141,7 @@ def test_silhouette_method_misses_a_crater_that_optical_depth_sees():
 
 
 def test_only_the_clot_component_is_measured():
-    renderer, estimator = calibrated(cfg=CameraConfig(noise_scale=0.0))
+    renderer, estimator = calibrated(cfg=default_camera_config(noise_scale=0.0))
     frames = renderer.render(INTACT, None)
     clean = estimator.volume_mm3(estimator.measure(frames))
     # A dark fragment drifting in the fluid in front of the clot (a separate component).
@@ -160,12 +165,14 @@ def test_no_clot_in_view_raises():
 
 
 def test_bad_camera_settings_are_refused_with_the_key():
-    with pytest.raises(ValueError, match='width_px'):
-        CameraConfig(width_px=0)
+    with pytest.raises(ValueError, match='image of 0x72 px is too small'):
+        default_camera_config(width_px=0)
+    with pytest.raises(ValueError, match='width_px = 5000 is out of range'):
+        default_camera_config(width_px=5000)
     with pytest.raises(ValueError, match='frame_rate_hz'):
-        CameraConfig(frame_rate_hz=float('nan'))
+        default_camera_config(frame_rate_hz=float('nan'))
     with pytest.raises(ValueError, match='method'):
-        EstimatorConfig(method='guess')
+        default_estimator_config(method='guess')
 
 
 def test_theil_sen_rate_ignores_outliers_and_obeys_minimum_data():
@@ -196,8 +203,8 @@ def test_rubbing_run_rate_within_ten_percent():
     2 frames/s keep the test short; the benchmark runs the default 10 frames/s.
     """
     scenario = ErosionScenario()
-    camera = VirtualCamera(CameraConfig(frame_rate_hz=2.0),
-                           EstimatorConfig(rate_window_s=600.0, rate_min_samples=100))
+    camera = VirtualCamera(default_camera_config(frame_rate_hz=2.0),
+                           default_estimator_config(rate_window_s=600.0, rate_min_samples=100))
     rates, truth = [], []
     for t, shape, pose in eroding_clot(scenario, 0.5, 600.0):
         result = camera.frame(t, shape, pose)
@@ -210,10 +217,11 @@ def test_rubbing_run_rate_within_ten_percent():
 
 
 def test_robot_in_the_fluid_is_not_clot():
-    renderer, estimator = calibrated(cfg=CameraConfig(noise_scale=0.0))
+    renderer, estimator = calibrated(cfg=default_camera_config(noise_scale=0.0))
     clear = estimator.volume_mm3(estimator.measure(renderer.render(INTACT, None)))
     # Head out of the ROI, only the thin tail in view, 0.5 mm short of the clot face.
-    pose = RobotPose(np.array([FRONT_M - 0.5e-3 - RobotGeometry().tip_offset_m, 0.4e-3, 0.0]),
+    tip_offset_m = default_camera_config().robot.tip_offset_m
+    pose = RobotPose(np.array([FRONT_M - 0.5e-3 - tip_offset_m, 0.4e-3, 0.0]),
                      np.array([1.0, 0.0, 0.0]))
     with_robot = estimator.volume_mm3(estimator.measure(renderer.render(INTACT, pose)))
     assert with_robot == pytest.approx(clear, rel=0.003)

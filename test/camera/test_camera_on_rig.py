@@ -8,11 +8,12 @@ the true one. 2 frames/s keep it short (the benchmark runs the default 10 frames
 import numpy as np
 import pytest
 
-from clot_ros.camera.config import CameraConfig, EstimatorConfig
+from clot_ros.camera import synthetic
+from clot_ros.camera.config import (
+    default_camera_config,
+    default_estimator_config,
+)
 from clot_ros.camera.pipeline import VirtualCamera
-
-synthetic = pytest.importorskip('clot_ros.camera.synthetic')
-pytest.importorskip('clot_ros.physics.simulation')
 
 DURATION_S = 600.0
 FRAME_DT_S = 0.5
@@ -20,8 +21,9 @@ FRAME_DT_S = 0.5
 
 @pytest.mark.slow
 def test_rubbing_run_on_rig_physics_rate_within_ten_percent():
-    camera = VirtualCamera(CameraConfig(frame_rate_hz=1.0 / FRAME_DT_S),
-                           EstimatorConfig(rate_window_s=DURATION_S, rate_min_samples=100))
+    camera = VirtualCamera(default_camera_config(frame_rate_hz=1.0 / FRAME_DT_S),
+                           default_estimator_config(rate_window_s=DURATION_S,
+                                                    rate_min_samples=100))
     times, truth, rates = [], [], []
     for t, shape, pose in synthetic.rig_simulation_frames(35.0, DURATION_S, FRAME_DT_S):
         result = camera.frame(t, shape, pose)

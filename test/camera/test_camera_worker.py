@@ -7,11 +7,14 @@ import time
 import numpy as np
 import pytest
 
-from clot_ros.camera.config import CameraConfig, EstimatorConfig
+from clot_ros.camera.config import (
+    default_camera_config,
+    default_estimator_config,
+)
 from clot_ros.camera.worker import InlineFrames, WorkerExited, WorkerProcessFrames
 from clot_ros.physics.clot_geometry import ClotShape
 
-ESTIMATOR = EstimatorConfig(calibration_frames=3, flat_field_frames=4, rate_min_samples=5,
+ESTIMATOR = default_estimator_config(calibration_frames=3, flat_field_frames=4, rate_min_samples=5,
                             rate_window_s=2.0, rate_period_s=0.5)
 INTACT = ClotShape.cylinder(0.002, 0.006, 0.0075, 12, 24)
 POSE = (0.0015, 0.3e-3, -0.2e-3, 0.0, 0.0, 0.0, 1.0)
@@ -33,7 +36,7 @@ def run(runner, frames: int = 40) -> list:
         if k % 5 == 0:
             shape = rubbed(2e-6 * k)  # a new /clot/shape every 5 frames
         if k == 25:
-            runner.reconfigure(CameraConfig(noise_scale=0.5), ESTIMATOR)
+            runner.reconfigure(default_camera_config(noise_scale=0.5), ESTIMATOR)
         pose = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0) if k == 30 else POSE
         outputs += runner.collect(block=True)
         runner.submit(k * STEP_NS, shape, pose)
@@ -43,10 +46,10 @@ def run(runner, frames: int = 40) -> list:
 
 
 def test_worker_process_gives_the_same_frames_as_the_node_thread():
-    worker = WorkerProcessFrames(CameraConfig(), ESTIMATOR)
+    worker = WorkerProcessFrames(default_camera_config(), ESTIMATOR)
     worker.wait_ready()
     in_worker = run(worker)
-    in_thread = run(InlineFrames(CameraConfig(), ESTIMATOR))
+    in_thread = run(InlineFrames(default_camera_config(), ESTIMATOR))
     assert len(in_worker) == len(in_thread) == 40
     for a, b in zip(in_worker, in_thread):
         assert a.stamp_ns == b.stamp_ns
@@ -64,7 +67,7 @@ def test_worker_process_gives_the_same_frames_as_the_node_thread():
 
 
 def test_worker_that_dies_is_reported_in_one_line():
-    worker = WorkerProcessFrames(CameraConfig(), ESTIMATOR)
+    worker = WorkerProcessFrames(default_camera_config(), ESTIMATOR)
     worker.wait_ready()
     worker.submit(0, INTACT, POSE)
     assert len(worker.collect(block=True)) == 1
@@ -76,20 +79,19 @@ def test_worker_that_dies_is_reported_in_one_line():
 
 
 def test_worker_ignores_ctrl_c_and_exits_when_its_channel_closes():
-    worker = WorkerProcessFrames(CameraConfig(), ESTIMATOR)
+    worker = WorkerProcessFrames(default_camera_config(), ESTIMATOR)
     worker.wait_ready()
     os.kill(worker.pid, signal.SIGINT)  # Ctrl-C reaches the whole process group
     time.sleep(0.2)
     worker.submit(0, INTACT, POSE)
     (out,) = worker.collect(block=True)
     assert out.images and out.failure is None
-    process = worker._process
     worker.close()
-    assert process.returncode == 0
+    assert worker.returncode == 0
 
 
 def test_frame_outside_the_camera_is_a_failure_not_a_crash():
-    worker = WorkerProcessFrames(CameraConfig(), ESTIMATOR)
+    worker = WorkerProcessFrames(default_camera_config(), ESTIMATOR)
     worker.wait_ready()
     far = ClotShape(INTACT.ring_edges_m, np.full_like(INTACT.x_front_m, 5.0), 5.0075)
     worker.submit(0, INTACT, POSE)

@@ -1,7 +1,7 @@
 """virtual_camera over real rclpy/DDS: shape + pose + /clock in, images and a volume out.
 
-A private context on ROS domain 31 (loopback only) keeps this module apart from the others.
-Every wait is on a condition with a wall-clock timeout.
+Private contexts on ROS domains of this module's own (loopback only) keep it apart from the
+others. Every wait is on a condition with a wall-clock timeout.
 """
 
 import math
@@ -18,17 +18,19 @@ from rclpy.context import Context
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
+from ros_domains import reserve_domain
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import CameraInfo, Image
 from std_msgs.msg import Float64, Header
 
-from clot_ros import qos, topics
-from clot_ros.clot_shape_msg import to_point_cloud
-from clot_ros.nodes.virtual_camera_node import TOP_IMAGE, VirtualCameraNode
+from clot_ros.nodes.virtual_camera_node import VirtualCameraNode
 from clot_ros.physics.clot_geometry import ClotShape
+from clot_ros.ros import qos, topics
+from clot_ros.ros.messages import to_point_cloud
 
 pytestmark = pytest.mark.ros
-DOMAIN_ID = 31
+DOMAIN_ID = reserve_domain()
+DOMAIN_ID_KILLED_WORKER = reserve_domain()  # a camera of its own, whose worker is killed
 WAIT_S = 30.0
 SHAPE = ClotShape.cylinder(0.002, 0.006, 0.0075, 12, 24)
 
@@ -38,7 +40,7 @@ class Rig(Node):
 
     def __init__(self, context: Context) -> None:
         super().__init__('fake_rig', context=context)
-        self.clock_pub = self.create_publisher(Clock, topics.CLOCK, qos.CLOCK_QOS)
+        self.clock_pub = self.create_publisher(Clock, topics.CLOCK, qos.RELIABLE_QOS)
         self.shape_pub = self.create_publisher(type(to_point_cloud(SHAPE, Header())),
                                                topics.CLOT_SHAPE, qos.LATCHED_QOS)
         self.pose_pub = self.create_publisher(PoseStamped, topics.ROBOT_POSE, qos.STATE_QOS)
@@ -47,15 +49,16 @@ class Rig(Node):
         self.infos: list[CameraInfo] = []
         self.volumes: list[float] = []
         self.diagnostics: list[DiagnosticStatus] = []
-        self.create_subscription(Image, topics.CAMERA_IMAGE, self.images.append, qos.IMAGE_QOS)
-        self.create_subscription(Image, TOP_IMAGE, self.top_images.append, qos.IMAGE_QOS)
+        self.create_subscription(Image, topics.CAMERA_IMAGE, self.images.append, qos.RELIABLE_QOS)
+        self.create_subscription(Image, topics.CAMERA_TOP_IMAGE, self.top_images.append,
+                                 qos.RELIABLE_QOS)
         self.create_subscription(CameraInfo, topics.CAMERA_INFO, self.infos.append,
                                  qos.LATCHED_QOS)
         self.create_subscription(Float64, topics.CAMERA_VOLUME,
                                  lambda m: self.volumes.append(m.data), qos.STATE_QOS)
         self.create_subscription(DiagnosticArray, topics.DIAGNOSTICS,
                                  lambda m: self.diagnostics.extend(m.status),
-                                 qos.DIAGNOSTICS_QOS)
+                                 qos.RELIABLE_QOS)
         self.sim_ns = 0
 
     def tick(self, dt_s: float = 0.05) -> None:
@@ -72,11 +75,9 @@ class Rig(Node):
         self.pose_pub.publish(msg)
 
 
-@pytest.fixture(scope='module')
-def ros():
-    os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
+def _camera_rig(domain_id: int):
     context = Context()
-    rclpy.init(context=context, domain_id=DOMAIN_ID)
+    rclpy.init(context=context, domain_id=domain_id)
     executor = SingleThreadedExecutor(context=context)
     camera = VirtualCameraNode(context=context, parameter_overrides=[
         Parameter('calibration_frames', Parameter.Type.INTEGER, 3),
@@ -90,6 +91,17 @@ def ros():
     camera.destroy_node()
     rig.destroy_node()
     rclpy.try_shutdown(context=context)
+
+
+@pytest.fixture(scope='module')
+def ros():
+    yield from _camera_rig(DOMAIN_ID)
+
+
+@pytest.fixture
+def ros_alone():
+    """Give the test a camera and rig of its own (its worker may be killed)."""
+    yield from _camera_rig(DOMAIN_ID_KILLED_WORKER)
 
 
 def spin_until(executor, rig, condition, timeout_s: float = WAIT_S) -> bool:
@@ -204,12 +216,13 @@ def test_frame_processing_is_read_only(ros):
     assert camera.frame_processing == 'worker_process'
 
 
-def test_camera_goes_on_in_its_thread_when_the_worker_dies(ros):
-    """Last in this module: the fixture's camera runs in its own thread afterwards."""
-    executor, camera, rig = ros
+def test_camera_goes_on_in_its_thread_when_the_worker_dies(ros_alone):
+    executor, camera, rig = ros_alone
     rig.shape_pub.publish(to_point_cloud(SHAPE, Header(frame_id='catheter')))
+    rig.publish_pose()
     assert spin_until(executor, rig, lambda: len(rig.volumes) >= 1)
-    os.kill(camera._frames_runner.pid, signal.SIGKILL)
+    assert camera.worker_pid is not None
+    os.kill(camera.worker_pid, signal.SIGKILL)
     rig.diagnostics.clear()
     assert spin_until(executor, rig, lambda: any(
         'camera worker process' in s.message and s.level == DiagnosticStatus.ERROR

@@ -20,7 +20,7 @@ from sensor_msgs.msg import CameraInfo, Image, JointState
 from std_msgs.msg import Float64
 from visualization_msgs.msg import Marker, MarkerArray
 
-from clot_ros import qos
+from clot_ros.ros import qos
 from clot_ros.nodes.recorder_node import RecorderNode
 
 DT_NS = 10_000_000  # 10 ms of simulated time per step
@@ -61,7 +61,7 @@ class FakeRig:
         self.step_index = 0
         self.published = dict.fromkeys(list(STREAMS) + list(LATCHED), 0)
         self._pubs = {
-            '/clock': self.sim.create_publisher(Clock, '/clock', qos.CLOCK_QOS),
+            '/clock': self.sim.create_publisher(Clock, '/clock', qos.RELIABLE_QOS),
             '/magnets/frequency_hz': self.driver.create_publisher(
                 Float64, '/magnets/frequency_hz', qos.STATE_QOS),
             '/magnets/joint_states': self.driver.create_publisher(
@@ -74,11 +74,11 @@ class FakeRig:
             '/clot/volume_mm3': self.sim.create_publisher(
                 Float64, '/clot/volume_mm3', qos.STATE_QOS),
             '/camera/image_raw': self.camera.create_publisher(
-                Image, '/camera/image_raw', qos.IMAGE_QOS),
+                Image, '/camera/image_raw', qos.RELIABLE_QOS),
             '/camera/volume_mm3': self.camera.create_publisher(
                 Float64, '/camera/volume_mm3', qos.STATE_QOS),
             '/diagnostics': self.sim.create_publisher(
-                DiagnosticArray, '/diagnostics', qos.DIAGNOSTICS_QOS),
+                DiagnosticArray, '/diagnostics', qos.RELIABLE_QOS),
             '/rig/markers': self.sim.create_publisher(
                 MarkerArray, '/rig/markers', qos.LATCHED_QOS),
             '/camera/camera_info': self.camera.create_publisher(
@@ -175,7 +175,7 @@ def record_rig(output_dir, domain_id: int, steps: int = 3000, burst: int = 50,
                        for t, n in expected.items())
         assert spin_until(executor, all_recorded, 30.0), (recorder.counts(), expected)
         # the parameter services have answered (they are part of the run's record)
-        assert spin_until(executor, lambda: '/robot_sim' in recorder._params, 10.0)
+        assert spin_until(executor, lambda: '/robot_sim' in recorder.run_parameters, 10.0)
         recorder.close()
         recorder.close()  # idempotent
         counts = recorder.counts()

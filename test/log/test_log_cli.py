@@ -9,9 +9,10 @@ import sys
 from fake_rig import record_rig
 from mcap.reader import make_reader
 import pytest
+from ros_domains import reserve_domain
 
 pytestmark = pytest.mark.ros
-DOMAIN_ID = 44
+DOMAIN_ID = reserve_domain()
 ROOT = Path(__file__).resolve().parents[2]
 
 

@@ -12,9 +12,10 @@ from mcap.reader import make_reader
 import pytest
 
 from clot_ros.log.reader import LogReader
+from ros_domains import reserve_domain
 
 pytestmark = pytest.mark.ros
-DOMAIN_ID = 43
+DOMAIN_ID = reserve_domain()
 HERE = Path(__file__).resolve().parent
 ROOT = HERE.parents[1]
 

@@ -3,7 +3,7 @@
 import json
 from pathlib import Path
 
-from clot_ros.topics import (
+from clot_ros.ros.topics import (
     CAMERA_IMAGE,
     CAMERA_VOLUME,
     CLOT_SHAPE,

@@ -13,9 +13,10 @@ from rosbags.highlevel import AnyReader
 from clot_ros.log import msgdefs, qos_yaml
 from clot_ros.log.reader import LogReader
 from clot_ros.nodes.recorder_node import RecorderNode
+from ros_domains import reserve_domain
 
 pytestmark = pytest.mark.ros
-DOMAIN_ID = 41
+DOMAIN_ID = reserve_domain()
 STEPS = 3000  # 30 s of simulated time
 BURST = 50  # steps per timer callback: a rig running as fast as it can
 

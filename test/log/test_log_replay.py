@@ -16,10 +16,11 @@ from rclpy.parameter import Parameter
 from clot_ros.log.reader import LogReader
 from clot_ros.nodes.recorder_node import RecorderNode
 from clot_ros.nodes.replay_node import ReplayNode
-from clot_ros.topics import INPUT_TOPICS
+from clot_ros.ros.topics import INPUT_TOPICS
+from ros_domains import reserve_domain
 
 pytestmark = pytest.mark.ros
-DOMAIN_ID = 42
+DOMAIN_ID = reserve_domain()
 ROOT = Path(__file__).resolve().parents[2]
 STEPS = 1000  # 10 s of simulated time
 

@@ -1,24 +1,22 @@
 """Re-simulation: a run's inputs replayed into a fresh robot_sim (same seed) reproduce it."""
 
 import pytest
+from fake_rig import spin_until
+import rclpy
+from rclpy.context import Context
+from rclpy.parameter import Parameter
 
-pytest.importorskip('clot_ros.nodes.robot_sim_node')
-pytest.importorskip('clot_ros.nodes.sim_node')
-
-from fake_rig import spin_until  # noqa: E402
-import rclpy  # noqa: E402
-from rclpy.context import Context  # noqa: E402
-from rclpy.parameter import Parameter  # noqa: E402
-
-from clot_ros.log.reader import LogReader  # noqa: E402
-from clot_ros.nodes import lifecycle, sim_node  # noqa: E402
-from clot_ros.nodes.recorder_node import RecorderNode  # noqa: E402
-from clot_ros.nodes.replay_node import ReplayNode  # noqa: E402
-from clot_ros.nodes.robot_sim_node import RobotSimNode  # noqa: E402
-from clot_ros.topics import INPUT_TOPICS  # noqa: E402
+from clot_ros.log.reader import LogReader
+from clot_ros.nodes import sim_node
+from clot_ros.ros import runner
+from clot_ros.nodes.recorder_node import RecorderNode
+from clot_ros.nodes.replay_node import ReplayNode
+from clot_ros.nodes.robot_sim_node import RobotSimNode
+from clot_ros.ros.topics import INPUT_TOPICS
+from ros_domains import reserve_domain
 
 pytestmark = pytest.mark.ros
-DOMAIN_ID = 45
+DOMAIN_ID = reserve_domain()
 OUTPUTS = ('/robot/pose', '/robot/twist', '/robot/magnetic_wrench', '/robot/contact_wrench',
            '/clot/volume_mm3', '/clot/removal_rate_mm3_per_min', '/clot/shape')
 RUN = ['-p', 'seed:=3', '-p', 'duration_s:=2.0', '-p', 'real_time_factor:=0.0']
@@ -31,7 +29,7 @@ def context_with(args):
 
 
 def finish(executor, context, nodes, recorder):
-    lifecycle.drain(executor, context)
+    runner.drain(executor, context)
     recorder.close()
     for node in nodes:
         node.destroy_node()
@@ -44,7 +42,7 @@ def original_run(output_dir):
     """Run the whole rig (sim_node's nodes and executor) for 2 s of simulated time."""
     context = context_with(RUN + ['-p', f'output_dir:={output_dir}'])
     nodes = sim_node.build(context)
-    executor = lifecycle.make_executor(context)
+    executor = runner.make_executor(context)
     for node in nodes:
         executor.add_node(node)
     robot = sim_node.robot_of(nodes)
@@ -64,7 +62,7 @@ def resimulation(log_path, output_dir):
         Parameter('output_dir', value=str(output_dir))])
     nodes = [robot, replay, recorder]
     robot.start(ready=lambda: sim_node.all_matched(nodes))
-    executor = lifecycle.make_executor(context)
+    executor = runner.make_executor(context)
     for node in nodes:
         executor.add_node(node)
     assert spin_until(executor, lambda: robot.finished, 120.0)

@@ -1,30 +1,21 @@
-"""Node tests: real rclpy, real DDS on loopback, private contexts on this suite's domains (10-29).
+"""Node tests: real rclpy, real DDS on loopback, a private context per rig.
 
-Each test module passes its own ``DOMAIN`` to :func:`ros_context`; discovery stays on this
-host (``ROS_AUTOMATIC_DISCOVERY_RANGE=LOCALHOST``). Waits are on conditions with timeouts.
+Each test module reserves its own ROS domain (``ros_domains.reserve_domain``) and passes it to
+``rig_factory``; discovery stays on this host (test/conftest.py). Waits are on conditions with
+timeouts.
 """
 
-import os
 import threading
 import time
-import warnings
 
 import pytest
+import rclpy
+from rclpy.context import Context
+from rosgraph_msgs.msg import Clock
 
-os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
-
-with warnings.catch_warnings():
-    # rosidl_generator_py imports lark, which imports the deprecated sre_parse.
-    warnings.simplefilter('ignore', DeprecationWarning)
-    import rosidl_generator_py  # noqa: F401
-
-import rclpy  # noqa: E402
-from rclpy.context import Context  # noqa: E402
-from rosgraph_msgs.msg import Clock  # noqa: E402
-
-from clot_ros import qos, topics  # noqa: E402
-from clot_ros.nodes.lifecycle import make_executor  # noqa: E402
-from clot_ros.nodes.lockstep import TICK_NS  # noqa: E402
+from clot_ros.rig.lockstep import TICK_NS
+from clot_ros.ros import qos, topics
+from clot_ros.ros.runner import make_executor
 
 
 class Rig:
@@ -60,7 +51,7 @@ class Rig:
         if self._clock_node is None:
             self._clock_node = self.add(Node('test_clock', context=self.context))
             self._clock_pub = self._clock_node.create_publisher(Clock, topics.CLOCK,
-                                                                qos.CLOCK_QOS)
+                                                                qos.RELIABLE_QOS)
         return self._clock_node
 
     def publish_tick(self, tick: int) -> None:

@@ -32,12 +32,13 @@ def env(domain: int) -> dict[str, str]:
 def ros2() -> list[str]:
     """Return the ``ros2`` command (the installed wrapper, else the front end module)."""
     found = shutil.which('ros2', path=str(Path(sys.executable).parent)) or shutil.which('ros2')
-    return [found] if found else [sys.executable, '-m', 'clot_ros.ros2_frontend']
+    return [found] if found else [sys.executable, '-m', 'clot_ros.ros2cli_standin']
 
 
 def require_built_package() -> None:
+    """Fail (not skip) when the colcon build these tests run is missing (make build)."""
     if not (INSTALL_PREFIX / 'lib' / 'clot_ros' / 'sim_node').exists():
-        pytest.skip('clot_ros is not built (make build)')
+        pytest.fail(f'clot_ros is not built into {INSTALL_PREFIX} (run make build)')
 
 
 def wait_for_text(path: Path, text: str, timeout_s: float, proc=None) -> bool:

@@ -4,6 +4,7 @@ import ast
 from pathlib import Path
 
 from rclpy.parameter import Parameter
+from ros_domains import reserve_domain
 import yaml
 
 from clot_ros.nodes.magnet_driver_node import MagnetDriverNode
@@ -11,7 +12,7 @@ from clot_ros.nodes.robot_sim_node import RobotSimNode
 from clot_ros.nodes.syringe_pump_node import SyringePumpNode
 
 ROOT = Path(__file__).resolve().parents[2]
-DOMAIN = 16
+DOMAIN = reserve_domain()
 NODES = {'/magnet_driver': MagnetDriverNode, '/syringe_pump': SyringePumpNode,
          '/robot_sim': RobotSimNode}
 

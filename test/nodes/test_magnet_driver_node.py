@@ -6,15 +6,16 @@ import pytest
 from rcl_interfaces.srv import SetParameters
 from rclpy.node import Node
 from rclpy.parameter import Parameter
+from ros_domains import reserve_domain
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64
 
-from clot_ros import qos, topics
-from clot_ros.nodes.lockstep import TICK_PERIOD_S
 from clot_ros.nodes.magnet_driver_node import MagnetDriverNode
-from clot_ros.nodes.parameters import ParameterError
+from clot_ros.rig.lockstep import TICK_PERIOD_S
+from clot_ros.ros import qos, topics
+from clot_ros.ros.parameters import ParameterError
 
-DOMAIN = 10
+DOMAIN = reserve_domain()
 
 
 def _driver_rig(rig_factory, **params):
@@ -23,14 +24,12 @@ def _driver_rig(rig_factory, **params):
     driver = rig.add(MagnetDriverNode(context=rig.context, parameter_overrides=overrides))
     listener = rig.add(Node('test_listener', context=rig.context))
     joints, frequencies = [], []
-    listener.create_subscription(JointState, topics.MAGNETS_JOINT_STATES, joints.append,
-                                 qos.STATE_QOS)
-    listener.create_subscription(Float64, topics.MAGNETS_FREQUENCY,
-                                 lambda m: frequencies.append(m.data), qos.STATE_QOS)
+    subs = [listener.create_subscription(JointState, topics.MAGNETS_JOINT_STATES,
+                                         joints.append, qos.STATE_QOS),
+            listener.create_subscription(Float64, topics.MAGNETS_FREQUENCY,
+                                         lambda m: frequencies.append(m.data), qos.STATE_QOS)]
     assert rig.spin_until(lambda: rig.matched(topics.CLOCK) and
-                          driver.count_subscribers(topics.MAGNETS_JOINT_STATES) >= 1)
-    assert rig.spin_until(lambda: all(p.get_subscription_count() >= 1 for p in (
-        driver._pub_joints, driver._pub_frequency)))
+                          all(sub.get_publisher_count() >= 1 for sub in subs))
     return rig, driver, joints, frequencies
 
 

@@ -9,19 +9,20 @@ from geometry_msgs.msg import PoseStamped
 import pytest
 from rclpy.node import Node
 from rclpy.parameter import Parameter
+from ros_domains import reserve_domain
 from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState, PointCloud2
 from std_msgs.msg import Float64
 from visualization_msgs.msg import MarkerArray
 
-from clot_ros import qos, topics
-from clot_ros.clot_shape_msg import from_point_cloud
 from clot_ros.nodes.magnet_driver_node import MagnetDriverNode
 from clot_ros.nodes.robot_sim_node import RobotSimNode
 from clot_ros.nodes.syringe_pump_node import SyringePumpNode
+from clot_ros.ros import qos, topics
+from clot_ros.ros.messages import from_point_cloud
 
-DOMAIN_RUN = 12
-DOMAIN_RESIM = 13
+DOMAIN_RUN = reserve_domain()
+DOMAIN_RESIM = reserve_domain()
 DURATION_S = 1.5
 SIM_PARAMS = {'real_time_factor': 0.0, 'duration_s': DURATION_S, 'seed': 3}
 INPUTS = ((topics.MAGNETS_JOINT_STATES, JointState), (topics.PUMP_FLOW_RATE, Float64),
@@ -41,13 +42,13 @@ class Tap(Node):
         self.inputs: list[tuple[int, str, object]] = []
         self.poses: list[tuple[int, tuple]] = []
         self.diagnostics: list[DiagnosticArray] = []
-        self.create_subscription(Clock, topics.CLOCK, self._on_clock, qos.CLOCK_QOS)
+        self.create_subscription(Clock, topics.CLOCK, self._on_clock, qos.RELIABLE_QOS)
         for topic, cls in INPUTS:
             self.create_subscription(cls, topic, lambda m, t=topic: self._on_input(t, m),
                                      qos.STATE_QOS)
         self.create_subscription(PoseStamped, topics.ROBOT_POSE, self._on_pose, qos.STATE_QOS)
         self.create_subscription(DiagnosticArray, topics.DIAGNOSTICS, self.diagnostics.append,
-                                 qos.DIAGNOSTICS_QOS)
+                                 qos.RELIABLE_QOS)
 
     def _on_clock(self, msg: Clock) -> None:
         self.now_ns = max(self.now_ns, _ns(msg.clock))
@@ -70,7 +71,7 @@ class ClockFollowingReplayer(Node):
         self._next = 0
         self.pubs = {t: self.create_publisher(cls, t, qos.STATE_QOS) for t, cls in INPUTS}
         self.create_subscription(Clock, topics.CLOCK, self._on_clock,
-                                 qos.CLOCK_QOS)
+                                 qos.RELIABLE_QOS)
 
     def _on_clock(self, msg: Clock) -> None:
         now = _ns(msg.clock)

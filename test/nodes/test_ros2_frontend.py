@@ -5,10 +5,11 @@ import re
 import node_procs as procs
 import pytest
 from rclpy.clock import Clock, ClockType
+from ros_domains import reserve_domain
 
 from clot_ros.nodes.magnet_driver_node import MagnetDriverNode
 
-DOMAIN = 15
+DOMAIN = reserve_domain()
 
 
 @pytest.fixture

@@ -2,12 +2,13 @@
 
 import rclpy
 from rclpy.context import Context
+from ros_domains import reserve_domain
 
-from clot_ros import topics
-from clot_ros.nodes import lifecycle, sim_node
-from clot_ros.nodes.lockstep import TICK_NS
+from clot_ros.nodes import sim_node
+from clot_ros.rig.lockstep import TICK_NS
+from clot_ros.ros import runner, topics
 
-DOMAIN = 17
+DOMAIN = reserve_domain()
 
 
 def test_one_clock_subscription_drives_every_sim_time_node(tmp_path):
@@ -17,15 +18,15 @@ def test_one_clock_subscription_drives_every_sim_time_node(tmp_path):
     nodes = []
     try:
         nodes = sim_node.build(context)
-        executor = lifecycle.make_executor(context)
+        executor = runner.make_executor(context)
         for node in nodes:
             executor.add_node(node)
         typed_clock_subs = [s for n in nodes for s in n.subscriptions
                             if s.topic_name == topics.CLOCK and not s.raw]
         assert len(typed_clock_subs) == 1
         robot = sim_node.robot_of(nodes)
-        lifecycle.spin_until(executor, context, robot.finished_future)
-        lifecycle.drain(executor, context)
+        runner.spin_until(executor, context, robot.finished_future)
+        runner.drain(executor, context)
         assert robot.tick * TICK_NS == 400_000_000
         for node in nodes:
             if node is not robot:

@@ -6,8 +6,9 @@ import subprocess
 
 import node_procs as procs
 import pytest
+from ros_domains import reserve_domain
 
-DOMAIN = 14
+DOMAIN = reserve_domain()
 SUMMARY = re.compile(
     r'^sim_node: (done|interrupted): (\d+\.\d+) s simulated in \d+\.\d+ s \(.*\); clot volume '
     r'(\d+\.\d+) -> (\d+\.\d+) mm3; mean removal rate (-?\d+\.\d+) mm3/min; log (\S+)$')

@@ -4,12 +4,13 @@ from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 import pytest
 from rclpy.node import Node
 from rclpy.parameter import Parameter
+from ros_domains import reserve_domain
 from std_msgs.msg import Float64
 
-from clot_ros import qos, topics
 from clot_ros.nodes.syringe_pump_node import SyringePumpNode
+from clot_ros.ros import qos, topics
 
-DOMAIN = 11
+DOMAIN = reserve_domain()
 
 
 def _pump_rig(rig_factory, **params):
@@ -18,16 +19,17 @@ def _pump_rig(rig_factory, **params):
     pump = rig.add(SyringePumpNode(context=rig.context, parameter_overrides=overrides))
     listener = rig.add(Node('test_listener', context=rig.context))
     seen = {'flow': [], 'concentration': [], 'diagnostics': []}
-    listener.create_subscription(Float64, topics.PUMP_FLOW_RATE,
-                                 lambda m: seen['flow'].append(m.data), qos.STATE_QOS)
-    listener.create_subscription(Float64, topics.PUMP_LYTIC_CONCENTRATION,
-                                 lambda m: seen['concentration'].append(m.data), qos.STATE_QOS)
-    listener.create_subscription(DiagnosticArray, topics.DIAGNOSTICS,
-                                 seen['diagnostics'].append, qos.DIAGNOSTICS_QOS)
-    command = listener.create_publisher(Float64, topics.PUMP_CMD_FLOW_RATE, qos.COMMAND_QOS)
+    subs = [
+        listener.create_subscription(Float64, topics.PUMP_FLOW_RATE,
+                                     lambda m: seen['flow'].append(m.data), qos.STATE_QOS),
+        listener.create_subscription(Float64, topics.PUMP_LYTIC_CONCENTRATION,
+                                     lambda m: seen['concentration'].append(m.data),
+                                     qos.STATE_QOS),
+        listener.create_subscription(DiagnosticArray, topics.DIAGNOSTICS,
+                                     seen['diagnostics'].append, qos.RELIABLE_QOS)]
+    command = listener.create_publisher(Float64, topics.PUMP_CMD_FLOW_RATE, qos.RELIABLE_QOS)
     assert rig.spin_until(lambda: rig.matched(topics.CLOCK) and all(
-        p.get_subscription_count() >= 1
-        for p in (pump._pub_flow, pump._pub_concentration, pump._pub_diagnostics))
+        sub.get_publisher_count() >= 1 for sub in subs)
         and command.get_subscription_count() >= 1)
     return rig, pump, seen, command
 

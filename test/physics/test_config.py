@@ -5,7 +5,8 @@ from pathlib import Path
 import pytest
 import yaml
 
-from clot_ros.physics.config import ConfigError, default_config_path, load_rig_config
+from clot_ros.physics.config import default_config_path, load_rig_config
+from clot_ros.schema import ConfigError
 
 
 def test_default_file_loads_into_frozen_config():
@@ -33,11 +34,11 @@ def _write_modified(tmp_path: Path, section: str, key: str, value) -> Path:
 
 
 @pytest.mark.parametrize(('section', 'key', 'value', 'fragment'), [
-    ('robot', 'tail_length_m', -2.2e-3, 'robot.tail_length_m: must be >'),
-    ('fluid', 'viscosity_pa_s', float('nan'), 'fluid.viscosity_pa_s: must be finite'),
-    ('clot', 'n_rings', 2.5, 'clot.n_rings: expected an integer'),
-    ('magnets', 'model', 'quadrupole', 'magnets.model: must be one of'),
-    ('wall_contact', 'weighting_w', 1.5, 'wall_contact.weighting_w: must be <='),
+    ('robot', 'tail_length_m', -2.2e-3, 'robot.tail_length_m = -0.0022 is out of range (0, inf]'),
+    ('fluid', 'viscosity_pa_s', float('nan'), 'fluid.viscosity_pa_s must be a finite number'),
+    ('clot', 'n_rings', 2.5, 'clot.n_rings must be an integer'),
+    ('magnets', 'model', 'quadrupole', 'magnets.model must be one of cylinder, dipole'),
+    ('wall_contact', 'weighting_w', 1.5, 'wall_contact.weighting_w = 1.5 is out of range [0, 1]'),
 ])
 def test_bad_values_are_rejected_with_the_key(tmp_path, section, key, value, fragment):
     path = _write_modified(tmp_path, section, key, value)

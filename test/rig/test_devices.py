@@ -4,9 +4,10 @@ import math
 
 import pytest
 
-from clot_ros.nodes.devices import MagnetDrive, SyringePump
-from clot_ros.nodes.lockstep import InputGate, JointQueue, JointSample
-from clot_ros.nodes.parameters import ParamSpec
+from clot_ros.rig.devices import MagnetDrive, SyringePump
+from clot_ros.rig.lockstep import InputGate, JointQueue, JointSample
+from clot_ros.ros.parameters import ParamSpec
+from clot_ros.schema import Setting
 
 
 def test_ramp_is_exact_and_independent_of_tick_size():
@@ -45,12 +46,13 @@ def test_syringe_empties_exactly():
 
 
 def test_param_spec_reasons():
-    spec = ParamSpec('d', 0.07, 'distance', range=(0.0095, 1.0), exclusive_min=True)
+    spec = ParamSpec('d', float, 0.07, Setting('distance', low=0.0095, high=1.0, low_open=True))
     assert spec.check(0.05) is None
     assert 'out of range (0.0095, 1]' in spec.check(0.0095)
     assert 'finite' in spec.check(float('nan'))
     assert 'number' in spec.check('x')
-    choice = ParamSpec('agent', 'saline', 'agent', choices=('saline', 'streptokinase'))
+    choice = ParamSpec('agent', str, 'saline',
+                       Setting('agent', choices=('saline', 'streptokinase')))
     assert 'one of saline, streptokinase' in choice.check('tea')
 
 

@@ -7,15 +7,11 @@ from rclpy.serialization import deserialize_message, serialize_message
 from sensor_msgs.msg import CameraInfo, Image
 from std_msgs.msg import Header
 
-from clot_ros.camera.config import CameraConfig
+from clot_ros.camera.config import default_camera_config
 from clot_ros.camera.image_encoding import encode_image, image_payload
 from clot_ros.camera.render import view_geometries
-from clot_ros.nodes.virtual_camera_node import (
-    StampedCdr,
-    camera_info,
-    encoded_image_message,
-    pose_from_cdr,
-)
+from clot_ros.ros.cdr import StampedCdr, pose_from_cdr
+from clot_ros.ros.messages import camera_info, encoded_image_message
 
 
 @pytest.mark.parametrize('frame_id', ['', 'c', 'catheter', 'catheter_frame_x'])
@@ -43,7 +39,7 @@ def test_image_and_info_bytes_deserialise_to_the_messages(bit_depth):
                                  Header(frame_id='camera_side_optical'))
     want.header.stamp.sec, want.header.stamp.nanosec = 7, 123456789
     assert got == want
-    cfg = CameraConfig()
+    cfg = default_camera_config()
     view = view_geometries(cfg, 0.0)['side']
     info = StampedCdr(camera_info(view, cfg, Header(frame_id='camera_side_optical')))
     assert info.ok

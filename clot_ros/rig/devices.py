@@ -8,8 +8,8 @@ not depend on how often they are ticked.
 from dataclasses import dataclass
 import math
 
-TWO_PI = 2.0 * math.pi
-SECONDS_PER_HOUR = 3600.0
+from clot_ros.units import SECONDS_PER_HOUR, TWO_PI
+
 AGENT_SALINE = 'saline'
 AGENT_STREPTOKINASE = 'streptokinase'
 AGENTS = (AGENT_SALINE, AGENT_STREPTOKINASE)

@@ -5,8 +5,8 @@ clot_ros README documents, with the same arguments and behaviour as ros2cli:
 
 - ``ros2 run PKG EXE [args...]``: resolves ``EXE`` through the ament index like ros2run
   (``<prefix>/lib/<pkg>/`` of the first prefix in AMENT_PREFIX_PATH that has the package).
-- ``ros2 param set/get/list`` and ``ros2 topic list/echo`` (:mod:`clot_ros.ros2_graph_verbs`):
-  same arguments and output as ros2cli Jazzy. There is no daemon: each call is a short-lived
+- ``ros2 param set/get/list`` and ``ros2 topic list/echo`` (:mod:`.graph_verbs`): same
+  arguments and output as ros2cli Jazzy. There is no daemon: each call is a short-lived
   DDS participant that waits for discovery until what it needs shows up, at most
   ``--spin-time`` / ``--timeout`` seconds.
 
@@ -18,7 +18,7 @@ import os
 import stat
 import sys
 
-from clot_ros.ros2_graph_verbs import VerbError, add_verbs
+from clot_ros.ros2cli_standin.graph_verbs import VerbError, add_verbs
 
 DESCRIPTION = (
     'clot_ros stand-in for the ROS 2 command line (ros2cli is not installed here). '
@@ -27,12 +27,12 @@ DESCRIPTION = (
     'Install ROS 2 Jazzy for the full `ros2` tool; this front end then steps aside.')
 
 WRAPPER_TEMPLATE = """#!/bin/sh
-# Installed by clot_ros (python -m clot_ros.ros2_frontend --install). Uses the real ros2cli
+# Installed by clot_ros (python -m clot_ros.ros2cli_standin --install). Uses the real ros2cli
 # when it is importable, else clot_ros's small stand-in.
 if "{python}" -c 'import ros2cli' >/dev/null 2>&1; then
   exec "{python}" -c 'import sys; from ros2cli.cli import main; sys.exit(main())' "$@"
 fi
-exec "{python}" -m clot_ros.ros2_frontend "$@"
+exec "{python}" -m clot_ros.ros2cli_standin "$@"
 """
 
 

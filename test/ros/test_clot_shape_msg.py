@@ -4,8 +4,8 @@ import numpy as np
 import pytest
 from std_msgs.msg import Header
 
-from clot_ros.clot_shape_msg import from_point_cloud, to_point_cloud
 from clot_ros.physics.clot_geometry import ClotShape
+from clot_ros.ros.messages import from_point_cloud, to_point_cloud
 
 
 def test_round_trip_keeps_volume_and_grid():

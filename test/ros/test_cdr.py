@@ -13,8 +13,8 @@ from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64
 
-from clot_ros.log.cdr import CdrTemplate
 from clot_ros.nodes import magnet_driver_node, robot_sim_node, syringe_pump_node
+from clot_ros.ros.cdr import CdrTemplate
 
 
 def _values(rng: random.Random, n: int) -> list[float]:

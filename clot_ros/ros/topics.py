@@ -1,7 +1,8 @@
 """Topic names of the rig (../shared/INTERFACE.md, "Topics"), with their message types.
 
 One table shared by the publishers, the recorder's default topic list and the replay node.
-``/clot/shape`` is clot_ros's own addition (see :mod:`clot_ros.clot_shape_msg`).
+``/clot/shape`` and the top camera's two topics are clot_ros's own additions (see
+:mod:`clot_ros.ros.messages`). Plain names: offline tools import this without rclpy.
 """
 
 CLOCK = '/clock'
@@ -21,6 +22,8 @@ CLOT_SHAPE = '/clot/shape'
 RIG_MARKERS = '/rig/markers'
 CAMERA_IMAGE = '/camera/image_raw'
 CAMERA_INFO = '/camera/camera_info'
+CAMERA_TOP_IMAGE = '/camera/top/image_raw'
+CAMERA_TOP_INFO = '/camera/top/camera_info'
 CAMERA_VOLUME = '/camera/volume_mm3'
 CAMERA_REMOVAL_RATE = '/camera/removal_rate_mm3_per_min'
 DIAGNOSTICS = '/diagnostics'
@@ -52,4 +55,8 @@ RIG_TOPIC_TYPES: dict[str, str] = {
 # The inputs of a run: replaying only these into a fresh robot_sim re-simulates the run.
 INPUT_TOPICS = (MAGNETS_FREQUENCY, MAGNETS_JOINT_STATES, PUMP_FLOW_RATE,
                 PUMP_LYTIC_CONCENTRATION)
+# The frame of every stamped rig message (x along the catheter axis, origin between the
+# magnets), and the cameras' optical frames.
 FRAME_ID = 'catheter'
+CAMERA_SIDE_OPTICAL_FRAME = 'camera_side_optical'
+CAMERA_TOP_OPTICAL_FRAME = 'camera_top_optical'

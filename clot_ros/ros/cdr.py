@@ -1,4 +1,4 @@
-"""Serialised (CDR) messages from a template: what rclpy would serialise, without rclpy.
+"""Serialised (CDR) messages: templates that publish without rclpy's conversion, and readers.
 
 The rig's high-rate topics (``/clock``, joint states, pump values, pose, twist, wrenches) are
 fixed-layout messages whose only changing fields are the header stamp and a few doubles. A
@@ -9,10 +9,15 @@ Python-to-C conversion, no serialisation), and subscribers, the recorder include
 what rclpy would have sent: ``test/log/test_log_cdr.py`` compares the two bit for bit, except
 for the alignment padding, which rclpy's serialiser leaves uninitialised (whatever the buffer
 held before) and a template sets to zero (so that the same values give the same bytes).
+
+:class:`StampedCdr` does the same for messages of which only the header stamp (and a trailing
+``uint8[]``: an image's pixels) change; :func:`header_stamp_ns` and :func:`pose_from_cdr`
+read serialised messages without deserialising them (the recorder, the camera).
 """
 
 from collections.abc import Callable, Sequence
 import struct
+from typing import Any
 
 from rclpy.serialization import serialize_message
 from rosidl_parser import definition
@@ -33,7 +38,8 @@ class CdrTemplate:
         :meth:`pack` sets.
     """
 
-    def __init__(self, message, set_values: Callable[[object, Sequence[float]], None] | None,
+    def __init__(self, message: Any,
+                 set_values: Callable[[Any, Sequence[float]], None] | None,
                  count: int, stamped: bool = True) -> None:
         sentinels = [_SENTINEL_BASE * (i + 2) for i in range(count)]
         if set_values is not None:
@@ -85,7 +91,7 @@ _SIZES = {'boolean': 1, 'octet': 1, 'char': 1, 'int8': 1, 'uint8': 1, 'int16': 2
           'double': 8}
 
 
-def _padding(data: bytes, message, value_offsets: list[int]) -> list[int]:
+def _padding(data: bytes, message: Any, value_offsets: list[int]) -> list[int]:
     """Return the positions of ``data`` that are alignment padding (classic CDR layout).
 
     Walks ``message``'s fields as Fast CDR lays them out (primitives aligned to their size,
@@ -109,7 +115,7 @@ def _padding(data: bytes, message, value_offsets: list[int]) -> list[int]:
         primitive(4)
         position[0] += len(value.encode()) + 1
 
-    def value_of(kind, value) -> None:
+    def value_of(kind: Any, value: Any) -> None:
         if isinstance(kind, definition.BasicType):
             primitive(_SIZES[kind.typename])
         elif isinstance(kind, (definition.UnboundedString, definition.BoundedString)):
@@ -128,7 +134,7 @@ def _padding(data: bytes, message, value_offsets: list[int]) -> list[int]:
         else:
             raise ValueError(f'{type(message).__name__}: no CDR layout for {kind!r}')
 
-    def fields(msg) -> None:
+    def fields(msg: Any) -> None:
         for slot, kind in zip(msg.__slots__, msg.SLOT_TYPES):
             value_of(kind, getattr(msg, slot.lstrip('_')))
 
@@ -140,3 +146,62 @@ def _padding(data: bytes, message, value_offsets: list[int]) -> list[int]:
     if any(offset + i in padding_set for offset in value_offsets for i in range(8)):
         raise ValueError(f'{type(message).__name__}: a value overlaps the padding')
     return padding
+
+
+_PROBE_STAMP = (0x12345678, 0x0ABCDEF0)
+_STAMP_LE = struct.Struct('<iI')
+_STAMP_BE = struct.Struct('>iI')
+
+
+class StampedCdr:
+    """A message serialised once; each time only its header stamp (and trailing data) change.
+
+    Publishing bytes skips rclpy's Python-to-C conversion and serialisation of the whole
+    message. The template is checked when built: little-endian CDR, header stamp right after
+    the 4-byte encapsulation, and (``data_len`` > 0) the message ending in a ``uint8[]`` of
+    that length. ``ok`` is False otherwise, and the caller publishes the message object.
+    """
+
+    def __init__(self, msg: Any, data_len: int = 0) -> None:
+        self.message = msg
+        msg.header.stamp.sec, msg.header.stamp.nanosec = _PROBE_STAMP
+        data = serialize_message(msg)
+        end = len(data) - data_len
+        self.ok = (data[:2] == b'\x00\x01' and data[4:12] == _STAMP_LE.pack(*_PROBE_STAMP)
+                   and end >= 16
+                   and (data_len == 0 or struct.unpack_from('<I', data, end - 4)[0] == data_len))
+        self._prefix = bytearray(data[:end])
+        self._data_len = data_len
+
+    def pack(self, sec: int, nanosec: int, payload: bytes = b'') -> bytes:
+        """Return the message serialised, stamped (sec, nanosec), ending in ``payload``."""
+        if len(payload) != self._data_len:
+            raise ValueError(f'payload of {len(payload)} bytes, template for {self._data_len}')
+        _STAMP_LE.pack_into(self._prefix, 4, sec, nanosec)
+        return bytes(self._prefix) + payload
+
+
+def header_stamp_ns(data: bytes) -> int | None:
+    """Return the stamp (ns) of serialised bytes whose first field is a Header or a Time.
+
+    None when ``data`` is too short to hold one.
+    """
+    if len(data) < 12:
+        return None
+    sec, nanosec = (_STAMP_LE if data[1] == 1 else _STAMP_BE).unpack_from(data, 4)
+    return sec * 1_000_000_000 + nanosec
+
+
+def pose_from_cdr(data: bytes) -> tuple[float, ...] | None:
+    """Position (x, y, z) and quaternion (x, y, z, w) of a serialised PoseStamped.
+
+    Reads the little-endian CDR layout (header stamp, frame id, then 7 doubles 8-aligned);
+    None when the bytes are not laid out that way (then deserialise them with rclpy).
+    """
+    if len(data) < 16 or data[:2] != b'\x00\x01':
+        return None
+    (length,) = struct.unpack_from('<I', data, 12)
+    start = 4 + ((12 + length + 7) & ~7)  # alignment counts from the end of the encapsulation
+    if len(data) != start + 56:
+        return None
+    return struct.unpack_from('<7d', data, start)

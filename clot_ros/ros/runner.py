@@ -6,84 +6,46 @@
   raise ``KeyboardInterrupt`` inside whatever callback runs, which the EventsExecutor reports
   as a FATAL log with a stack. Ours only set a flag that the spin loop checks; a second
   signal while finalising is ignored.
-- A bad start-up parameter (:class:`~clot_ros.nodes.parameters.ParameterError`, or one of
+- A bad start-up parameter (:class:`~clot_ros.ros.parameters.ParameterError`, or one of
   rclpy's parameter exceptions) or a bad configuration prints one line and exits 2.
-- Executor: ``rclpy.experimental.EventsExecutor`` (5× cheaper per message than the
+- Executor: ``rclpy.experimental.EventsExecutor`` (5x cheaper per message than the
   SingleThreadedExecutor here, and it handles simulated-time timers). Its ``spin()`` does not
-  return when a signal shuts the context down, so we spin with ``spin_once`` in a loop that
-  checks the context, which reacts to both signals within ``SPIN_PERIOD_S``.
+  return when a signal shuts the context down, so we spin in a loop that checks the context,
+  which reacts to both signals within ``SPIN_PERIOD_S``.
+- Every executable, replay included, runs through :func:`run_nodes`: same signals, exit codes
+  (0 done or stopped, 1 a run that failed on its way, 2 bad start-up input), one-line errors.
 """
 
 from collections.abc import Callable, Sequence
-import os
 import signal
 import sys
 import time
+from types import FrameType
 
 import rclpy
 from rclpy.context import Context
 from rclpy.exceptions import ParameterException
-from rclpy.executors import Executor, ExternalShutdownException, SingleThreadedExecutor
+from rclpy.executors import ExternalShutdownException
+from rclpy.experimental import EventsExecutor
 from rclpy.node import Node
 from rclpy.signals import SignalHandlerOptions
-from rclpy.subscription import Subscription
 from rclpy.task import Future
 
-from clot_ros.nodes.parameters import ParameterError
+from clot_ros.ros.parameters import ParameterError
+from clot_ros.schema import ConfigError
 
 SPIN_PERIOD_S = 0.1
 DRAIN_IDLE_S = 0.02
 DRAIN_LIMIT_S = 3.0
-# CLOT_ROS_EXECUTOR=single selects rclpy's SingleThreadedExecutor (for comparisons).
-EXECUTOR_ENV = 'CLOT_ROS_EXECUTOR'
 
 
 class StartupError(Exception):
     """The node cannot start (bad configuration); the message is one line for the user."""
 
 
-def make_executor(context: Context | None = None) -> Executor:
-    """Return the executor the rig runs on (EventsExecutor unless CLOT_ROS_EXECUTOR=single)."""
-    if os.environ.get(EXECUTOR_ENV, 'events') == 'single':
-        return SingleThreadedExecutor(context=context)
-    from rclpy.experimental import EventsExecutor
+def make_executor(context: Context | None = None) -> EventsExecutor:
+    """Return the executor the rig runs on: rclpy's EventsExecutor."""
     return EventsExecutor(context=context)
-
-
-# What a subscription callback that wants message info gets under the EventsExecutor, which
-# takes messages without it (rclpy 7.1: a two-argument callback fails there with
-# "SystemError: null argument to internal routine"). Zero means unknown.
-UNKNOWN_MESSAGE_INFO = {'source_timestamp': 0, 'received_timestamp': 0,
-                        'publication_sequence_number': 0, 'reception_sequence_number': 0}
-
-
-def _message_only(callback: Callable) -> Callable:
-    def adapted(msg):
-        return callback(msg, dict(UNKNOWN_MESSAGE_INFO))
-    return adapted
-
-
-def adapt_message_info_callbacks(node: Node) -> None:
-    """Make ``node``'s (msg, info) subscription callbacks run under the EventsExecutor.
-
-    Existing subscriptions get a one-argument callback that passes
-    :data:`UNKNOWN_MESSAGE_INFO`; so do those the node creates later.
-    """
-    for sub in node.subscriptions:
-        if sub._callback_type == Subscription.CallbackType.WithMessageInfo:
-            sub.callback = _message_only(sub.callback)
-    create = node.create_subscription
-
-    def create_subscription(msg_type, topic, callback, qos_profile, **kwargs):
-        sub = create(msg_type, topic, callback, qos_profile, **kwargs)
-        if sub._callback_type == Subscription.CallbackType.WithMessageInfo:
-            sub.callback = _message_only(sub.callback)
-        return sub
-    node.create_subscription = create_subscription
-
-
-def uses_events_executor(executor: Executor) -> bool:
-    return not isinstance(executor, SingleThreadedExecutor)
 
 
 class StopRequested(Exception):
@@ -93,7 +55,7 @@ class StopRequested(Exception):
 _stop_signal: list[int] = []
 
 
-def _on_signal(signum: int, frame) -> None:
+def _on_signal(signum: int, frame: FrameType | None) -> None:
     _stop_signal.append(signum)
 
 
@@ -108,7 +70,7 @@ def stop_requested() -> bool:
     return bool(_stop_signal)
 
 
-def spin_until(executor: Executor, context: Context, done: Future | None = None) -> None:
+def spin_until(executor: EventsExecutor, context: Context, done: Future | None = None) -> None:
     """Spin ``executor`` until ``done`` completes, a stop signal, or ``context`` shutdown.
 
     ``spin_until_future_complete`` keeps the loop in the executor (C++ for the
@@ -124,7 +86,7 @@ def spin_until(executor: Executor, context: Context, done: Future | None = None)
         raise ExternalShutdownException()
 
 
-def drain(executor: Executor, context: Context, limit_s: float = DRAIN_LIMIT_S) -> None:
+def drain(executor: EventsExecutor, context: Context, limit_s: float = DRAIN_LIMIT_S) -> None:
     """Spin until no callback is pending (one idle ``DRAIN_IDLE_S``) or ``limit_s`` passed.
 
     After the run's end, so that the last messages reach their subscribers (the recorder)
@@ -158,12 +120,14 @@ def wait_until_ready(nodes: Sequence[Node]) -> None:
 def run_nodes(program: str, build: Callable[[Context], Sequence[Node]],
               args: Sequence[str] | None = None,
               done: Callable[[Sequence[Node]], Future] | None = None,
-              finish: Callable[[Sequence[Node], bool], None] | None = None) -> int:
+              finish: Callable[[Sequence[Node], bool], None] | None = None,
+              exit_code: Callable[[Sequence[Node]], int] | None = None) -> int:
     """Init rclpy, build the nodes, spin them on one executor, shut down; return the exit code.
 
     The run ends normally when the future ``done(nodes)`` completes (``duration_s``);
     ``finish(nodes, completed)`` runs after the nodes are closed and before they are destroyed
-    (the summary line); ``completed`` is False after Ctrl-C / SIGTERM.
+    (the summary line); ``completed`` is False after Ctrl-C / SIGTERM. ``exit_code(nodes)``
+    gives the status of a run that ended normally (default 0).
     """
     context = Context()
     rclpy.init(args=list(args) if args is not None else None, context=context,
@@ -177,15 +141,15 @@ def run_nodes(program: str, build: Callable[[Context], Sequence[Node]],
         wait_until_ready(nodes)
         executor = make_executor(context)
         for node in nodes:
-            if uses_events_executor(executor):
-                adapt_message_info_callbacks(node)
             executor.add_node(node)
         spin_until(executor, context, done(nodes) if done else None)
         drain(executor, context)
         completed = True
+        if exit_code is not None:
+            code = exit_code(nodes)
     except (KeyboardInterrupt, ExternalShutdownException, StopRequested):
         pass
-    except (ParameterError, StartupError) as exc:
+    except (ParameterError, StartupError, ConfigError) as exc:
         print(f'{program}: error: {exc}', file=sys.stderr)
         code = 2
     except ParameterException as exc:
@@ -217,6 +181,7 @@ def run_nodes(program: str, build: Callable[[Context], Sequence[Node]],
     return code
 
 
-def run_single(program: str, node_class: type, args: Sequence[str] | None = None) -> int:
+def run_single(program: str, node_class: Callable[..., Node],
+               args: Sequence[str] | None = None) -> int:
     """Run the one-node executable ``program`` (its ``main()``); return the exit code."""
     return run_nodes(program, lambda context: [node_class(context=context)], args)

@@ -1,0 +1,133 @@
+"""The ROS parameters of every clot_ros node, declared once (settings schema, no rclpy).
+
+One frozen dataclass per node: each field is a parameter of the same name, with its type,
+default, unit, range and description (:func:`clot_ros.schema.setting`). The nodes declare them
+through :func:`clot_ros.ros.parameters.param_specs`; ``config/params.yaml`` and
+``launch/rig.launch.py`` are checked against them (``test/rig/test_parameters.py``), and
+README's parameter tables list them. The virtual camera's imaging and estimation parameters
+are the fields of :class:`clot_ros.camera.config.CameraConfig` and
+:class:`~clot_ros.camera.config.EstimatorConfig` (defaults: ``config/camera.yaml``);
+``magnet_distance_m``'s default is the calibrated distance of ``config/rig.yaml``
+(:func:`rig_defaults`).
+"""
+
+from dataclasses import dataclass
+from typing import Any
+
+from clot_ros.camera.worker import FRAME_PROCESSING, WORKER_PROCESS
+from clot_ros.physics.config import RigConfig
+from clot_ros.rig.devices import AGENT_SALINE, AGENTS, FULL_DOSE_IU, SYRINGE_VOLUME_ML
+from clot_ros.schema import setting
+
+MAGNET_DISTANCE_RANGE_M = (0.0095, 1.0)  # beyond the magnets' own radius, at most 1 m
+COMPRESSIONS = ('none', 'zstd', 'lz4')
+
+
+def _magnet_distance_m() -> Any:
+    return setting(
+        'Distance from each magnet centre to the catheter axis (m); the default gives a mean '
+        '|B| of 5.5 mT at the origin over one turn (config/rig.yaml).', unit='m',
+        low=MAGNET_DISTANCE_RANGE_M[0], high=MAGNET_DISTANCE_RANGE_M[1], low_open=True,
+        read_only=True)
+
+
+def rig_defaults(rig: RigConfig) -> dict[str, Any]:
+    """Return the parameter defaults that come from ``config/rig.yaml``."""
+    return {'magnet_distance_m': rig.magnets.distance_m}
+
+
+@dataclass(frozen=True, kw_only=True)
+class MagnetDriverParameters:
+    """``magnet_driver``: the motor controller of the two magnets."""
+
+    frequency_hz: float = setting(
+        "Set point of the magnets' rotation frequency (Hz); the sign is the rotation "
+        'direction.', default=35.0, unit='Hz', low=-100.0, high=100.0)
+    ramp_hz_per_s: float = setting(
+        'Ramp rate of the actual frequency toward the set point (Hz/s); 0 = step change.',
+        default=20.0, unit='Hz/s', low=0.0, high=1000.0)
+    enabled: bool = setting('Motors on; false ramps the magnets down to rest.', default=True)
+    magnet_distance_m: float = _magnet_distance_m()
+
+
+@dataclass(frozen=True, kw_only=True)
+class SyringePumpParameters:
+    """``syringe_pump``: the dual syringe pump."""
+
+    flow_rate_ml_per_h: float = setting('Set flow rate of the pump (ml/h).', default=10.0,
+                                        unit='ml/h', low=0.0, high=500.0)
+    agent: str = setting('Fluid in the syringe.', default=AGENT_SALINE, choices=AGENTS)
+    running: bool = setting('Pump running; false stops the flow.', default=True)
+    syringe_volume_ml: float = setting(
+        'Volume of a full syringe (ml); setting it puts in a full syringe.',
+        default=SYRINGE_VOLUME_ML, unit='ml', low=0.0, high=60.0, low_open=True)
+    dose_iu: float = setting(
+        "Streptokinase in a full syringe (IU); the paper's full dose is 1,500,000 IU in "
+        '10 ml.', default=FULL_DOSE_IU, unit='IU', low=0.0, high=1e8)
+
+
+@dataclass(frozen=True, kw_only=True)
+class RobotSimParameters:
+    """``robot_sim``: the robot and clot simulator; owns ``/clock``."""
+
+    real_time_factor: float = setting(
+        'Simulated seconds per wall second; 0 = as fast as possible.', default=1.0,
+        low=0.0, high=1e6)
+    duration_s: float = setting('Simulated seconds to run, then finish; 0 = until shut down.',
+                                default=0.0, unit='s', low=0.0, high=1e7, read_only=True)
+    seed: int = setting('Seed of the clot-to-clot variability (read-only).', default=0,
+                        read_only=True)
+    magnet_distance_m: float = _magnet_distance_m()
+    input_timeout_s: float = setting(
+        'Wall seconds to wait for an input of a tick before going on without it (counted as '
+        'a late input on /diagnostics).', default=2.0, unit='s', low=0.001, high=3600.0)
+    rig_config: str = setting(
+        'Path of the rig model file; empty = config/rig.yaml of the package.', default='',
+        read_only=True)
+
+
+@dataclass(frozen=True, kw_only=True)
+class VirtualCameraParameters:
+    """``virtual_camera``'s own parameter; the others are the camera and estimator configs."""
+
+    frame_processing: str = setting(
+        'Where frames are rendered and measured: worker_process (a child process, off the '
+        'executor thread) or node_thread (in the frame callback). Read-only.',
+        default=WORKER_PROCESS, choices=FRAME_PROCESSING, read_only=True)
+
+
+@dataclass(frozen=True, kw_only=True)
+class RecorderParameters:
+    """``recorder``: every rig topic to one MCAP file per run (all read-only)."""
+
+    output_dir: str = setting('directory of the run logs (created if missing)',
+                              default='runs', read_only=True)
+    # Default: every rig topic (clot_ros.ros.topics.RIG_TOPIC_TYPES), given by the node.
+    topics: list[str] = setting('topics to record (default: every rig topic)',
+                                read_only=True)
+    flush_interval_s: float = setting(
+        'simulated seconds per chunk: the most a hard kill can lose', default=0.5, unit='s',
+        low=0.01, high=10.0, read_only=True)
+    compression: str = setting("chunk compression: 'none' (as rosbag2), 'zstd' or 'lz4'",
+                               default='none', choices=COMPRESSIONS, read_only=True)
+
+
+@dataclass(frozen=True, kw_only=True)
+class ReplayParameters:
+    """``replay``: republishes an MCAP log (all read-only)."""
+
+    path: str = setting('MCAP log to replay', default='', read_only=True)
+    rate: float = setting('speed factor (0 = as fast as possible)', default=1.0,
+                          low=0.0, high=1e6, read_only=True)
+    loop: bool = setting('start over at the end', default=False, read_only=True)
+    topics: list[str] = setting('topics to replay (unset or empty: all)', default=None,
+                                read_only=True)
+    start_offset_s: float = setting('skip this much log time from the start (s)',
+                                    default=0.0, unit='s', low=0.0, high=1e9, read_only=True)
+    clock: bool = setting('publish /clock from log times if the log /clock is not replayed',
+                          default=True, read_only=True)
+    delay_s: float = setting('wall seconds between advertising and the first message',
+                             default=0.5, unit='s', low=0.0, high=60.0, read_only=True)
+    follow_clock: bool = setting(
+        're-simulation: on each /clock t of a running simulator, publish the messages logged '
+        'at or before t (no pacing, no /clock)', default=False, read_only=True)

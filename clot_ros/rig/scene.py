@@ -1,0 +1,82 @@
+"""What ``/rig/markers`` draws: the catheter, the clot, the robot and the field (frame catheter).
+
+Plain geometry (no rclpy): :func:`rig_scene` returns :class:`SceneItem`s, which
+:func:`clot_ros.ros.messages.rig_markers` turns into a visualization_msgs/MarkerArray.
+The clot is drawn as the cylinder of its current volume against its rear face; cylinders
+(whose axis is a marker's z) are turned onto the catheter's x axis.
+"""
+
+from collections.abc import Sequence
+from dataclasses import dataclass
+import math
+
+from clot_ros.physics.clot_geometry import ClotShape
+
+Vector3 = tuple[float, float, float]
+Quaternion = tuple[float, float, float, float]  # x, y, z, w
+
+CATHETER_LENGTH_M = 0.03  # drawn length of the catheter segment
+CATHETER_OVERHANG_M = 0.005  # drawn beyond the clot's rear face
+CLOT_RADIUS_FRACTION = 0.98  # the clot drawn just inside the catheter wall
+FIELD_ARROW_M_PER_T = 0.3  # 5.5 mT -> a 1.65 mm arrow
+FIELD_ARROW_SCALE_M = (1e-4, 2e-4, 3e-4)  # shaft diameter, head diameter, head length
+MIN_CLOT_LENGTH_M = 1e-6
+# Rotation taking a cylinder's z axis onto the catheter's x axis.
+Z_TO_X: Quaternion = (0.0, math.sqrt(0.5), 0.0, math.sqrt(0.5))
+IDENTITY: Quaternion = (0.0, 0.0, 0.0, 1.0)
+CATHETER_RGBA = (0.7, 0.8, 0.9, 0.25)
+CLOT_RGBA = (0.6, 0.05, 0.05, 0.9)
+ROBOT_RGBA = (0.3, 0.3, 0.35, 1.0)
+FIELD_RGBA = (0.1, 0.4, 1.0, 1.0)
+
+
+@dataclass(frozen=True)
+class SceneItem:
+    """One drawn object: a cylinder or an arrow.
+
+    A cylinder has its centre, orientation and scale (diameters x and y, length z); an arrow
+    its start and end (``points_m``).
+    """
+
+    name: str
+    kind: str  # 'cylinder' or 'arrow'
+    position_m: Vector3
+    orientation_xyzw: Quaternion
+    scale_m: Vector3
+    rgba: tuple[float, float, float, float]
+    points_m: tuple[Vector3, ...] = ()
+
+
+def quaternion_multiply(a: Sequence[float], b: Sequence[float]) -> Quaternion:
+    """Hamilton product ``a b`` of two quaternions (x, y, z, w)."""
+    ax, ay, az, aw = a
+    bx, by, bz, bw = b
+    return (aw * bx + ax * bw + ay * bz - az * by,
+            aw * by - ax * bz + ay * bw + az * bx,
+            aw * bz + ax * by - ay * bx + az * bw,
+            aw * bw - ax * bx - ay * by - az * bz)
+
+
+def rig_scene(shape: ClotShape, clot_volume_mm3: float, robot_position_m: Sequence[float],
+              robot_orientation_xyzw: Sequence[float], field_at_robot_t: Sequence[float],
+              head_diameter_m: float, head_length_m: float) -> list[SceneItem]:
+    """Catheter, clot (equal-volume cylinder), robot head and field arrow."""
+    radius = shape.radius_m
+    catheter = SceneItem(
+        'catheter', 'cylinder',
+        (shape.x_back_m - 0.5 * CATHETER_LENGTH_M + CATHETER_OVERHANG_M, 0.0, 0.0), Z_TO_X,
+        (2.0 * radius, 2.0 * radius, CATHETER_LENGTH_M), CATHETER_RGBA)
+    length = max(clot_volume_mm3 * 1e-9 / (math.pi * radius ** 2), MIN_CLOT_LENGTH_M)
+    clot_diameter = 2.0 * radius * CLOT_RADIUS_FRACTION
+    clot = SceneItem('clot', 'cylinder', (shape.x_back_m - 0.5 * length, 0.0, 0.0), Z_TO_X,
+                     (clot_diameter, clot_diameter, length), CLOT_RGBA)
+    p = (float(robot_position_m[0]), float(robot_position_m[1]), float(robot_position_m[2]))
+    q = tuple(float(v) for v in robot_orientation_xyzw)
+    robot = SceneItem('robot', 'cylinder', p, quaternion_multiply(q, Z_TO_X),
+                      (head_diameter_m, head_diameter_m, head_length_m), ROBOT_RGBA)
+    end = (p[0] + FIELD_ARROW_M_PER_T * float(field_at_robot_t[0]),
+           p[1] + FIELD_ARROW_M_PER_T * float(field_at_robot_t[1]),
+           p[2] + FIELD_ARROW_M_PER_T * float(field_at_robot_t[2]))
+    arrow = SceneItem('field', 'arrow', (0.0, 0.0, 0.0), IDENTITY, FIELD_ARROW_SCALE_M,
+                      FIELD_RGBA, (p, end))
+    return [catheter, clot, robot, arrow]

@@ -1,0 +1,220 @@
+"""ROS parameters of every clot_ros node, derived from the settings schema (clot_ros.schema).
+
+A node lists its parameters as a settings dataclass (or takes the fields of its library's
+configuration, as the camera does); :func:`param_specs` turns the fields into
+:class:`ParamSpec` and :class:`NodeParameters` declares them. So each parameter's type,
+default, range, unit and description are written once, in the dataclass. NodeParameters
+
+- gives each a ``ParameterDescriptor`` with the description, the unit and, for numbers, the
+  range (``FloatingPointRange`` / ``IntegerRange``, enforced by rclpy); read-only ones are
+  ``read_only``;
+- rejects what rclpy lets through with :func:`clot_ros.schema.check_value`: non-finite numbers
+  (rclpy's range check passes NaN), an open lower bound, strings outside the choices; a
+  rejected value leaves the running value as it was and the caller gets a one-line reason;
+- accepts an integer for a double parameter (``ros2 param set /magnet_driver frequency_hz
+  40``, ``-p frequency_hz:=40``), which plain rclpy refuses as a type change;
+- validates start-up values (``--ros-args -p ...``, launch YAML) before declaring, so a bad
+  one stops the node with :class:`ParameterError` (one line, exit 2) instead of being
+  replaced by the default;
+- keeps the current values (``params['name']``, or typed: ``params.build(Schema)``) and calls
+  ``on_change(names)`` after a successful runtime change; ``check(values)`` judges a change
+  that spans several parameters (the style of rclpy's on-set callbacks: only our own).
+"""
+
+from collections.abc import Callable, Iterable, Mapping
+from dataclasses import MISSING, dataclass, fields
+import typing
+from typing import Any, TypeVar
+
+from rcl_interfaces.msg import (
+    FloatingPointRange,
+    IntegerRange,
+    ParameterDescriptor,
+    SetParametersResult,
+)
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+
+from clot_ros.ros import rclpy_internals
+from clot_ros.schema import Setting, check_value, settings_of
+
+T = TypeVar('T')
+_SCALAR_TYPES = {bool: Parameter.Type.BOOL, int: Parameter.Type.INTEGER,
+                 float: Parameter.Type.DOUBLE, str: Parameter.Type.STRING}
+_ARRAY_TYPES = {bool: Parameter.Type.BOOL_ARRAY, int: Parameter.Type.INTEGER_ARRAY,
+                float: Parameter.Type.DOUBLE_ARRAY, str: Parameter.Type.STRING_ARRAY}
+
+
+class ParameterError(Exception):
+    """A parameter value given at start-up is invalid; the message is one line for the user."""
+
+
+def parameter_type(hint: Any) -> Parameter.Type:
+    """Return the ROS parameter type of a settings field's Python type."""
+    if hint in _SCALAR_TYPES:
+        return _SCALAR_TYPES[hint]
+    args = typing.get_args(hint)
+    if typing.get_origin(hint) in (list, tuple) and args and args[0] in _ARRAY_TYPES:
+        return _ARRAY_TYPES[args[0]]
+    raise TypeError(f'no ROS parameter type for {hint!r}')
+
+
+@dataclass(frozen=True)
+class ParamSpec:
+    """One declared parameter: name, Python type, default and its :class:`Setting`."""
+
+    name: str
+    hint: Any
+    default: Any  # None: an array parameter declared without a value (unset)
+    setting: Setting
+
+    @property
+    def type_(self) -> Parameter.Type:
+        return parameter_type(self.hint)
+
+    def descriptor(self) -> ParameterDescriptor:
+        meta = self.setting
+        text = meta.description
+        if meta.choices:
+            text += ' One of: ' + ', '.join(str(c) for c in meta.choices) + '.'
+        if meta.low_open and meta.low is not None:
+            text += f' Must be greater than {meta.low:g}.'
+        descriptor = ParameterDescriptor(name=self.name, type=self.type_.value,
+                                         description=text, read_only=meta.read_only)
+        bounded = meta.low is not None or meta.high is not None
+        if bounded and self.type_ == Parameter.Type.DOUBLE:
+            descriptor.floating_point_range = [FloatingPointRange(
+                from_value=float(meta.low if meta.low is not None else -1e308),
+                to_value=float(meta.high if meta.high is not None else 1e308), step=0.0)]
+        elif bounded and self.type_ == Parameter.Type.INTEGER:
+            descriptor.integer_range = [IntegerRange(
+                from_value=int(meta.low if meta.low is not None else -2 ** 63),
+                to_value=int(meta.high if meta.high is not None else 2 ** 63 - 1), step=0)]
+        constraints = []
+        if meta.choices:
+            constraints.append('one of: ' + ', '.join(str(c) for c in meta.choices))
+        if meta.unit:
+            constraints.append(f'unit: {meta.unit}')
+        descriptor.additional_constraints = '; '.join(constraints)
+        return descriptor
+
+    def check(self, value: object) -> str | None:
+        """Return why ``value`` is not acceptable, or None when it is."""
+        return check_value(self.name, self.hint, value, self.setting)[1]
+
+
+def param_specs(schema: type, defaults: Mapping[str, Any] | None = None,
+                exclude: Iterable[str] = ()) -> list[ParamSpec]:
+    """Return the parameters of the settings dataclass ``schema`` (defaults: the fields').
+
+    ``defaults`` supplies the defaults that come from elsewhere (a config file's values).
+    """
+    defaults = defaults or {}
+    skip = set(exclude)
+    specs = []
+    for name, (hint, f, meta) in settings_of(schema).items():
+        if name in skip:
+            continue
+        if name in defaults:
+            default = defaults[name]
+        elif f.default is not MISSING:
+            default = f.default
+        elif f.default_factory is not MISSING:
+            default = f.default_factory()
+        else:
+            raise TypeError(f'{schema.__name__}.{name}: no default given')
+        if isinstance(default, tuple):
+            default = list(default)
+        specs.append(ParamSpec(name, hint, default, meta))
+    return specs
+
+
+def _coerced(spec: ParamSpec, parameter: Parameter) -> Parameter:
+    """Return ``parameter`` with an integer value turned into a double where ``spec`` wants one."""
+    if spec.type_ == Parameter.Type.DOUBLE and parameter.type_ == Parameter.Type.INTEGER:
+        return Parameter(parameter.name, Parameter.Type.DOUBLE, float(parameter.value))
+    return parameter
+
+
+class NodeParameters:
+    """Declares ``specs`` on ``node`` and keeps their current values (``params['name']``)."""
+
+    def __init__(self, node: Node, specs: Iterable[ParamSpec],
+                 on_change: Callable[[set[str]], None] | None = None,
+                 check: Callable[[dict[str, Any]], str | None] | None = None) -> None:
+        self._node = node
+        self._specs = {spec.name: spec for spec in specs}
+        self._on_change = on_change
+        self._check = check
+        self.values: dict[str, Any] = {}
+        overrides = rclpy_internals.parameter_overrides(node)
+        for spec in self._specs.values():
+            override = overrides.get(spec.name)
+            if override is not None:
+                override = _coerced(spec, override)
+                reason = spec.check(override.value)
+                if reason is not None:
+                    raise ParameterError(f'{node.get_name()}: invalid parameter: {reason}')
+                rclpy_internals.set_parameter_override(node, override)
+            if spec.default is None or spec.default == []:
+                # An array without a value: declared by type (rclpy cannot type an empty list).
+                declared = node.declare_parameter(spec.name, spec.type_, spec.descriptor())
+            else:
+                declared = node.declare_parameter(spec.name, spec.default, spec.descriptor())
+            value = declared.value
+            self.values[spec.name] = list(value) if isinstance(value, (list, tuple)) else (
+                [] if value is None else value)
+        node.add_pre_set_parameters_callback(self._pre_set)
+        node.add_on_set_parameters_callback(self._on_set)
+        node.add_post_set_parameters_callback(self._post_set)
+
+    def __getitem__(self, name: str) -> Any:
+        return self.values[name]
+
+    def build(self, cls: type[T], **extra: Any) -> T:
+        """Return an instance of the dataclass ``cls`` from the current values of its fields."""
+        values = {f.name: self.values[f.name] for f in fields(cls)  # type: ignore[arg-type]
+                  if f.name in self.values}
+        values.update(extra)
+        return cls(**values)
+
+    def _pre_set(self, parameters: list[Parameter]) -> list[Parameter]:
+        return [_coerced(self._specs[p.name], p) if p.name in self._specs else p
+                for p in parameters]
+
+    def _on_set(self, parameters: list[Parameter]) -> SetParametersResult:
+        # Judge only our own parameters (rclpy's advice); leave use_sim_time & co. to rclpy.
+        mine = {}
+        for parameter in parameters:
+            spec = self._specs.get(parameter.name)
+            if spec is None or parameter.type_ != spec.type_:
+                continue  # a wrong type is refused by rclpy with its own reason
+            reason = spec.check(parameter.value)
+            if reason is not None:
+                return SetParametersResult(successful=False, reason=reason)
+            mine[parameter.name] = parameter.value
+        if mine and self._check is not None:
+            reason = self._check(dict(self.values, **mine))
+            if reason is not None:
+                return SetParametersResult(successful=False, reason=reason)
+        return SetParametersResult(successful=True)
+
+    def _post_set(self, parameters: list[Parameter]) -> None:
+        changed = set()
+        for parameter in parameters:
+            spec = self._specs.get(parameter.name)
+            if spec is not None and self.values.get(parameter.name) != parameter.value:
+                self.values[parameter.name] = parameter.value
+                changed.add(parameter.name)
+        if changed and self._on_change is not None:
+            self._on_change(changed)
+
+
+def use_sim_time_by_default(node: Node) -> None:
+    """Switch ``node`` to simulated time unless ``use_sim_time`` was given explicitly.
+
+    Every rig node but robot_sim runs on robot_sim's ``/clock`` (INTERFACE.md, "Time"), also
+    when started on its own; ``-p use_sim_time:=false`` runs it on the wall clock instead.
+    """
+    if not rclpy_internals.has_parameter_override(node, 'use_sim_time'):
+        node.set_parameters([Parameter('use_sim_time', Parameter.Type.BOOL, True)])

@@ -1,0 +1,86 @@
+"""The nodes' parameters are declared once (clot_ros.rig.parameters); the files agree with it.
+
+config/params.yaml, launch/rig.launch.py and README.md repeat some defaults and names for
+their readers; these tests fail when one of them drifts from the declaration.
+"""
+
+import ast
+from dataclasses import fields
+from pathlib import Path
+
+import pytest
+import yaml
+
+from clot_ros.camera.config import CameraConfig, EstimatorConfig
+from clot_ros.physics.config import load_rig_config
+from clot_ros.rig import parameters
+from clot_ros.schema import setting_of
+
+ROOT = Path(__file__).resolve().parents[2]
+NODES = {
+    'magnet_driver': parameters.MagnetDriverParameters,
+    'syringe_pump': parameters.SyringePumpParameters,
+    'robot_sim': parameters.RobotSimParameters,
+    'virtual_camera': parameters.VirtualCameraParameters,
+    'recorder': parameters.RecorderParameters,
+    'replay': parameters.ReplayParameters,
+}
+
+
+def _default(schema: type, name: str):
+    field = next(f for f in fields(schema) if f.name == name)
+    return field.default
+
+
+def test_params_yaml_gives_the_declared_defaults():
+    raw = yaml.safe_load((ROOT / 'config' / 'params.yaml').read_text())
+    assert raw, 'config/params.yaml is empty'
+    for key, section in raw.items():
+        node = key.strip('/')
+        assert node in NODES, f'params.yaml: unknown node {key}'
+        for name, value in section['ros__parameters'].items():
+            schema = NODES[node]
+            assert name in {f.name for f in fields(schema)}, f'{key}: unknown {name}'
+            assert value == _default(schema, name), f'{key}: {name} = {value!r}'
+
+
+def _launch_defaults() -> dict[str, str]:
+    """DeclareLaunchArgument(name, default_value=...) of launch/rig.launch.py, read as code."""
+    tree = ast.parse((ROOT / 'launch' / 'rig.launch.py').read_text())
+    found = {}
+    for call in ast.walk(tree):
+        if isinstance(call, ast.Call) and getattr(call.func, 'id', '') == 'DeclareLaunchArgument':
+            name = call.args[0].value
+            for keyword in call.keywords:
+                if keyword.arg == 'default_value' and isinstance(keyword.value, ast.Constant):
+                    found[name] = keyword.value.value
+    return found
+
+
+@pytest.mark.parametrize('argument, schema', [
+    ('real_time_factor', parameters.RobotSimParameters),
+    ('duration_s', parameters.RobotSimParameters),
+    ('frequency_hz', parameters.MagnetDriverParameters),
+])
+def test_launch_arguments_default_to_the_declared_defaults(argument, schema):
+    defaults = _launch_defaults()
+    assert float(defaults[argument]) == _default(schema, argument)
+
+
+def test_every_parameter_is_documented_in_the_readme():
+    readme = (ROOT / 'README.md').read_text()
+    for schema in list(NODES.values()) + [CameraConfig, EstimatorConfig]:
+        for field in fields(schema):
+            if field.name != 'robot':
+                assert f'`{field.name}`' in readme, f'README.md does not name {field.name}'
+
+
+def test_every_parameter_has_a_description():
+    for schema in list(NODES.values()) + [CameraConfig, EstimatorConfig]:
+        for field in fields(schema):
+            assert setting_of(field).description, f'{schema.__name__}.{field.name}'
+
+
+def test_magnet_distance_default_is_the_calibrated_distance():
+    rig = load_rig_config()
+    assert parameters.rig_defaults(rig)['magnet_distance_m'] == rig.magnets.distance_m
