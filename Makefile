@@ -11,7 +11,7 @@ ROS_ENV := export AMENT_PREFIX_PATH="$(CURDIR)/$(VENV)$${AMENT_PREFIX_PATH:+:$$A
 	export ROS_AUTOMATIC_DISCOVERY_RANGE=$${ROS_AUTOMATIC_DISCOVERY_RANGE:-LOCALHOST};
 RUN_ARGS ?= -p frequency_hz:=35.0 -p duration_s:=60.0 -p real_time_factor:=0.0
 
-.PHONY: venv build run test lint bench clean
+.PHONY: venv build run test test-fast lint bench clean
 
 venv: $(STAMP)
 
@@ -37,8 +37,19 @@ run: build
 test: build
 	$(ROS_ENV) python -m pytest -q test
 
+# The tests that start no ROS node and run no long simulation (markers ros, slow): < 1 min.
+test-fast: venv
+	export AMENT_PREFIX_PATH="$(CURDIR)/$(VENV)$${AMENT_PREFIX_PATH:+:$$AMENT_PREFIX_PATH}"; \
+	  source "$(VENV)/bin/activate"; python -m pytest -q -m "not ros and not slow" test
+
+# ruff (ament_flake8 + ament_pep257 rules), mypy (mypy.ini), and no private rclpy API
+# outside clot_ros/ros/.
 lint: venv
 	$(VENV)/bin/ruff check .
+	$(VENV)/bin/mypy --config-file mypy.ini
+	@! grep -rnE '\._time_source\b|_parameter_overrides\b|_callback_type\b' clot_ros \
+	  --include='*.py' | grep -v '^clot_ros/ros/' || \
+	  { echo 'private rclpy API outside clot_ros/ros/ (above)' >&2; exit 1; }
 
 bench: build
 	$(ROS_ENV) for b in bench/bench_*.py; do echo "== $$b" >&2; python "$$b" || exit 1; done

@@ -28,12 +28,18 @@
   <exec_depend>python3-yaml</exec_depend>
   <exec_depend>python3-matplotlib</exec_depend>
   <exec_depend>python3-skimage</exec_depend>
-  <exec_depend>python3-mcap-pip</exec_depend>
+  <!-- pip keys of rosdistro: mcap-ros2-support brings mcap -->
+  <exec_depend>mcap-ros2-support</exec_depend>
 
   <test_depend>python3-pytest</test_depend>
   <test_depend>python3-hypothesis</test_depend>
-  <test_depend>ament_flake8</test_depend>
-  <test_depend>ament_pep257</test_depend>
+  <!-- a ROS domain of its own for each test module (test/ros_domains.py) -->
+  <test_depend>domain_coordinator</test_depend>
+  <!-- test/log: other readers of the logs -->
+  <test_depend>python3-rosbags-pip</test_depend>
+  <!-- test/test_lint.py: ruff (ament_flake8 + ament_pep257 rules) and mypy -->
+  <test_depend>python3-ruff-pip</test_depend>
+  <test_depend>python3-mypy</test_depend>
 
   <export>
     <build_type>ament_python</build_type>

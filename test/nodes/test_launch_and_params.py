@@ -3,6 +3,7 @@
 import ast
 from pathlib import Path
 
+import pytest
 from rclpy.parameter import Parameter
 from ros_domains import reserve_domain
 import yaml
@@ -10,6 +11,8 @@ import yaml
 from clot_ros.nodes.magnet_driver_node import MagnetDriverNode
 from clot_ros.nodes.robot_sim_node import RobotSimNode
 from clot_ros.nodes.syringe_pump_node import SyringePumpNode
+
+pytestmark = pytest.mark.ros
 
 ROOT = Path(__file__).resolve().parents[2]
 DOMAIN = reserve_domain()

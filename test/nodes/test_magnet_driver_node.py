@@ -15,6 +15,8 @@ from clot_ros.rig.lockstep import TICK_PERIOD_S
 from clot_ros.ros import qos, topics
 from clot_ros.ros.parameters import ParameterError
 
+pytestmark = pytest.mark.ros
+
 DOMAIN = reserve_domain()
 
 

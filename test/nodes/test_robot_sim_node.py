@@ -21,6 +21,8 @@ from clot_ros.nodes.syringe_pump_node import SyringePumpNode
 from clot_ros.ros import qos, topics
 from clot_ros.ros.messages import from_point_cloud
 
+pytestmark = pytest.mark.ros
+
 DOMAIN_RUN = reserve_domain()
 DOMAIN_RESIM = reserve_domain()
 DURATION_S = 1.5

@@ -9,6 +9,8 @@ from ros_domains import reserve_domain
 
 from clot_ros.nodes.magnet_driver_node import MagnetDriverNode
 
+pytestmark = pytest.mark.ros
+
 DOMAIN = reserve_domain()
 
 

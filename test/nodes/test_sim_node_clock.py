@@ -1,5 +1,6 @@
 """sim_node's nodes on simulated time share one /clock subscription and all follow it."""
 
+import pytest
 import rclpy
 from rclpy.context import Context
 from ros_domains import reserve_domain
@@ -7,6 +8,8 @@ from ros_domains import reserve_domain
 from clot_ros.nodes import sim_node
 from clot_ros.rig.lockstep import TICK_NS
 from clot_ros.ros import runner, topics
+
+pytestmark = pytest.mark.ros
 
 DOMAIN = reserve_domain()
 

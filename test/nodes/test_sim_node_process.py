@@ -8,6 +8,8 @@ import node_procs as procs
 import pytest
 from ros_domains import reserve_domain
 
+pytestmark = pytest.mark.ros
+
 DOMAIN = reserve_domain()
 SUMMARY = re.compile(
     r'^sim_node: (done|interrupted): (\d+\.\d+) s simulated in \d+\.\d+ s \(.*\); clot volume '

@@ -10,6 +10,8 @@ from std_msgs.msg import Float64
 from clot_ros.nodes.syringe_pump_node import SyringePumpNode
 from clot_ros.ros import qos, topics
 
+pytestmark = pytest.mark.ros
+
 DOMAIN = reserve_domain()
 
 

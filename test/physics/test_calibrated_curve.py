@@ -27,12 +27,14 @@ def trial_mean_curve(config):
     return dict(zip(frequencies, rates))
 
 
+@pytest.mark.slow
 def test_removal_at_30_35_40_hz_matches_the_paper(config, trial_mean_curve):
     tolerance = config.validation.removal_tolerance_mm3_per_min
     for frequency, paper in PAPER.items():
         assert trial_mean_curve[frequency] == pytest.approx(paper, abs=tolerance)
 
 
+@pytest.mark.slow
 def test_removal_peaks_near_35_hz_and_vanishes_outside_20_to_45_hz(config, trial_mean_curve):
     peak = min(trial_mean_curve, key=trial_mean_curve.get)
     assert abs(peak - 35.0) <= config.validation.peak_tolerance_hz
@@ -45,6 +47,7 @@ def test_removal_peaks_near_35_hz_and_vanishes_outside_20_to_45_hz(config, trial
     assert np.all(np.array(list(trial_mean_curve.values())) <= 0.0)
 
 
+@pytest.mark.slow
 def test_trial_mean_curve_is_the_shipped_calibration(trial_mean_curve):
     for frequency, pinned in PINNED.items():
         assert trial_mean_curve[frequency] == pytest.approx(pinned, abs=PIN_TOLERANCE), frequency
