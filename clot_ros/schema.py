@@ -160,7 +160,7 @@ def build(cls: type, raw: Any, prefix: str = '', where: str = '') -> Any:
             if f.default is MISSING and f.default_factory is MISSING:
                 raise ConfigError(f'{lead}{key}: missing')
             continue
-        if is_dataclass(hint):
+        if isinstance(hint, type) and is_dataclass(hint):
             values[name] = build(hint, raw[name], key + '.', where)
             continue
         value, reason = check_value(key, hint, raw[name], meta)

@@ -21,6 +21,7 @@ per column (the visual hull): exact for a flat front, blind to concavities.
 """
 
 from dataclasses import dataclass, field
+from typing import cast
 
 import numpy as np
 import numpy.typing as npt
@@ -89,6 +90,13 @@ _ROWS, _COLS = 1, 2
 Extents = tuple[tuple[int, int], tuple[int, int]]
 
 
+def _any(mask: npt.NDArray[np.bool_], axis: int | tuple[int, ...]) -> npt.NDArray[np.bool_]:
+    """Return ``mask.any(axis)`` of a mask with more axes than ``axis`` names (an array)."""
+    # Fewer axes reduced than the array has: an array, never the np.bool that numpy's stubs
+    # also allow (they do not know the number of dimensions).
+    return cast(npt.NDArray[np.bool_], mask.any(axis=axis))
+
+
 def _extent(flags: npt.NDArray[np.bool_]) -> tuple[int, int] | None:
     """First and one-past-last index where ``flags`` (1-D) is set, or None."""
     where = flags.nonzero()[0]
@@ -97,10 +105,10 @@ def _extent(flags: npt.NDArray[np.bool_]) -> tuple[int, int] | None:
 
 def _extents(mask: npt.NDArray[np.bool_]) -> Extents | None:
     """Rows and columns holding set pixels of a (views, rows, cols) mask (None: none)."""
-    rows = _extent(mask.any(axis=(0, _COLS)))
+    rows = _extent(_any(mask, (0, _COLS)))
     if rows is None:
         return None
-    cols = _extent(mask.any(axis=(0, _ROWS)))
+    cols = _extent(_any(mask, (0, _ROWS)))
     assert cols is not None
     return rows, cols
 
@@ -258,15 +266,15 @@ def segment_views(dn: npt.NDArray[np.uint16], flat: npt.NDArray[np.float32],
         dark_below = flat * np.float32(np.exp(-cfg.clot_optical_depth))
     # τ > clot_optical_depth ⇔ DN < F·exp(−clot_optical_depth): no logarithm outside the box.
     dark = dn < dark_below
-    dark_cols = dark.any(axis=_ROWS)
-    present = dark_cols.any(axis=1)
+    dark_cols = _any(dark, _ROWS)
+    present = _any(dark_cols, 1)
     for i in range(n_views):
         if not present[i]:
             raise NoClotInView(f'no clot pixels in view {i}')
     # Work on the box of everything darker than the fluid (clot and robot) in any view,
     # padded so the morphology sees the same neighbourhood as on the whole image.
     pad = _reach(max(cfg.opening_px, cfg.closing_px)) + max(cfg.robot_margin_px, cfg.rim_px) + 1
-    rows, cols = _extent(dark.any(axis=(0, _COLS))), _extent(dark_cols.any(axis=0))
+    rows, cols = _extent(_any(dark, (0, _COLS))), _extent(_any(dark_cols, 0))
     assert rows is not None and cols is not None  # every view has dark pixels
     box = _box((rows, cols), pad, dn.shape[1:])
     tau = np.maximum(dn[:, box[0], box[1]], np.float32(0.5))  # float32, as optical_depth()
@@ -280,7 +288,7 @@ def segment_views(dn: npt.NDArray[np.uint16], flat: npt.NDArray[np.float32],
     clot_box = _open_and_close(kept, cfg)
     if cfg.closing_px > 1:
         kept &= ~robot
-    has_clot = kept.any(axis=(1, 2))
+    has_clot = _any(kept, (1, 2))
     for i in range(n_views):
         if not has_clot[i]:
             raise NoClotInView(f'no clot left in view {i} after morphological filtering')

@@ -23,6 +23,7 @@ noise and the ADC quantises it.
 
 from dataclasses import dataclass
 import math
+from typing import cast
 
 import numpy as np
 import numpy.typing as npt
@@ -76,10 +77,10 @@ class ViewGeometry:
     height_px: int
 
     def column_centres_m(self) -> FloatArray:
-        return self.x_left_m + (np.arange(self.width_px) + 0.5) * self.pixel_m
+        return self.x_left_m + (np.arange(self.width_px, dtype=np.float64) + 0.5) * self.pixel_m
 
     def row_centres_m(self) -> FloatArray:
-        return self.v_top_m - (np.arange(self.height_px) + 0.5) * self.pixel_m
+        return self.v_top_m - (np.arange(self.height_px, dtype=np.float64) + 0.5) * self.pixel_m
 
     def to_pixel(self, x_m: FloatArray, v_m: FloatArray) -> tuple[FloatArray, FloatArray]:
         """Continuous (column, row) of points, pixel centres at integers."""
@@ -158,7 +159,8 @@ def clot_chord_m(view: ViewGeometry, table: RayTable, shape: ClotShape) -> Float
     values = np.concatenate((weight * (1.0 - f0), weight * f0,
                              -weight * (1.0 - g0), -weight * g0))
     diff = np.bincount(index, values, minlength=n_rows * stride).reshape(n_rows, stride)
-    return np.cumsum(diff, axis=1)[:, :width]
+    # Weighted, bincount sums in float64 (numpy's stubs say intp whatever the weights).
+    return cast(FloatArray, np.cumsum(diff, axis=1)[:, :width])
 
 
 def _robot_segments(cfg: CameraConfig, pose: RobotPose) -> tuple[FloatArray, FloatArray]:
@@ -314,6 +316,7 @@ class Renderer:
             rows, cells, weights, row_lo, n_rows = empty, empty, np.zeros(0), 0, 1
             front, x_back = np.zeros(1), 0.0
         else:
+            assert shape is not None  # a table is only made for a shape
             rows, cells, weights = table.rows, table.cells, table.weight_m
             row_lo, n_rows = table.row_lo, table.row_hi - table.row_lo
             front, x_back = shape.x_front_m.ravel(), shape.x_back_m

@@ -36,7 +36,7 @@ import struct
 import subprocess
 import sys
 import time
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Literal, cast
 
 if TYPE_CHECKING:  # the worker imports numpy/scipy/numba only once its signals are set
     from clot_ros.camera.config import CameraConfig, EstimatorConfig
@@ -53,6 +53,12 @@ WORKER_ANSWER_TIMEOUT_S = 60.0
 WORKER_EXIT_TIMEOUT_S = 2.0
 # A robot pose as on /robot/pose: position (x, y, z) m, then quaternion (x, y, z, w).
 PoseValues = tuple[float, float, float, float, float, float, float]
+# What the node sends the worker: the settings (first, then on a change), or a frame's inputs
+# (the clot's shape None when it is the one sent last).
+Request = (tuple[Literal['configure'], 'CameraConfig', 'EstimatorConfig']
+           | tuple[Literal['frame'], int, 'ClotShape | None', PoseValues | None])
+# What the worker answers: a frame's output, its start-up ('ready', pid), or why it stops.
+Answer = ('FrameOutput' | tuple[Literal['ready'], int] | tuple[Literal['fatal'], str])
 NODE_THREAD = 'node_thread'
 WORKER_PROCESS = 'worker_process'
 FRAME_PROCESSING = (WORKER_PROCESS, NODE_THREAD)

@@ -6,18 +6,24 @@ The JSON form is the contract's (../shared/INTERFACE.md): ``topics`` (topic, typ
 volume. Exit status 0 whenever anything could be read, 2 when nothing could.
 """
 
+import argparse
+from collections.abc import Iterable
 import json
 import math
 import struct
 import sys
+from typing import TYPE_CHECKING, Any
 
 from clot_ros.cli import UserError
+
+if TYPE_CHECKING:  # imported when a command runs (the CLI starts without it)
+    from clot_ros.log.reader import LogReader
 
 CLOT_VOLUME = '/clot/volume_mm3'
 CAMERA_VOLUME = '/camera/volume_mm3'
 
 
-def add_arguments(parser) -> None:
+def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument('log', metavar='LOG.mcap', help='run log written by the recorder')
     parser.add_argument('--json', action='store_true', help='print one JSON object')
 
@@ -29,7 +35,8 @@ def float64_value(data: bytes) -> float | None:
     return struct.unpack_from('<d' if data[1] == 1 else '>d', data, 4)[0]
 
 
-def read_log(path: str, keep_topics=()) -> tuple[object, dict]:
+def read_log(path: str,
+             keep_topics: Iterable[str] = ()) -> tuple['LogReader', dict[str, Any]]:
     """Scan ``path`` with the tolerant reader; UserError if nothing is readable."""
     from clot_ros.log.reader import LogError, LogReader
 
@@ -47,7 +54,7 @@ def contract_json(summary: dict) -> dict:
             ('topics', 'start_s', 'end_s', 'duration_s', 'complete', 'parameters')}
 
 
-def _param(params: dict, node: str, name: str):
+def _param(params: dict, node: str, name: str) -> Any:
     value = params.get(node, {}).get(name)
     if value is None:  # nodes may live in a namespace: match on the last path element
         for fqn, values in params.items():
@@ -74,11 +81,11 @@ def volumes(summary: dict, topic: str) -> tuple[float | None, float | None]:
     return (values[0], values[-1]) if values else (None, None)
 
 
-def _fmt(value, unit: str = '', spec: str = 'g') -> str:
+def _fmt(value: Any, unit: str = '', spec: str = 'g') -> str:
     return 'unknown' if value is None else f'{value:{spec}}{unit}'
 
 
-def run(args) -> int:
+def run(args: argparse.Namespace) -> int:
     log, summary = read_log(args.log, keep_topics=(CLOT_VOLUME, CAMERA_VOLUME))
     if not summary['complete']:
         print(f'clot-ros info: warning: {args.log} is incomplete '
@@ -107,7 +114,7 @@ def run(args) -> int:
                  f'{_fmt(s["seed"])}, duration_s {_fmt(s["duration_s"])}')
     for label, topic in (('clot:', CLOT_VOLUME), ('camera:', CAMERA_VOLUME)):
         v0, v1 = volumes(summary, topic)
-        if v0 is None:
+        if v0 is None or v1 is None:  # both are None, or neither
             lines.append(f'{label:<10} no {topic} messages')
         else:
             change = (v1 - v0) / v0 * 100 if v0 else float('nan')

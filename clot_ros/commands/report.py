@@ -14,12 +14,21 @@ Writes into DIR (created if missing):
 Works on damaged logs too (with what could be read); a plot whose topics are missing says so.
 """
 
+import argparse
 import json
 import math
 from pathlib import Path
+from typing import TYPE_CHECKING, Any
 
 from clot_ros.cli import UserError
 from clot_ros.commands.info import contract_json, float64_value, read_log, settings
+
+if TYPE_CHECKING:  # numpy and matplotlib are imported when the command runs
+    from matplotlib.axes import Axes
+    import numpy as np
+    import numpy.typing as npt
+
+    Series = tuple[npt.NDArray[np.float64], npt.NDArray[np.float64]]
 
 TOPICS = {
     'volume': '/clot/volume_mm3',
@@ -31,13 +40,13 @@ TOPICS = {
 }
 
 
-def add_arguments(parser) -> None:
+def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument('log', metavar='LOG.mcap', help='run log written by the recorder')
     parser.add_argument('-o', '--output', metavar='DIR', required=True,
                         help='directory for the PNG plots and summary files')
 
 
-def _series(summary: dict, topic: str):
+def _series(summary: dict, topic: str) -> 'Series':
     import numpy as np
 
     msgs = summary['kept'].get(topic, [])
@@ -47,7 +56,7 @@ def _series(summary: dict, topic: str):
     return t[order], v[order]
 
 
-def _speed(summary: dict):
+def _speed(summary: dict) -> 'Series':
     from geometry_msgs.msg import TwistStamped
     import numpy as np
     from rclpy.serialization import deserialize_message
@@ -61,7 +70,8 @@ def _speed(summary: dict):
     return np.asarray(t)[order], np.asarray(v)[order]
 
 
-def fit_rate(t_s, volume_mm3):
+def fit_rate(t_s: 'npt.NDArray[np.float64]',
+             volume_mm3: 'npt.NDArray[np.float64]') -> tuple[float | None, float | None]:
     """Least-squares slope of volume over time in mm³/min (None with fewer than 2 points)."""
     import numpy as np
 
@@ -72,12 +82,12 @@ def fit_rate(t_s, volume_mm3):
     return float(slope), float(intercept)
 
 
-def _no_data(ax, what: str) -> None:
+def _no_data(ax: 'Axes', what: str) -> None:
     ax.text(0.5, 0.5, f'no {what} in this log', ha='center', va='center',
             transform=ax.transAxes, color='0.4')
 
 
-def run(args) -> int:
+def run(args: argparse.Namespace) -> int:
     log, summary = read_log(args.log, keep_topics=TOPICS.values())
     out = Path(args.output)
     try:
@@ -111,7 +121,7 @@ def run(args) -> int:
                     label='camera estimate')
         for r, c, color, name in ((rate, icpt, 'C0', 'true'), (cam_rate, cam_icpt, 'C3',
                                                                  'camera')):
-            if r is not None:
+            if r is not None and c is not None:  # fit_rate gives both or neither
                 tt = np.array([0.0, max(np.max(t_v) if t_v.size else 0,
                                         np.max(t_c) if t_c.size else 0) / 60])
                 ax.plot(tt, (c + r * tt) / v0, '--', color=color, lw=1,
@@ -199,7 +209,7 @@ def run(args) -> int:
     }
     (out / 'summary.json').write_text(json.dumps(result, indent=2) + '\n')
 
-    def f(value, spec='.3f', unit=''):
+    def f(value: Any, spec: str = '.3f', unit: str = '') -> str:
         return 'n/a' if value is None else f'{value:{spec}}{unit}'
     text = [
         f'run log          {args.log}' + ('' if summary['complete'] else

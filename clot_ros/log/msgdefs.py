@@ -122,5 +122,6 @@ def has_header_stamp(type_name: str) -> bool:
         cls = message_class(type_name)
     except LookupError:
         return False
-    fields = list(cls.get_fields_and_field_types().values())
+    # A rosidl-generated class has this class method; the message classes ship no types.
+    fields = list(cls.get_fields_and_field_types().values())  # type: ignore[attr-defined]
     return bool(fields) and fields[0] in ('std_msgs/Header', 'builtin_interfaces/Time')

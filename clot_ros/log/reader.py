@@ -240,7 +240,7 @@ class LogReader:
             'topics': topics,
             'start_s': None if start is None else start / 1e9,
             'end_s': None if end is None else end / 1e9,
-            'duration_s': 0.0 if start is None else (end - start) / 1e9,
+            'duration_s': 0.0 if start is None or end is None else (end - start) / 1e9,
             'complete': self.complete,
             'parameters': self.parameters(),
             'messages': sum(counts.values()),

@@ -18,6 +18,7 @@ Crash safety: the chunk in progress is closed and handed to the OS whenever it h
 so a SIGKILL loses at most that much; the file written so far stays a readable MCAP prefix.
 """
 
+from collections.abc import Sequence
 from datetime import datetime, timezone
 import json
 import os
@@ -117,7 +118,7 @@ class LogWriter:
     def channel_id(self, topic: str) -> int | None:
         return self._channels.get(topic)
 
-    def add_channel(self, topic: str, type_name: str, qos_profiles: list[Any] | str = (),
+    def add_channel(self, topic: str, type_name: str, qos_profiles: Sequence[Any] | str = (),
                     type_hash: str | None = None) -> int:
         """Register ``topic`` (once); ``qos_profiles`` are rclpy profiles, v9 dicts or YAML."""
         if topic in self._channels:
@@ -154,7 +155,7 @@ class LogWriter:
         self.counts[topic] += 1
         if self.first_log_time_ns is None:
             self.first_log_time_ns = self.last_log_time_ns = log_time_ns
-        elif log_time_ns > self.last_log_time_ns:
+        elif self.last_log_time_ns is None or log_time_ns > self.last_log_time_ns:
             self.last_log_time_ns = log_time_ns
         self._dirty = True
         start = self._chunk_start_ns

@@ -25,7 +25,7 @@ from types import FrameType
 import rclpy
 from rclpy.context import Context
 from rclpy.exceptions import ParameterException
-from rclpy.executors import ExternalShutdownException
+from rclpy.executors import Executor, ExternalShutdownException
 from rclpy.experimental import EventsExecutor
 from rclpy.node import Node
 from rclpy.signals import SignalHandlerOptions
@@ -43,8 +43,9 @@ class StartupError(Exception):
     """The node cannot start (bad configuration); the message is one line for the user."""
 
 
-def make_executor(context: Context | None = None) -> EventsExecutor:
+def make_executor(context: Context | None = None) -> Executor:
     """Return the executor the rig runs on: rclpy's EventsExecutor."""
+    # rclpy types its EventsExecutor (a factory function) as returning an Executor.
     return EventsExecutor(context=context)
 
 
@@ -70,7 +71,7 @@ def stop_requested() -> bool:
     return bool(_stop_signal)
 
 
-def spin_until(executor: EventsExecutor, context: Context, done: Future | None = None) -> None:
+def spin_until(executor: Executor, context: Context, done: Future | None = None) -> None:
     """Spin ``executor`` until ``done`` completes, a stop signal, or ``context`` shutdown.
 
     ``spin_until_future_complete`` keeps the loop in the executor (C++ for the
@@ -86,7 +87,7 @@ def spin_until(executor: EventsExecutor, context: Context, done: Future | None =
         raise ExternalShutdownException()
 
 
-def drain(executor: EventsExecutor, context: Context, limit_s: float = DRAIN_LIMIT_S) -> None:
+def drain(executor: Executor, context: Context, limit_s: float = DRAIN_LIMIT_S) -> None:
     """Spin until no callback is pending (one idle ``DRAIN_IDLE_S``) or ``limit_s`` passed.
 
     After the run's end, so that the last messages reach their subscribers (the recorder)
