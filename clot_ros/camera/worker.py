@@ -57,8 +57,6 @@ PoseValues = tuple[float, float, float, float, float, float, float]
 # (the clot's shape None when it is the one sent last).
 Request = (tuple[Literal['configure'], 'CameraConfig', 'EstimatorConfig']
            | tuple[Literal['frame'], int, 'ClotShape | None', PoseValues | None])
-# What the worker answers: a frame's output, its start-up ('ready', pid), or why it stops.
-Answer = ('FrameOutput' | tuple[Literal['ready'], int] | tuple[Literal['fatal'], str])
 NODE_THREAD = 'node_thread'
 WORKER_PROCESS = 'worker_process'
 FRAME_PROCESSING = (WORKER_PROCESS, NODE_THREAD)
@@ -128,6 +126,10 @@ class FrameOutput:
     camera: CameraConfig | None = None  # camera settings the frames use, when new
     cost_s: float = 0.0  # wall time of the frame's processing
     cpu_s: float = 0.0  # CPU time of it (the processing thread)
+
+
+# What the worker answers: a frame's output, its start-up ('ready', pid), or why it stops.
+Answer = FrameOutput | tuple[Literal['ready'], int] | tuple[Literal['fatal'], str]
 
 
 class FrameProcessor:
@@ -291,7 +293,7 @@ class WorkerProcessFrames:
         return WorkerExited(f'camera worker process (pid {self._process.pid}) {what} '
                             f'(exit code {code})')
 
-    def _send(self, message: tuple) -> None:
+    def _send(self, message: Request) -> None:
         try:
             self._conn.send(message)
         except OSError as exc:
@@ -303,13 +305,13 @@ class WorkerProcessFrames:
         except OSError as exc:
             raise self._exited(f'is gone ({exc.strerror or exc})') from exc
 
-    def _recv(self):
+    def _recv(self) -> Answer:
         try:
-            return self._conn.recv()
+            return cast(Answer, self._conn.recv())  # serve() sends nothing else
         except (EOFError, OSError) as exc:
             raise self._exited('exited') from exc
 
-    def _handle(self, message) -> FrameOutput | None:
+    def _handle(self, message: Answer) -> FrameOutput | None:
         if isinstance(message, FrameOutput):
             self._in_flight -= 1
             return message
@@ -370,15 +372,16 @@ class WorkerProcessFrames:
 def serve(conn: Channel) -> int:
     """Serve requests: configure, then one :class:`FrameOutput` per frame (the worker's loop)."""
     processor: FrameProcessor | None = None
-    shape = None
+    shape: ClotShape | None = None
     while True:
         try:
-            message = conn.recv()
+            # WorkerProcessFrames._send() sends nothing else.
+            message = cast(Request, conn.recv())
         except (EOFError, OSError):
             return 0  # the node closed the pipe, or died
         kind = message[0]
         try:
-            if kind == 'configure':
+            if message[0] == 'configure':
                 if processor is None:
                     from clot_ros.camera import raster
                     processor = FrameProcessor(message[1], message[2])
@@ -386,10 +389,11 @@ def serve(conn: Channel) -> int:
                     conn.send(('ready', os.getpid()))
                 else:
                     processor.reconfigure(message[1], message[2])
-            elif kind == 'frame' and processor is not None:
+            elif message[0] == 'frame' and processor is not None:
                 _, stamp_ns, new_shape, pose = message
                 if new_shape is not None:
                     shape = new_shape
+                assert shape is not None  # the node sends the shape with its first frame
                 conn.send(processor.frame(stamp_ns, shape, pose))
             else:
                 conn.send(('fatal', f'unexpected request {kind!r}'))

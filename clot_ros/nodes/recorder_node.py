@@ -202,6 +202,7 @@ class RecorderNode(ExecutorAwareNode):
             if not offers:
                 continue
             wanted = _qos_for_offers(offers)
+            assert topic.qos is not None  # _subscribe() sets it for every topic it keeps
             incompatible = (topic.qos.reliability == ReliabilityPolicy.RELIABLE
                             and wanted.reliability != ReliabilityPolicy.RELIABLE)
             # Latched data published before we matched: re-subscribe transient-local, but only
@@ -306,20 +307,24 @@ class RecorderNode(ExecutorAwareNode):
     def _register(self, topic: _Topic) -> None:
         """Add ``topic``'s channel to the log (at its first message in this file)."""
         name = topic.name
-        if self._writer.channel_id(name) is None:
+        writer = self._writer
+        assert writer is not None  # called once the log is open (_handle(), _open())
+        if writer.channel_id(name) is None:
             infos = self.get_publishers_info_by_topic(name)
             # The publishers' hash as discovered (rosbag2's source), else the installed one.
             hashes = {str(i.topic_type_hash) for i in infos} - {'', 'INVALID'}
-            self._writer.add_channel(name, topic.type,
-                                     [i.qos_profile for i in infos] or [topic.qos],
-                                     type_hash=hashes.pop() if len(hashes) == 1 else None)
+            writer.add_channel(name, topic.type,
+                               [i.qos_profile for i in infos] or [topic.qos],
+                               type_hash=hashes.pop() if len(hashes) == 1 else None)
         topic.registered = True
 
     def _write(self, name: str, t_ns: int, data: bytes, seq: int) -> None:
         topic = self._topics[name]
         if not topic.registered:
             self._register(topic)
-        self._writer.write(name, t_ns, data, t_ns, seq)
+        writer = self._writer
+        assert writer is not None  # called by _open() once the log is open
+        writer.write(name, t_ns, data, t_ns, seq)
 
     # -- the file --------------------------------------------------------------------------
     def _frequency_hz(self) -> float | None:
@@ -340,6 +345,7 @@ class RecorderNode(ExecutorAwareNode):
                 if taken is None:
                     break
                 self._on_parameter_event(taken[0])
+        assert self._first_wall is not None  # _handle() sets it before it calls us
         if self._frequency_hz() is not None or now - self._first_wall >= OPEN_AFTER_WALL_S:
             self._open()
             return
@@ -477,6 +483,7 @@ class RecorderNode(ExecutorAwareNode):
                 and self._frequency_hz() is not None:
             # Opened before the driver's parameters came in (another process): fix the name.
             self._named_frequency = self._frequency_hz()
+            assert self.log_path is not None  # _open() set it with the writer
             self.log_path = str(rename_log_file(self.log_path, self._named_frequency,
                                                 self._started_at))
             self.get_logger().info(f'renamed the log to {self.log_path}')

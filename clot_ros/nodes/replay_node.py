@@ -27,7 +27,7 @@ from collections.abc import Iterator, Sequence
 import sys
 import threading
 import time
-from typing import Any
+from typing import Any, cast
 
 from rclpy.clock import Clock as RclpyClock
 from rclpy.clock import ClockType
@@ -231,8 +231,10 @@ def _exit_code(nodes: Sequence[Node]) -> int:
 
 def main(args: list[str] | None = None) -> int:
     """Replay a log until it ends (or Ctrl-C / SIGTERM): the shared rig main."""
+    # The one node is the ReplayNode built here.
     return run_nodes(NODE_NAME, lambda context: [ReplayNode(context=context)], args,
-                     done=lambda nodes: nodes[0].finished_future, exit_code=_exit_code)
+                     done=lambda nodes: cast(ReplayNode, nodes[0]).finished_future,
+                     exit_code=_exit_code)
 
 
 if __name__ == '__main__':

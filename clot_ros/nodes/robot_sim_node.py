@@ -39,7 +39,7 @@ from collections.abc import Callable, Sequence
 import math
 import sys
 import time
-from typing import Any
+from typing import Any, cast
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from geometry_msgs.msg import PoseStamped, TwistStamped, WrenchStamped
@@ -408,8 +408,9 @@ def wrench_template() -> CdrTemplate:
 
 
 def main(args: list[str] | None = None) -> None:
+    # The one node is the RobotSimNode built here.
     sys.exit(run_nodes(NODE_NAME, lambda context: [RobotSimNode(context=context)], args,
-                       done=lambda nodes: nodes[0].finished_future))
+                       done=lambda nodes: cast(RobotSimNode, nodes[0]).finished_future))
 
 
 if __name__ == '__main__':

@@ -20,6 +20,7 @@ Ctrl-C and SIGTERM do the same (the summary then says where the run stopped).
 from collections.abc import Sequence
 import sys
 
+from rclpy.clock import ROSClock
 from rclpy.context import Context
 from rclpy.node import Node
 
@@ -60,7 +61,11 @@ def share_clock(nodes: Sequence[Node]) -> int:
     shared = time_source(on_sim_time[0])
     for node in on_sim_time[1:]:
         time_source(node).detach_node()
-        shared.attach_clock(node.get_clock())
+        clock = node.get_clock()
+        # A Node's clock is a ROSClock; attach_clock() raises this for any other clock.
+        if not isinstance(clock, ROSClock):
+            raise ValueError('Only clocks with type ROS_TIME can be attached.')
+        shared.attach_clock(clock)
     return len(on_sim_time) - 1
 
 

@@ -10,9 +10,14 @@ from collections.abc import Sequence
 from dataclasses import dataclass
 import math
 
+import numpy as np
+import numpy.typing as npt
+
 from clot_ros.physics.clot_geometry import ClotShape
 
 Vector3 = tuple[float, float, float]
+# A vector given as numbers: a tuple, or a numpy array (the simulation's state).
+Floats = Sequence[float] | npt.NDArray[np.float64]
 Quaternion = tuple[float, float, float, float]  # x, y, z, w
 
 CATHETER_LENGTH_M = 0.03  # drawn length of the catheter segment
@@ -57,8 +62,8 @@ def quaternion_multiply(a: Sequence[float], b: Sequence[float]) -> Quaternion:
             aw * bw - ax * bx - ay * by - az * bz)
 
 
-def rig_scene(shape: ClotShape, clot_volume_mm3: float, robot_position_m: Sequence[float],
-              robot_orientation_xyzw: Sequence[float], field_at_robot_t: Sequence[float],
+def rig_scene(shape: ClotShape, clot_volume_mm3: float, robot_position_m: Floats,
+              robot_orientation_xyzw: Floats, field_at_robot_t: Floats,
               head_diameter_m: float, head_length_m: float) -> list[SceneItem]:
     """Catheter, clot (equal-volume cylinder), robot head and field arrow."""
     radius = shape.radius_m

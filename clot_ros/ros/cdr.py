@@ -192,7 +192,7 @@ def header_stamp_ns(data: bytes) -> int | None:
     return sec * 1_000_000_000 + nanosec
 
 
-def pose_from_cdr(data: bytes) -> tuple[float, ...] | None:
+def pose_from_cdr(data: bytes) -> tuple[float, float, float, float, float, float, float] | None:
     """Position (x, y, z) and quaternion (x, y, z, w) of a serialised PoseStamped.
 
     Reads the little-endian CDR layout (header stamp, frame id, then 7 doubles 8-aligned);

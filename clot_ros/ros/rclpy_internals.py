@@ -60,7 +60,7 @@ class ExecutorAwareNode(Node):
     ``Node.executor`` property; this class overrides its setter.
     """
 
-    @property  # type: ignore[override]
+    @property
     def executor(self) -> Executor | None:
         return Node.executor.fget(self)  # type: ignore[attr-defined]
 
