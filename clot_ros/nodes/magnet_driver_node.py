@@ -19,7 +19,6 @@ Parameters: :class:`clot_ros.rig.parameters.MagnetDriverParameters` (``frequency
 the next tick.
 """
 
-from collections.abc import Sequence
 import math
 import sys
 from typing import Any
@@ -38,14 +37,13 @@ from clot_ros.rig.devices import MagnetDrive
 from clot_ros.rig.lockstep import TICK_HZ, TICK_PERIOD_S
 from clot_ros.rig.parameters import MagnetDriverParameters, rig_defaults
 from clot_ros.ros import qos, topics
-from clot_ros.ros.cdr import CdrTemplate
+from clot_ros.ros.cdr import joint_state_template
 from clot_ros.ros.messages import diagnostic_array, diagnostic_status
 from clot_ros.ros.parameters import NodeParameters, param_specs, use_sim_time_by_default
 from clot_ros.ros.runner import run_single
 from clot_ros.schema import ConfigError
 
 NODE_NAME = 'magnet_driver'
-JOINT_NAMES = ['magnet_1', 'magnet_2']
 FREQUENCY_EVERY_TICKS = TICK_HZ // 10  # 10 Hz
 FIELD_EVERY_TICKS = TICK_HZ // 10  # 10 Hz: the field turns at 35 Hz, any rate aliases it
 DIAGNOSTICS_EVERY_TICKS = TICK_HZ  # 1 Hz
@@ -133,18 +131,6 @@ class MagnetDriverNode(Node):
                                        'magnet_distance_m':
                                            f'{self._pair.magnet_distance_m:.6g}'})
         self._pub_diagnostics.publish(diagnostic_array(now_ns, [status]))
-
-
-def _set_joints(msg: JointState, v: Sequence[float]) -> None:
-    msg.position = [v[0], v[1]]
-    msg.velocity = [v[2], v[3]]
-
-
-def joint_state_template() -> CdrTemplate:
-    """``/magnets/joint_states``: φ of both magnets, then ω of both; frame ``catheter``."""
-    msg = JointState(name=list(JOINT_NAMES))
-    msg.header.frame_id = topics.FRAME_ID
-    return CdrTemplate(msg, _set_joints, 4)
 
 
 def _field_at_origin(angle_rad: float, pair: MagnetPairConfig) -> np.ndarray:

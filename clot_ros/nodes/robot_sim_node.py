@@ -35,7 +35,7 @@ simulated time, late inputs) and ``robot_sim: robot`` (WARN while the robot has 
 of the rotating field, contact with the clot, clot volume).
 """
 
-from collections.abc import Callable, Sequence
+from collections.abc import Callable
 import math
 import sys
 import time
@@ -65,7 +65,7 @@ from clot_ros.rig.lockstep import (
 from clot_ros.rig.parameters import RobotSimParameters, rig_defaults
 from clot_ros.rig.scene import rig_scene
 from clot_ros.ros import qos, topics
-from clot_ros.ros.cdr import CdrTemplate
+from clot_ros.ros.cdr import clock_template, pose_template, twist_template, wrench_template
 from clot_ros.ros.messages import (
     diagnostic_array,
     diagnostic_status,
@@ -364,47 +364,6 @@ class RobotSimNode(Node):
             'removal_rate_mm3_per_min': f'{s.removal_rate_mm3_per_min:.4f}',
             'field_at_robot_t': f'{math.hypot(*(float(v) for v in s.field_at_robot_t)):.6g}'})
         self._pub_diagnostics.publish(diagnostic_array(t_ns, [simulation, robot]))
-
-
-def clock_template() -> CdrTemplate:
-    """``/clock``: rosgraph_msgs/Clock, stamp only."""
-    return CdrTemplate(ClockMsg(), None, 0)
-
-
-def _stamped(cls: type) -> Any:
-    msg = cls()
-    msg.header.frame_id = topics.FRAME_ID
-    return msg
-
-
-def _set_pose(msg: PoseStamped, v: Sequence[float]) -> None:
-    p, o = msg.pose.position, msg.pose.orientation
-    p.x, p.y, p.z, o.x, o.y, o.z, o.w = v
-
-
-def pose_template() -> CdrTemplate:
-    """``/robot/pose``: position x, y, z, orientation x, y, z, w; frame ``catheter``."""
-    return CdrTemplate(_stamped(PoseStamped), _set_pose, 7)
-
-
-def _set_twist(msg: TwistStamped, v: Sequence[float]) -> None:
-    a, b = msg.twist.linear, msg.twist.angular
-    a.x, a.y, a.z, b.x, b.y, b.z = v
-
-
-def twist_template() -> CdrTemplate:
-    """``/robot/twist``: linear x, y, z, angular x, y, z; frame ``catheter``."""
-    return CdrTemplate(_stamped(TwistStamped), _set_twist, 6)
-
-
-def _set_wrench(msg: WrenchStamped, v: Sequence[float]) -> None:
-    a, b = msg.wrench.force, msg.wrench.torque
-    a.x, a.y, a.z, b.x, b.y, b.z = v
-
-
-def wrench_template() -> CdrTemplate:
-    """``/robot/*_wrench``: force x, y, z, torque x, y, z; frame ``catheter``."""
-    return CdrTemplate(_stamped(WrenchStamped), _set_wrench, 6)
 
 
 def main(args: list[str] | None = None) -> None:

@@ -22,7 +22,6 @@ Parameters: :class:`clot_ros.rig.parameters.SyringePumpParameters` (``flow_rate_
 ``dose_iu``: the streptokinase in a full syringe), all runtime.
 """
 
-from collections.abc import Sequence
 import sys
 from typing import Any
 
@@ -35,7 +34,7 @@ from clot_ros.rig.devices import PumpOutput, SyringePump
 from clot_ros.rig.lockstep import TICK_HZ, TICK_PERIOD_S
 from clot_ros.rig.parameters import SyringePumpParameters
 from clot_ros.ros import qos, topics
-from clot_ros.ros.cdr import CdrTemplate
+from clot_ros.ros.cdr import float64_template
 from clot_ros.ros.messages import diagnostic_array, diagnostic_status
 from clot_ros.ros.parameters import NodeParameters, param_specs, use_sim_time_by_default
 from clot_ros.ros.runner import run_single
@@ -122,15 +121,6 @@ class SyringePumpNode(Node):
             'empty': str(out.empty).lower(),
             'running': str(settings.running).lower()})
         self._pub_diagnostics.publish(diagnostic_array(now_ns, [status]))
-
-
-def _set_float64(msg: Float64, v: Sequence[float]) -> None:
-    msg.data = v[0]
-
-
-def float64_template() -> CdrTemplate:
-    """std_msgs/Float64 (no stamp)."""
-    return CdrTemplate(Float64(), _set_float64, 1, stamped=False)
 
 
 def main(args: list[str] | None = None) -> None:

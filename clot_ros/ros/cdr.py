@@ -10,17 +10,25 @@ what rclpy would have sent: ``test/log/test_log_cdr.py`` compares the two bit fo
 for the alignment padding, which rclpy's serialiser leaves uninitialised (whatever the buffer
 held before) and a template sets to zero (so that the same values give the same bytes).
 
-:class:`StampedCdr` does the same for messages of which only the header stamp (and a trailing
-``uint8[]``: an image's pixels) change; :func:`header_stamp_ns` and :func:`pose_from_cdr`
-read serialised messages without deserialising them (the recorder, the camera).
+The templates of the rig's 50 Hz messages (``/clock``, pose, twist, wrenches, joint states,
+pump values) are at the end. :class:`StampedCdr` does the same for messages of which only the
+header stamp (and a trailing ``uint8[]``: an image's pixels) change; :func:`header_stamp_ns`
+and :func:`pose_from_cdr` read serialised messages without deserialising them (the recorder,
+the camera).
 """
 
 from collections.abc import Callable, Sequence
 import struct
 from typing import Any
 
+from geometry_msgs.msg import PoseStamped, TwistStamped, WrenchStamped
 from rclpy.serialization import serialize_message
+from rosgraph_msgs.msg import Clock as ClockMsg
 from rosidl_parser import definition
+from sensor_msgs.msg import JointState
+from std_msgs.msg import Float64
+
+from clot_ros.ros.topics import FRAME_ID, MAGNET_JOINT_NAMES
 
 # Doubles that appear nowhere else in a rig message (their bytes are searched for).
 _SENTINEL_BASE = 1.2345678910111213e-301
@@ -205,3 +213,66 @@ def pose_from_cdr(data: bytes) -> tuple[float, float, float, float, float, float
     if len(data) != start + 56:
         return None
     return struct.unpack_from('<7d', data, start)
+
+
+# --- the rig's 50 Hz messages, published as bytes --------------------------------------------
+def _stamped(cls: type) -> Any:
+    msg = cls()
+    msg.header.frame_id = FRAME_ID
+    return msg
+
+
+def clock_template() -> CdrTemplate:
+    """Return the ``/clock`` template: rosgraph_msgs/Clock, stamp only."""
+    return CdrTemplate(ClockMsg(), None, 0)
+
+
+def _set_pose(msg: PoseStamped, v: Sequence[float]) -> None:
+    p, o = msg.pose.position, msg.pose.orientation
+    p.x, p.y, p.z, o.x, o.y, o.z, o.w = v
+
+
+def pose_template() -> CdrTemplate:
+    """Return the ``/robot/pose`` template: position x, y, z, orientation x, y, z, w."""
+    return CdrTemplate(_stamped(PoseStamped), _set_pose, 7)
+
+
+def _set_twist(msg: TwistStamped, v: Sequence[float]) -> None:
+    a, b = msg.twist.linear, msg.twist.angular
+    a.x, a.y, a.z, b.x, b.y, b.z = v
+
+
+def twist_template() -> CdrTemplate:
+    """Return the ``/robot/twist`` template: linear x, y, z, angular x, y, z."""
+    return CdrTemplate(_stamped(TwistStamped), _set_twist, 6)
+
+
+def _set_wrench(msg: WrenchStamped, v: Sequence[float]) -> None:
+    a, b = msg.wrench.force, msg.wrench.torque
+    a.x, a.y, a.z, b.x, b.y, b.z = v
+
+
+def wrench_template() -> CdrTemplate:
+    """Return the ``/robot/*_wrench`` template: force x, y, z, torque x, y, z."""
+    return CdrTemplate(_stamped(WrenchStamped), _set_wrench, 6)
+
+
+def _set_joints(msg: JointState, v: Sequence[float]) -> None:
+    msg.position = [v[0], v[1]]
+    msg.velocity = [v[2], v[3]]
+
+
+def joint_state_template() -> CdrTemplate:
+    """Return the ``/magnets/joint_states`` template: φ of both magnets, then ω of both."""
+    msg = _stamped(JointState)
+    msg.name = list(MAGNET_JOINT_NAMES)
+    return CdrTemplate(msg, _set_joints, 4)
+
+
+def _set_float64(msg: Float64, v: Sequence[float]) -> None:
+    msg.data = v[0]
+
+
+def float64_template() -> CdrTemplate:
+    """Return a std_msgs/Float64 template (no stamp): the pump's two values."""
+    return CdrTemplate(Float64(), _set_float64, 1, stamped=False)

@@ -58,5 +58,7 @@ INPUT_TOPICS = (MAGNETS_FREQUENCY, MAGNETS_JOINT_STATES, PUMP_FLOW_RATE,
 # The frame of every stamped rig message (x along the catheter axis, origin between the
 # magnets), and the cameras' optical frames.
 FRAME_ID = 'catheter'
+# The joints of /magnets/joint_states: the two magnets, turning in sync.
+MAGNET_JOINT_NAMES = ('magnet_1', 'magnet_2')
 CAMERA_SIDE_OPTICAL_FRAME = 'camera_side_optical'
 CAMERA_TOP_OPTICAL_FRAME = 'camera_top_optical'

@@ -13,7 +13,7 @@ from rosgraph_msgs.msg import Clock
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64
 
-from clot_ros.nodes import magnet_driver_node, robot_sim_node, syringe_pump_node
+from clot_ros.ros import cdr
 from clot_ros.ros.cdr import CdrTemplate
 
 
@@ -40,12 +40,12 @@ def _stamp(t_ns, msg):
 def test_templates_match_rclpy_serialisation():
     rng = random.Random(7)
     templates = {
-        'clock': robot_sim_node.clock_template(),
-        'pose': robot_sim_node.pose_template(),
-        'twist': robot_sim_node.twist_template(),
-        'wrench': robot_sim_node.wrench_template(),
-        'joints': magnet_driver_node.joint_state_template(),
-        'float64': syringe_pump_node.float64_template(),
+        'clock': cdr.clock_template(),
+        'pose': cdr.pose_template(),
+        'twist': cdr.twist_template(),
+        'wrench': cdr.wrench_template(),
+        'joints': cdr.joint_state_template(),
+        'float64': cdr.float64_template(),
     }
     def check(name, values, msg, stamp_ns=None):
         template = templates[name]
