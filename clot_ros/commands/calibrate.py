@@ -18,8 +18,13 @@ import argparse
 import json
 import math
 from pathlib import Path
+from typing import TYPE_CHECKING
 
 from clot_ros.cli import UserError
+
+if TYPE_CHECKING:  # imported when the command runs (the CLI starts without them)
+    from clot_ros.physics.calibration import CalibrationTargets
+    from clot_ros.physics.config import RigConfig
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -43,7 +48,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument('--quiet', action='store_true', help='no progress output')
 
 
-def _load_targets(path: str | None, config):
+def _load_targets(path: str | None, config: 'RigConfig') -> tuple['CalibrationTargets', bool]:
     from clot_ros.physics.calibration import CalibrationTargets
     from clot_ros.schema import ConfigError, read_yaml_mapping
 

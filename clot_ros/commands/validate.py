@@ -8,8 +8,13 @@ ran (a failed check is a finding about the model, reported in the JSON), 2 on ba
 
 import argparse
 import json
+from typing import TYPE_CHECKING, Any
 
 from clot_ros.cli import UserError
+
+if TYPE_CHECKING:  # imported when the command runs (the CLI starts without them)
+    from clot_ros.physics.config import RigConfig
+    from clot_ros.physics.experiments import Progress
 
 PAPER_MEAN_FIELD_T = 5.5e-3
 PAPER_STEP_OUT_HZ = 67.3
@@ -34,12 +39,13 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument('--quiet', action='store_true', help='no progress bar')
 
 
-def _check(name: str, paper: float, model: float, tolerance: float) -> dict:
+def _check(name: str, paper: float, model: float, tolerance: float) -> dict[str, Any]:
     return {'name': name, 'paper': paper, 'model': model, 'tolerance': tolerance,
             'ok': bool(abs(model - paper) <= tolerance)}
 
 
-def run_checks(config, trials: int, progress=None) -> list[dict]:
+def run_checks(config: 'RigConfig', trials: int,
+               progress: 'Progress | None' = None) -> list[dict[str, Any]]:
     """All checks of the default model (list of JSON-ready dicts)."""
     from clot_ros.physics import experiments
     from clot_ros.physics.simulation import RigInputs, RigSimulation

@@ -14,6 +14,7 @@ writes for the same calls; ``test/log/test_log_mcap_writer.py`` checks it on ran
 sequences, so readers (mcap, rosbags, rosbag2's MCAP storage, Foxglove) see the same files.
 """
 
+from collections.abc import Callable, Iterable
 import struct
 from typing import BinaryIO
 import zlib
@@ -27,6 +28,7 @@ from mcap.records import (
     DataEnd,
     Footer,
     Header,
+    McapRecord,
     Metadata,
     MetadataIndex,
     Schema,
@@ -42,7 +44,7 @@ _MESSAGE_INDEX = struct.Struct('<BQHI')
 COMPRESSIONS = ('none', 'lz4', 'zstd')
 
 
-def _compressor(compression: str):
+def _compressor(compression: str) -> tuple[str, Callable[[bytes], bytes] | None]:
     if compression == 'none':
         return '', None
     if compression == 'lz4':
@@ -111,7 +113,7 @@ class McapWriter:
         self._add_to_chunk(channel)
         return channel_id
 
-    def _add_to_chunk(self, record) -> None:
+    def _add_to_chunk(self, record: McapRecord) -> None:
         builder = RecordBuilder()
         record.write(builder)
         self._chunk += builder.end()
@@ -219,7 +221,7 @@ class McapWriter:
         summary = RecordBuilder()
         offsets: list[SummaryOffset] = []
 
-        def group(opcode: Opcode, records) -> None:
+        def group(opcode: Opcode, records: Iterable[McapRecord]) -> None:
             start = summary.count
             for record in records:
                 record.write(summary)

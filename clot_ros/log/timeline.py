@@ -23,7 +23,7 @@ class SimTimeline:
         self._sim_ns: list[int] = []
 
     def on_clock(self, sim_ns: int, source_ns: int = 0) -> None:
-        """A ``/clock`` of ``sim_ns`` was handled (``source_ns``: its source timestamp, 0 unknown)."""
+        """Take a ``/clock`` of ``sim_ns`` (``source_ns``: its source timestamp, 0 = unknown)."""
         if sim_ns > self.sim_ns:
             self.sim_ns = sim_ns
         if source_ns and (not self._source_ns or source_ns >= self._source_ns[-1]):
@@ -34,15 +34,15 @@ class SimTimeline:
                 del self._sim_ns[:CLOCK_HISTORY]
 
     def is_unstamped(self, stamp_ns: int) -> bool:
-        """Whether a message's ``stamp_ns`` means it was not stamped (zero, well into a run)."""
+        """Tell whether a message's ``stamp_ns`` means no stamp (zero, well into a run)."""
         return stamp_ns == 0 and self.sim_ns > UNSTAMPED_AFTER_NS
 
     def newer_than_clock(self, source_ns: int) -> bool:
-        """Whether ``source_ns`` is later than every ``/clock`` handled (one may be queued)."""
+        """Tell whether ``source_ns`` is later than every ``/clock`` handled (one may wait)."""
         return bool(source_ns) and (not self._source_ns or source_ns > self._source_ns[-1])
 
     def sim_time_of(self, source_ns: int) -> int:
-        """The simulated time of a message without a stamp published at ``source_ns``.
+        """Return the simulated time of an unstamped message published at ``source_ns``.
 
         0 (unknown) gives the latest ``/clock``.
         """

@@ -14,10 +14,17 @@ followed by ``---``; rosidl_runtime_py itself is not on PyPI.
 
 import argparse
 import array
+from collections.abc import Callable, Iterable, Sequence, Sized
 import importlib
 import os
 import sys
 import time
+from typing import TYPE_CHECKING, Any, TypeVar
+
+if TYPE_CHECKING:  # imported when a verb runs (``ros2 --help`` starts without ROS)
+    from rclpy.qos import QoSProfile
+    from rclpy.task import Future
+    from rosidl_parser.definition import AbstractNestedType, AbstractType
 
 DEFAULT_SPIN_TIME_S = 10.0
 DEFAULT_TRUNCATE_LENGTH = 128
@@ -28,6 +35,10 @@ GRAPH_SETTLE_S = 0.5
 # matched (DDS discovery race); parameter requests are idempotent, so they are re-sent when
 # no reply came within this long.
 REQUEST_RESEND_S = 2.0
+
+_T = TypeVar('_T')
+# A graph snapshot: node names, or (topic name, types) pairs.
+_Snapshot = TypeVar('_Snapshot', bound=Sequence[str | tuple[str, tuple[str, ...]]])
 
 
 class VerbError(Exception):
@@ -54,11 +65,11 @@ class _Participant:
     def __enter__(self) -> '_Participant':
         return self
 
-    def __exit__(self, *exc) -> None:
+    def __exit__(self, *exc: object) -> None:
         self.node.destroy_node()
         self._rclpy.try_shutdown(context=self.context)
 
-    def wait(self, condition, timeout_s: float):
+    def wait(self, condition: Callable[[], _T], timeout_s: float) -> _T:
         """Poll ``condition()`` (spinning) until it returns a truthy value or time runs out."""
         end = time.monotonic() + timeout_s
         while True:
@@ -67,7 +78,7 @@ class _Participant:
                 return value
             self.executor.spin_once(timeout_sec=POLL_S)
 
-    def spin_until_done(self, future, timeout_s: float | None):
+    def spin_until_done(self, future: 'Future', timeout_s: float | None) -> Any:
         end = None if timeout_s is None else time.monotonic() + timeout_s
         while not future.done():
             if end is not None and time.monotonic() >= end:
@@ -95,8 +106,8 @@ def _wait_for_node(p: _Participant, node_name: str, include_hidden: bool,
         raise VerbError('Node not found')
 
 
-def _call(p: _Participant, srv_type, service: str, request, timeout_s: float,
-          service_timeout_s: float | None):
+def _call(p: _Participant, srv_type: Any, service: str, request: Any, timeout_s: float,
+          service_timeout_s: float | None) -> Any:
     client = p.node.create_client(srv_type, service)
     try:
         if not p.wait(client.service_is_ready, timeout_s):
@@ -222,7 +233,7 @@ def _param_list(args: argparse.Namespace) -> int:
 
 
 # -- ros2 topic ----------------------------------------------------------------------------
-def _settled(p: _Participant, snapshot, timeout_s: float):
+def _settled(p: _Participant, snapshot: Callable[[], _Snapshot], timeout_s: float) -> _Snapshot:
     """Poll ``snapshot()`` until it stops changing for GRAPH_SETTLE_S (or ``timeout_s``)."""
     end = time.monotonic() + timeout_s
     last = snapshot()
@@ -237,7 +248,7 @@ def _settled(p: _Participant, snapshot, timeout_s: float):
     return last
 
 
-def _has_foreign(snapshot) -> bool:
+def _has_foreign(snapshot: Iterable[str | tuple[str, tuple[str, ...]]]) -> bool:
     # Something beyond our own /rosout and /parameter_events (or another node) is known.
     own = {'/rosout', '/parameter_events'}
     for item in snapshot:
@@ -249,7 +260,7 @@ def _has_foreign(snapshot) -> bool:
 
 def _topic_list(args: argparse.Namespace) -> int:
     with _Participant(args.use_sim_time) as p:
-        def snapshot():
+        def snapshot() -> list[tuple[str, tuple[str, ...]]]:
             return sorted((name, tuple(types))
                           for name, types in p.node.get_topic_names_and_types()
                           if args.include_hidden_topics or not _hidden(name))
@@ -262,7 +273,7 @@ def _topic_list(args: argparse.Namespace) -> int:
     return 0
 
 
-def _message_class(type_name: str):
+def _message_class(type_name: str) -> type[Any]:
     parts = type_name.split('/')
     if len(parts) == 2:
         parts = [parts[0], 'msg', parts[1]]
@@ -275,7 +286,7 @@ def _message_class(type_name: str):
         raise VerbError('The passed message type is invalid') from exc
 
 
-def _echo_qos(p: _Participant, topic: str, args: argparse.Namespace):
+def _echo_qos(p: _Participant, topic: str, args: argparse.Namespace) -> 'QoSProfile':
     """Pick a QoS that matches the publishers (ros2cli's rule) unless the user chose one."""
     from rclpy.qos import (
         DurabilityPolicy,
@@ -312,7 +323,7 @@ def _topic_echo(args: argparse.Namespace) -> int:
     with _Participant(args.use_sim_time) as p:
         type_name = args.message_type
         if type_name is None:
-            def find():
+            def find() -> list[str] | None:
                 types = dict(p.node.get_topic_names_and_types()).get(topic)
                 return types
             types = p.wait(find, args.spin_time)
@@ -327,7 +338,7 @@ def _topic_echo(args: argparse.Namespace) -> int:
         received = []
         truncate = None if args.full_length else args.truncate_length
 
-        def on_message(msg) -> None:
+        def on_message(msg: Any) -> None:
             if args.csv:
                 print(message_to_csv(msg, truncate_length=truncate, no_arr=args.no_arr,
                                      no_str=args.no_str), flush=True)
@@ -349,7 +360,7 @@ def _topic_echo(args: argparse.Namespace) -> int:
 
 
 # -- message formatting (rosidl_runtime_py.convert's formats) ------------------------------
-def _type_name(value_type) -> str:
+def _type_name(value_type: 'AbstractType') -> str:
     from rosidl_parser import definition as d
     if isinstance(value_type, d.BasicType):
         return value_type.typename
@@ -362,7 +373,7 @@ def _type_name(value_type) -> str:
     return 'unknown'
 
 
-def _array_info(value, field_type) -> str:
+def _array_info(value: Sized, field_type: 'AbstractNestedType') -> str:
     from rosidl_parser import definition as d
     name = _type_name(field_type.value_type)
     if isinstance(field_type, d.Array):
@@ -372,11 +383,12 @@ def _array_info(value, field_type) -> str:
     return f'<sequence type: {name}, length: {len(value)}>'
 
 
-def _is_message(value) -> bool:
+def _is_message(value: object) -> bool:
     return hasattr(value, 'get_fields_and_field_types') and hasattr(value, 'SLOT_TYPES')
 
 
-def _convert(value, field_type, truncate_length, no_arr, no_str):
+def _convert(value: object, field_type: 'AbstractType | None', truncate_length: int | None,
+             no_arr: bool, no_str: bool) -> object:
     import numpy as np
     if isinstance(value, bytes):
         shown = value if truncate_length is None else value[:truncate_length]
@@ -407,14 +419,15 @@ def _convert(value, field_type, truncate_length, no_arr, no_str):
     return value
 
 
-def message_to_dict(msg, *, truncate_length=None, no_arr=False, no_str=False) -> dict:
+def message_to_dict(msg: Any, *, truncate_length: int | None = None, no_arr: bool = False,
+                    no_str: bool = False) -> dict[str, object]:
     """Fields of ``msg`` in definition order, nested messages as dicts."""
     return {name: _convert(getattr(msg, name), field_type, truncate_length, no_arr, no_str)
             for name, field_type in zip(msg.get_fields_and_field_types(), msg.SLOT_TYPES)}
 
 
-def message_to_yaml(msg, *, truncate_length=None, no_arr=False, no_str=False,
-                    flow_style=False) -> str:
+def message_to_yaml(msg: Any, *, truncate_length: int | None = None, no_arr: bool = False,
+                    no_str: bool = False, flow_style: bool = False) -> str:
     """Return ``msg`` as YAML, in the layout of ``ros2 topic echo``."""
     import yaml
 
@@ -429,9 +442,10 @@ def message_to_yaml(msg, *, truncate_length=None, no_arr=False, no_str=False,
                      default_flow_style=flow_style, sort_keys=False)
 
 
-def message_to_csv(msg, *, truncate_length=None, no_arr=False, no_str=False) -> str:
+def message_to_csv(msg: Any, *, truncate_length: int | None = None, no_arr: bool = False,
+                   no_str: bool = False) -> str:
     """Return ``msg`` as comma-separated values, as ``ros2 topic echo --csv``."""
-    def flat(value) -> list[str]:
+    def flat(value: object) -> list[str]:
         if isinstance(value, dict):
             return [item for v in value.values() for item in flat(v)]
         if isinstance(value, (list, tuple)):
@@ -464,7 +478,7 @@ def _nonnegative_int(text: str) -> int:
     return value
 
 
-def add_verbs(verbs) -> None:
+def add_verbs(verbs: 'argparse._SubParsersAction[argparse.ArgumentParser]') -> None:
     """Add the ``param`` and ``topic`` commands to the ``ros2`` parser's subparsers."""
     param = verbs.add_parser('param', help='Various param related sub-commands')
     param.set_defaults(verb_parser=param)

@@ -20,8 +20,8 @@ from sensor_msgs.msg import CameraInfo, Image, JointState
 from std_msgs.msg import Float64
 from visualization_msgs.msg import Marker, MarkerArray
 
-from clot_ros.ros import qos
 from clot_ros.nodes.recorder_node import RecorderNode
+from clot_ros.ros import qos
 
 DT_NS = 10_000_000  # 10 ms of simulated time per step
 IMAGE_EVERY = 10  # camera at 10 Hz simulated

@@ -10,9 +10,9 @@ import time
 
 from mcap.reader import make_reader
 import pytest
+from ros_domains import reserve_domain
 
 from clot_ros.log.reader import LogReader
-from ros_domains import reserve_domain
 
 pytestmark = pytest.mark.ros
 DOMAIN_ID = reserve_domain()

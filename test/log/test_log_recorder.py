@@ -8,12 +8,12 @@ from mcap_ros2.decoder import DecoderFactory
 import pytest
 import rclpy
 from rclpy.parameter import Parameter
+from ros_domains import reserve_domain
 from rosbags.highlevel import AnyReader
 
 from clot_ros.log import msgdefs, qos_yaml
 from clot_ros.log.reader import LogReader
 from clot_ros.nodes.recorder_node import RecorderNode
-from ros_domains import reserve_domain
 
 pytestmark = pytest.mark.ros
 DOMAIN_ID = reserve_domain()

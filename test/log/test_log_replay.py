@@ -12,12 +12,12 @@ import rclpy
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
+from ros_domains import reserve_domain
 
 from clot_ros.log.reader import LogReader
 from clot_ros.nodes.recorder_node import RecorderNode
 from clot_ros.nodes.replay_node import ReplayNode
 from clot_ros.ros.topics import INPUT_TOPICS
-from ros_domains import reserve_domain
 
 pytestmark = pytest.mark.ros
 DOMAIN_ID = reserve_domain()

@@ -1,19 +1,19 @@
 """Re-simulation: a run's inputs replayed into a fresh robot_sim (same seed) reproduce it."""
 
-import pytest
 from fake_rig import spin_until
+import pytest
 import rclpy
 from rclpy.context import Context
 from rclpy.parameter import Parameter
+from ros_domains import reserve_domain
 
 from clot_ros.log.reader import LogReader
 from clot_ros.nodes import sim_node
-from clot_ros.ros import runner
 from clot_ros.nodes.recorder_node import RecorderNode
 from clot_ros.nodes.replay_node import ReplayNode
 from clot_ros.nodes.robot_sim_node import RobotSimNode
+from clot_ros.ros import runner
 from clot_ros.ros.topics import INPUT_TOPICS
-from ros_domains import reserve_domain
 
 pytestmark = pytest.mark.ros
 DOMAIN_ID = reserve_domain()
