@@ -22,6 +22,14 @@ stability interval on the real axis equals forward Euler's, its error is second 
 one-sided dampers are implicit (they enter K). The penalty springs are explicit and must stay
 resolved (k / drag well below 1 / dt; the calibration bounds k_bc accordingly). The step is
 ``min(1 / (|f| steps_per_revolution), max_time_step_s)``.
+
+Code map of one stage, :func:`rates`: :func:`magnetic_wrench` (eq. 3), :func:`gravity_buoyancy`
+(eq. 5), :func:`resistance_matrix` (eqs. 6-8, with :func:`head_drag_lab` and
+:func:`wall_factors`), :func:`flow_load` (eq. 4's flow term), :func:`wall_contact` (eqs. 9-10),
+:func:`clot_contact` (eqs. 11-16: :func:`tip_penetration`, :func:`clot_damping`,
+:func:`spare_torque`, :func:`cut_depth`, :func:`friction_force`) and :func:`solve_velocity`
+(eq. 4). The field at the stage comes from :func:`cached_field`; :func:`update_front` applies
+eqs. 17-18.
 """
 
 import math
@@ -31,89 +39,111 @@ import numpy as np
 
 from clot_ros.physics.magnets import pair_field_and_gradient
 
-# ---- parameter vector layout (float64), filled by clot_ros.physics.model ----------------
-P_VISCOSITY = 0
-P_FLUID_DENSITY = 1
-P_GRAVITY = 2
-P_CATHETER_RADIUS = 3
-P_MAG_DISTANCE = 4
-P_MAG_RADIUS = 5
-P_MAG_LENGTH = 6
-P_MAG_REMANENCE = 7
-P_USE_DIPOLE = 8
-P_MOMENT = 9
-P_HEAD_EQ_RADIUS = 10
-P_HEAD_RADIUS = 11
-P_HEAD_HALF_LENGTH = 12
-P_UPSILON_X = 13
+# ---- parameter vector (float64, N_PARAMS), filled by clot_ros.physics.model ---------------
+# One slot per named quantity (SI units), in blocks by mechanism; model.kernel_parameters
+# assigns every slot by name exactly once (model.parameter_vector checks it).
+# fluid and catheter
+P_VISCOSITY = 0              # μ (Pa·s)
+P_FLUID_DENSITY = 1          # ρ_f (kg/m³)
+P_GRAVITY = 2                # g (m/s²)
+P_CATHETER_RADIUS = 3        # R_c (m)
+# magnets and the head's moment (eq. 3)
+P_MAG_DISTANCE = 4           # magnet centre to axis (m)
+P_MAG_RADIUS = 5             # (m)
+P_MAG_LENGTH = 6             # (m)
+P_MAG_REMANENCE = 7          # (T)
+P_USE_DIPOLE = 8             # 1: dipole field, 0: exact cylinder field
+P_MOMENT = 9                 # |m| of the head, along body y (A·m²)
+# head drag (eqs. 7-8)
+P_HEAD_EQ_RADIUS = 10        # radius of the equal-volume sphere (m)
+P_HEAD_RADIUS = 11           # (m), also the wall-contact radius of the head's end points
+P_HEAD_HALF_LENGTH = 12      # (m), body x of the head's end points
+P_UPSILON_X = 13             # shape factors of the translational drag
 P_UPSILON_RT = 14
-P_INTERACTION_ANGLE = 15
-P_MIN_GAP = 16
-P_WALL_CORRECTIONS = 17
-P_HS_FACTOR = 18
-P_E_X = 19
+P_INTERACTION_ANGLE = 15     # (rad) r-θ coupling of eq. 7
+P_MIN_GAP = 16               # floor of the wall gap in the wall factors (m)
+P_WALL_CORRECTIONS = 17      # 1: wall factors on, 0: free space
+P_HS_FACTOR = 18             # Haberman-Sayre factor of the axial drag
+P_E_X = 19                   # rotational drag of the head, body diagonal (N·m·s), eq. 8
 P_E_Y = 20
 P_E_Z = 21
-P_TIP_X = 22
+# tail geometry
+P_TIP_X = 22                 # tail tip, body frame (m)
 P_TIP_Y = 23
 P_TIP_Z = 24
-P_WIRE_RADIUS = 25
-P_HELIX_RADIUS = 26
-P_TAIL_ENVELOPE_RADIUS = 27
-P_TAIL_START_X = 28
-P_MASS = 29
-P_VOLUME = 30
-P_COM_X = 31
-P_COV_X = 32
-P_WALL_K = 33
-P_WALL_B = 34
-P_CLOT_ENABLED = 35
-P_TENSILE = 36
-P_CLOT_K = 37
-P_CHI0 = 38
-P_CHI1 = 39
-P_DAMPING_SCALE = 40
-P_CUT_CAP = 41
-P_SIGMA = 42
+P_WIRE_RADIUS = 25           # (m)
+P_HELIX_RADIUS = 26          # r_h (m)
+P_TAIL_ENVELOPE_RADIUS = 27  # helix + wire radius: wall-contact radius of the tail (m)
+P_TAIL_START_X = 28          # body x where the tail starts (m)
+# mass and volume (eq. 5)
+P_MASS = 29                  # (kg)
+P_VOLUME = 30                # (m³)
+P_COM_X = 31                 # body x of the centre of mass (m)
+P_COV_X = 32                 # body x of the centre of volume (m)
+# wall contact (eqs. 9-10)
+P_WALL_K = 33                # (N/m)
+P_WALL_B = 34                # (N·s/m)
+# clot contact and fretting (eqs. 11-16)
+P_CLOT_ENABLED = 35          # 1: clot present
+P_TENSILE = 36               # tensile strength τ (Pa)
+P_CLOT_K = 37                # k_bc (N/m)
+P_CHI0 = 38                  # χ = χ0 + exp(χ1 Ω), eq. 16
+P_CHI1 = 39                  # (s)
+P_DAMPING_SCALE = 40         # multiplier of b_bc
+P_CUT_CAP = 41               # largest cut depth (m)
+# removal (eqs. 17-18)
+P_SIGMA = 42                 # ψ(r): width and centre of the radial weight
 P_ETA = 43
-P_KAPPA = 44
-P_QUAD_W0 = 45  # .. 48
-P_CLOT_BACK_X = 49
-P_FRONT_INTERVAL = 50
-P_CACHE_TOL = 51
-P_RATE_TAU = 52
-P_STEPOUT_TAU = 53
-P_HARMONICS = 54
+P_KAPPA = 44                 # removal coefficient κ
+P_QUAD_W0 = 45               # .. 48, quadrant weights w_0..w_3 (sum 4)
+P_CLOT_BACK_X = 49           # x of the clot's rear face (m)
+# numerics
+P_FRONT_INTERVAL = 50        # steps between front updates
+P_CACHE_TOL = 51             # field-cache radius (m)
+P_RATE_TAU = 52              # time constant of the removal-rate EMA (s)
+P_STEPOUT_TAU = 53           # time constant of the |Ω_x| EMA (s)
+P_HARMONICS = 54             # harmonics K of the field cache
 N_PARAMS = 55
 
-# ---- auxiliary state vector layout -------------------------------------------------------
-A_TIME = 0
-A_OMEGA_EMA = 1
-A_PREV_TIP_DELTA = 2
-A_PREV_WALL_DELTA = 3  # .. 6
-A_CACHE_VALID = 7
-A_CACHE_P0 = 8  # .. 10
-A_LAST_CONTACT_TIME = 11
-A_VOLUME_M3 = 12
-A_RATE_EMA = 13
-A_STEP_COUNT = 14
-A_PENDING_TIME = 15
-A_REMOVAL_INTEGRAL = 16  # .. 19, per quadrant (m³/s · s) of eq. 17's integral
-A_RUBBED_M3 = 20
-A_LYSED_M3 = 21
-A_FORCE_MAG = 22  # .. 24
-A_TORQUE_MAG = 25  # .. 27
-A_FORCE_CONTACT = 28  # .. 30
-A_TORQUE_CONTACT = 31  # .. 33
-A_FIELD = 34  # .. 36
-A_VELOCITY = 37  # .. 39
-A_OMEGA = 40  # .. 42
-A_PREV_OMEGA_X = 43
-A_CUT_DEPTH = 44
+# ---- auxiliary state vector (float64, N_AUX) --------------------------------------------
+# (S) state the kernel reads back, (B) bookkeeping that only RigState reads, (L) the last
+# step's loads, copied by run_steps from rates' ``loads``
+A_TIME = 0                   # S  t (s)
+A_OMEGA_EMA = 1              # B  smoothed |Ω_x| (rad/s), step-out detection
+A_PREV_TIP_DELTA = 2         # S  tail-tip penetration of the last step (m), eq. 13's damper
+A_PREV_WALL_DELTA = 3        # S  .. 6, wall penetrations of the last step (m), eq. 9's damper
+A_CACHE_VALID = 7            # S  1 once the field cache holds coefficients
+A_CACHE_P0 = 8               # S  .. 10, position of the field cache (m)
+A_LAST_CONTACT_TIME = 11     # B  last t with tip contact (s)
+A_VOLUME_M3 = 12             # B  clot volume (m³)
+A_RATE_EMA = 13              # B  smoothed removal rate (m³/s)
+A_STEP_COUNT = 14            # S  steps so far
+A_PENDING_TIME = 15          # S  time since the last front update (s)
+A_REMOVAL_INTEGRAL = 16      # S  .. 19, per quadrant (m³/s · s) of eq. 17's integral
+A_RUBBED_M3 = 20             # B  volume removed by rubbing (m³)
+A_LYSED_M3 = 21              # B  volume removed by lysis (m³)
+A_FORCE_MAG = 22             # L  .. 24, magnetic force (N)
+A_TORQUE_MAG = 25            # L  .. 27, magnetic torque (N·m)
+A_FORCE_CONTACT = 28         # L  .. 30, wall + clot contact force (N)
+A_TORQUE_CONTACT = 31        # L  .. 33, wall + clot contact torque (N·m)
+A_FIELD = 34                 # L  .. 36, B at the robot (T)
+A_VELOCITY = 37              # B  .. 39, step-averaged velocity (m/s)
+A_OMEGA = 40                 # B  .. 42, step-averaged angular velocity (rad/s)
+A_PREV_OMEGA_X = 43          # S  step-averaged body Ω_x (rad/s), read by the fretting
+A_CUT_DEPTH = 44             # B  cut depth of the last step (m)
 N_AUX = 45
 
 N_WALL_POINTS = 4
 FIELD_VALUES = 12  # B (3) and G (9)
+# rows of rates' ``loads`` (5, 3), lab frame: what run_steps stores in aux after a step
+LOAD_FORCE_MAG = 0
+LOAD_TORQUE_MAG = 1
+LOAD_FORCE_CONTACT = 2
+LOAD_TORQUE_CONTACT = 3
+LOAD_FIELD = 4
+N_LOADS = 5
+# a wrench (F, T) as a float tuple: numba passes it in registers
+Wrench = tuple[float, float, float, float, float, float]
 
 
 @njit(cache=True)
@@ -160,7 +190,11 @@ def quat_rotate_lab(q: np.ndarray, wx: float, wy: float, wz: float, dt: float,
 
 @njit(cache=True)
 def cholesky_solve6(k: np.ndarray, rhs: np.ndarray, low: np.ndarray, x: np.ndarray) -> None:
-    """Solve K x = rhs for a symmetric positive-definite (6, 6) K (``low`` is scratch)."""
+    """Solve K x = rhs for a symmetric positive-definite (6, 6) K (``low`` is scratch).
+
+    In place is fine: ``low`` may be ``k`` (its lower triangle becomes the factor) and ``x``
+    may be ``rhs``.
+    """
     n = 6
     for i in range(n):
         for j in range(i + 1):
@@ -280,52 +314,61 @@ def _add_point_resistance(k: np.ndarray, b: float, rot: np.ndarray, nx: float, n
             k[i, j] += b * g[i] * g[j]
 
 
-@njit(cache=True)
-def rates(p: np.ndarray, q: np.ndarray, phi: float, flow_mean_m_per_s: float,
-          params: np.ndarray, k_tail: np.ndarray, coef: np.ndarray, aux: np.ndarray,
-          front: np.ndarray, edges: np.ndarray, ref_wall: np.ndarray, ref_tip: float,
-          out_wall: np.ndarray, info: np.ndarray, record: bool, rot: np.ndarray,
-          k_body: np.ndarray, low: np.ndarray, rhs: np.ndarray, sol: np.ndarray,
-          values: np.ndarray, out_v: np.ndarray, dt: float, drive_rate: float) -> None:
-    """Lab-frame velocity and angular velocity of the robot, ``out_v`` (6,) m/s and rad/s.
+# The mechanisms of one stage are inlined into rates at numba-IR level (inline='always'):
+# as separate compiled calls they made a step ~9 % slower (call overhead; each array goes as
+# 7-9 words). They take arrays one by one, never tuples of arrays or array slices: either
+# keeps numba's reference counting (an atomic call per array) in the whole caller (~5 % more).
+@njit(cache=True, inline='always')
+def magnetic_wrench(field: np.ndarray, rot: np.ndarray, moment: float) -> Wrench:
+    """Eq. 3: force (m·∇)B = G m and torque m × B (lab) on the head's moment (body y).
 
-    ``ref_wall`` (4,) and ``ref_tip`` are the previous penetrations that decide whether the
-    one-sided dampers act (penetration increasing). Writes the new wall penetrations to
-    ``out_wall`` and, in ``info``: [tip penetration (m), cut depth (m), body Ω_x (rad/s),
-    quadrant of the tip]. With ``record`` the wrench and field are stored in ``aux``.
-    ``rot``, ``k_body``, ``low``, ``rhs``, ``sol`` and ``values`` are scratch buffers.
-    ``dt`` (s) is the step (unused by the physics; kept for the springs' stability checks).
-    ``drive_rate`` (rad/s) is the actuation rate |ω| of the magnets, the rate of χ(Ω).
+    ``field`` holds B (0:3) and G (3:12, row-major) at the head (see :func:`cached_field`).
     """
-    quat_to_matrix(q, rot)
-    rc = params[P_CATHETER_RADIUS]
-    px, py, pz = p[0], p[1], p[2]
-    # ---- magnetic (eq. 3): F = (m·∇)B = G m, T = m × B ----------------------------------
-    cached_field(px, py, pz, phi, params, coef, aux, values)
-    moment = params[P_MOMENT]
     mx, my, mz = rot[0, 1] * moment, rot[1, 1] * moment, rot[2, 1] * moment
-    bx, by, bz = values[0], values[1], values[2]
-    fmx = values[3] * mx + values[4] * my + values[5] * mz
-    fmy = values[6] * mx + values[7] * my + values[8] * mz
-    fmz = values[9] * mx + values[10] * my + values[11] * mz
-    tmx = my * bz - mz * by
-    tmy = mz * bx - mx * bz
-    tmz = mx * by - my * bx
-    # ---- gravity and buoyancy (eq. 5), at body offsets (x_com, 0, 0), (x_cov, 0, 0) ------
+    bx, by, bz = field[0], field[1], field[2]
+    return (field[3] * mx + field[4] * my + field[5] * mz,
+            field[6] * mx + field[7] * my + field[8] * mz,
+            field[9] * mx + field[10] * my + field[11] * mz,
+            my * bz - mz * by, mz * bx - mx * bz, mx * by - my * bx)
+
+
+@njit(cache=True, inline='always')
+def gravity_buoyancy(rot: np.ndarray, params: np.ndarray) -> tuple[float, float, float, float]:
+    """Eq. 5: weight and buoyancy (lab z, N) and their moment about the head centre (x, y).
+
+    They act at the centres of mass and volume, body offsets (x_com, 0, 0), (x_cov, 0, 0).
+    """
     weight = -params[P_MASS] * params[P_GRAVITY]
     buoyancy = params[P_FLUID_DENSITY] * params[P_VOLUME] * params[P_GRAVITY]
-    ax_x, ax_y = rot[0, 0], rot[1, 0]
     lever = params[P_COM_X] * weight + params[P_COV_X] * buoyancy
-    fex = fmx
-    fey = fmy
-    fez = fmz + weight + buoyancy
-    tex = tmx + ax_y * lever
-    tey = tmy - ax_x * lever
-    tez = tmz
-    # ---- resistance (eqs. 6-8), body frame ----------------------------------------------
-    for i in range(6):
-        for j in range(6):
-            k_body[i, j] = k_tail[i, j]
+    return weight, buoyancy, rot[1, 0] * lever, -rot[0, 0] * lever
+
+
+@njit(cache=True, inline='always')
+def wall_factors(r_radial: float, params: np.ndarray) -> tuple[float, float, float]:
+    """Eq. 7's wall factors (axial, radial, azimuthal) of the head at radius ``r_radial``.
+
+    Haberman-Sayre axially, plus lubrication a / gap radially and -(8/15) ln(gap / a)
+    azimuthally; 1 each with the wall corrections off.
+    """
+    if params[P_WALL_CORRECTIONS] > 0.5:
+        gap = max(params[P_CATHETER_RADIUS] - r_radial - params[P_HEAD_RADIUS],
+                  params[P_MIN_GAP])
+        a_eq = params[P_HEAD_EQ_RADIUS]
+        fx_w = params[P_HS_FACTOR]
+        return (fx_w, fx_w + a_eq / gap,
+                fx_w + max(0.0, -(8.0 / 15.0) * math.log(gap / a_eq)))
+    return 1.0, 1.0, 1.0
+
+
+@njit(cache=True, inline='always')
+def head_drag_lab(py: float, pz: float,
+                  params: np.ndarray) -> tuple[float, float, float, float]:
+    """Eq. 7, symmetrised: the head's translational drag (D_xx, D_yy, D_zz, D_yz), lab frame.
+
+    Built in (x, e_r, e_θ) at the head centre's radial position (py, pz), with
+    e_r = (0, e_ry, e_rz) and e_θ = (0, -e_rz, e_ry).
+    """
     r_radial = math.sqrt(py * py + pz * pz)
     if r_radial > 1e-12:
         ery = py / r_radial
@@ -334,15 +377,7 @@ def rates(p: np.ndarray, q: np.ndarray, phi: float, flow_mean_m_per_s: float,
         ery = 1.0
         erz = 0.0
     d0 = 6.0 * math.pi * params[P_VISCOSITY] * params[P_HEAD_EQ_RADIUS]
-    fx_w = 1.0
-    fr_w = 1.0
-    ft_w = 1.0
-    if params[P_WALL_CORRECTIONS] > 0.5:
-        gap = max(rc - r_radial - params[P_HEAD_RADIUS], params[P_MIN_GAP])
-        a_eq = params[P_HEAD_EQ_RADIUS]
-        fx_w = params[P_HS_FACTOR]
-        fr_w = fx_w + a_eq / gap
-        ft_w = fx_w + max(0.0, -(8.0 / 15.0) * math.log(gap / a_eq))
+    fx_w, fr_w, ft_w = wall_factors(r_radial, params)
     d_x = params[P_UPSILON_X] * d0 * fx_w
     d_r = params[P_UPSILON_RT] * d0 * fr_w
     d_t = params[P_UPSILON_RT] * d0 * ft_w
@@ -351,11 +386,20 @@ def rates(p: np.ndarray, q: np.ndarray, phi: float, flow_mean_m_per_s: float,
     b_rr = d_r * ca
     b_tt = d_t * ca
     b_rt = 0.5 * (d_r + d_t) * sa
-    # lab D in (x, e_r, e_θ): e_r = (0, ery, erz), e_θ = (0, -erz, ery); eq. 7 symmetrised
     d_yy = b_rr * ery * ery + b_tt * erz * erz - 2.0 * b_rt * ery * erz
     d_zz = b_rr * erz * erz + b_tt * ery * ery + 2.0 * b_rt * ery * erz
     d_yz = (b_rr - b_tt) * ery * erz + b_rt * (ery * ery - erz * erz)
-    # body D = Rᵀ D_lab R
+    return d_x, d_yy, d_zz, d_yz
+
+
+@njit(cache=True, inline='always')
+def resistance_matrix(p: np.ndarray, rot: np.ndarray, params: np.ndarray, k_tail: np.ndarray,
+                      k_body: np.ndarray) -> None:
+    """Eqs. 6-8: write K = K_tail + Rᵀ D_head R + E_head (body frame, head centre) to k_body."""
+    for i in range(6):
+        for j in range(6):
+            k_body[i, j] = k_tail[i, j]
+    d_x, d_yy, d_zz, d_yz = head_drag_lab(p[1], p[2], params)
     for i in range(3):
         for j in range(i, 3):
             val = (rot[0, i] * d_x * rot[0, j]
@@ -367,33 +411,49 @@ def rates(p: np.ndarray, q: np.ndarray, phi: float, flow_mean_m_per_s: float,
     k_body[3, 3] += params[P_E_X]
     k_body[4, 4] += params[P_E_Y]
     k_body[5, 5] += params[P_E_Z]
-    # Poiseuille flow at the head centre, toward -x; rhs gets K_h (u_body, 0)
-    frac = min(r_radial / rc, 1.0)
+
+
+@njit(cache=True, inline='always')
+def flow_load(p: np.ndarray, rot: np.ndarray, params: np.ndarray, flow_mean_m_per_s: float,
+              k_hydro: np.ndarray, rhs: np.ndarray) -> None:
+    """Eq. 4's K_h u_flow: write K_h (u_body, 0) to ``rhs``, u the Poiseuille flow (-x).
+
+    ``k_hydro`` is the hydrodynamic K alone (before the contact dampers are added).
+    """
+    r_radial = math.sqrt(p[1] * p[1] + p[2] * p[2])
+    frac = min(r_radial / params[P_CATHETER_RADIUS], 1.0)
     u_flow = -2.0 * flow_mean_m_per_s * (1.0 - frac * frac)
     ub0, ub1, ub2 = rot[0, 0] * u_flow, rot[0, 1] * u_flow, rot[0, 2] * u_flow
     for i in range(6):
-        rhs[i] = k_body[i, 0] * ub0 + k_body[i, 1] * ub1 + k_body[i, 2] * ub2
-    # ---- wall contact (eqs. 9-10) on four capsule end points ----------------------------
-    fcx = 0.0
-    fcy = 0.0
-    fcz = 0.0
-    tcx = 0.0
-    tcy = 0.0
-    tcz = 0.0
-    ax_z = rot[2, 0]
+        rhs[i] = k_hydro[i, 0] * ub0 + k_hydro[i, 1] * ub1 + k_hydro[i, 2] * ub2
+
+
+@njit(cache=True, inline='always')
+def wall_point(w: int, params: np.ndarray) -> tuple[float, float]:
+    """Body x and radius of capsule end point ``w``: head rear, head front, tail start, tip."""
+    if w == 0:
+        return -params[P_HEAD_HALF_LENGTH], params[P_HEAD_RADIUS]
+    if w == 1:
+        return params[P_HEAD_HALF_LENGTH], params[P_HEAD_RADIUS]
+    if w == 2:
+        return params[P_TAIL_START_X], params[P_TAIL_ENVELOPE_RADIUS]
+    return params[P_TIP_X], params[P_TAIL_ENVELOPE_RADIUS]
+
+
+@njit(cache=True, inline='always')
+def wall_contact(p: np.ndarray, rot: np.ndarray, params: np.ndarray, ref_wall: np.ndarray,
+                 out_wall: np.ndarray, k_body: np.ndarray, loads: np.ndarray) -> None:
+    """Eqs. 9-10: penalty springs and one-sided dampers on the four capsule end points.
+
+    Writes the penetrations (m) to ``out_wall``, adds the springs' force and moment about the
+    head centre (lab) to the contact rows of ``loads`` and, where the penetration exceeds
+    ``ref_wall`` (it increases), the damper b g gᵀ to ``k_body``.
+    """
+    rc = params[P_CATHETER_RADIUS]
+    py, pz = p[1], p[2]
+    ax_x, ax_y, ax_z = rot[0, 0], rot[1, 0], rot[2, 0]
     for w in range(N_WALL_POINTS):
-        if w == 0:
-            xb = -params[P_HEAD_HALF_LENGTH]
-            radius = params[P_HEAD_RADIUS]
-        elif w == 1:
-            xb = params[P_HEAD_HALF_LENGTH]
-            radius = params[P_HEAD_RADIUS]
-        elif w == 2:
-            xb = params[P_TAIL_START_X]
-            radius = params[P_TAIL_ENVELOPE_RADIUS]
-        else:
-            xb = params[P_TIP_X]
-            radius = params[P_TAIL_ENVELOPE_RADIUS]
+        xb, radius = wall_point(w, params)
         ox, oy, oz = ax_x * xb, ax_y * xb, ax_z * xb
         ey = py + oy
         ez = pz + oz
@@ -407,111 +467,198 @@ def rates(p: np.ndarray, q: np.ndarray, phi: float, flow_mean_m_per_s: float,
             mag = -params[P_WALL_K] * delta
             fy = mag * ny
             fz = mag * nz
-            fcy += fy
-            fcz += fz
-            tcx += rcy * fz - rcz * fy
-            tcy += -rcx * fz
-            tcz += rcx * fy
+            loads[LOAD_FORCE_CONTACT, 1] += fy
+            loads[LOAD_FORCE_CONTACT, 2] += fz
+            loads[LOAD_TORQUE_CONTACT, 0] += rcy * fz - rcz * fy
+            loads[LOAD_TORQUE_CONTACT, 1] += -rcx * fz
+            loads[LOAD_TORQUE_CONTACT, 2] += rcx * fy
             if delta > ref_wall[w]:
                 _add_point_resistance(k_body, params[P_WALL_B], rot, 0.0, ny, nz, rcx, rcy, rcz)
-    # ---- fretting at the tail tip (eqs. 11-16) ------------------------------------------
-    omega_x_prev = aux[A_PREV_OMEGA_X]
-    tip_delta = -1.0
-    cut = 0.0
-    quadrant = 0
+
+
+@njit(cache=True, inline='always')
+def tip_penetration(tip: tuple[float, float, float], params: np.ndarray, front: np.ndarray,
+                    edges: np.ndarray) -> tuple[float, int]:
+    """Eq. 11: penetration (m) of the tail tip at lab ``tip`` into the front, and its quadrant.
+
+    The penetration is -1 where the tip's cell holds no clot any more.
+    """
+    ring, sector, quadrant = cell_of(tip[1], tip[2], edges, front.shape[1])
+    x_front = front[ring, sector]
+    if x_front < params[P_CLOT_BACK_X]:
+        return tip[0] + params[P_WIRE_RADIUS] - x_front, quadrant
+    return -1.0, quadrant
+
+
+@njit(cache=True, inline='always')
+def clot_damping(drive_rate: float, params: np.ndarray) -> float:
+    """Eq. 16: b_bc = 2 χ sqrt(m k_bc), χ = χ0 + exp(χ1 Ω), Ω the actuation rate (rad/s).
+
+    Ω is the drive's rate, not the instantaneous |Ω_x|: the synchronous robot's mean |Ω_x|
+    (its rate swings ~2x within a turn in the elliptic field), and the rate at which a
+    slipping robot's forward jerks still strike the clot above step-out.
+    """
+    chi = params[P_CHI0] + math.exp(params[P_CHI1] * drive_rate)
+    b_bc = 2.0 * chi * math.sqrt(params[P_MASS] * params[P_CLOT_K])
+    return max(b_bc * params[P_DAMPING_SCALE], 0.0)
+
+
+@njit(cache=True, inline='always')
+def spare_torque(rot: np.ndarray, field: np.ndarray, params: np.ndarray, drag_xx: float,
+                 omega_x: float) -> float:
+    """Eq. 12's torque (N·m) about body x: m |B_⊥| minus the cost |K_xx Ω_x| of turning."""
+    bx, by, bz = field[0], field[1], field[2]
+    b_body_y = rot[0, 1] * bx + rot[1, 1] * by + rot[2, 1] * bz
+    b_body_z = rot[0, 2] * bx + rot[1, 2] * by + rot[2, 2] * bz
+    available = params[P_MOMENT] * math.sqrt(b_body_y * b_body_y + b_body_z * b_body_z)
+    return available - abs(drag_xx * omega_x)
+
+
+@njit(cache=True, inline='always')
+def cut_depth(tip_delta: float, spare: float, b_bc: float, drive_rate: float,
+              params: np.ndarray) -> float:
+    """Eq. 12 (r read as τ): depth (m) cut by the ``spare`` torque, capped at r_t / 2.
+
+    Of the penetration only the Kelvin-Voigt clot's spring share k / |k + i b Ω| is cut (the
+    clot is loaded once per turn; "penetration decreases as spring behaviour becomes
+    negligible", paper III).
+    """
+    if spare > 0.0:
+        cap = 2.0 * math.sqrt(spare / (math.pi * params[P_TENSILE] * params[P_HELIX_RADIUS]))
+        k_bc = params[P_CLOT_K]
+        loss = b_bc * drive_rate
+        elastic = k_bc / math.sqrt(k_bc * k_bc + loss * loss)
+        return min(tip_delta * elastic, min(cap, params[P_CUT_CAP]))
+    return 0.0
+
+
+@njit(cache=True, inline='always')
+def friction_force(rot: np.ndarray, params: np.ndarray, cut: float, omega_x: float,
+                   rho_tip: float) -> tuple[float, float, float]:
+    """Eqs. 14-15: the tangential force π τ δ² (lab, N) at the tip, opposing its turn."""
+    magnitude = math.pi * params[P_TENSILE] * cut * cut
+    sign = 1.0 if omega_x > 0.0 else -1.0
+    sb_y = -params[P_TIP_Z] / rho_tip * (-sign * magnitude)
+    sb_z = params[P_TIP_Y] / rho_tip * (-sign * magnitude)
+    return (rot[0, 1] * sb_y + rot[0, 2] * sb_z,
+            rot[1, 1] * sb_y + rot[1, 2] * sb_z,
+            rot[2, 1] * sb_y + rot[2, 2] * sb_z)
+
+
+@njit(cache=True, inline='always')
+def clot_contact(p: np.ndarray, rot: np.ndarray, params: np.ndarray, field: np.ndarray,
+                 front: np.ndarray, edges: np.ndarray, ref_tip: float, omega_x: float,
+                 drive_rate: float, k_body: np.ndarray,
+                 loads: np.ndarray) -> tuple[float, float, int]:
+    """Eqs. 11-16: the tail tip on the clot front; returns (penetration, cut depth, quadrant).
+
+    Adds the clot spring (along -x, eq. 13) and the fretting force (eqs. 14-15) with their
+    moments about the head centre (lab) to the contact rows of ``loads``, and the damper b_bc
+    (eq. 13, while the penetration exceeds ``ref_tip``) to ``k_body``. ``front`` and
+    ``edges`` are the clot grid, ``omega_x`` the previous step's body Ω_x and ``drive_rate``
+    the magnets' |ω|.
+    """
+    if params[P_CLOT_ENABLED] <= 0.5:
+        return -1.0, 0.0, 0
     tbx, tby, tbz = params[P_TIP_X], params[P_TIP_Y], params[P_TIP_Z]
     trx = rot[0, 0] * tbx + rot[0, 1] * tby + rot[0, 2] * tbz
     try_ = rot[1, 0] * tbx + rot[1, 1] * tby + rot[1, 2] * tbz
     trz = rot[2, 0] * tbx + rot[2, 1] * tby + rot[2, 2] * tbz
-    if params[P_CLOT_ENABLED] > 0.5:
-        ring, sector, quadrant = cell_of(py + try_, pz + trz, edges, front.shape[1])
-        x_front = front[ring, sector]
-        if x_front < params[P_CLOT_BACK_X]:
-            tip_delta = px + trx + params[P_WIRE_RADIUS] - x_front
-        if tip_delta > 0.0:
-            # eq. 16: b_bc = 2 χ sqrt(m_r k_bc), χ = χ0 + exp(χ1 Ω). Ω is the actuation rate:
-            # the synchronous robot's mean |Ω_x| (its instantaneous rate swings ~2x within a
-            # turn in the elliptic field), and the rate at which a slipping robot's forward
-            # jerks still strike the clot above step-out
-            spin = drive_rate
-            chi = params[P_CHI0] + math.exp(params[P_CHI1] * spin)
-            b_bc = 2.0 * chi * math.sqrt(params[P_MASS] * params[P_CLOT_K])
-            b_bc = max(b_bc * params[P_DAMPING_SCALE], 0.0)
-            rho_tip = math.sqrt(tby * tby + tbz * tbz)
-            # eq. 12 (r read as τ): depth the spare torque can cut, capped at r_t / 2. Spare
-            # torque = available magnetic torque m |B_⊥| minus the torque that turning at the
-            # current rate costs (fluid + clot), about body x.
-            b_body_y = rot[0, 1] * bx + rot[1, 1] * by + rot[2, 1] * bz
-            b_body_z = rot[0, 2] * bx + rot[1, 2] * by + rot[2, 2] * bz
-            available = moment * math.sqrt(b_body_y * b_body_y + b_body_z * b_body_z)
-            spare = available - abs(k_body[3, 3] * omega_x_prev)
-            if spare > 0.0:
-                cap = 2.0 * math.sqrt(spare / (math.pi * params[P_TENSILE]
-                                               * params[P_HELIX_RADIUS]))
-                # Kelvin-Voigt clot under the tip, loaded once per turn: the spring's share
-                # of the indentation is k / |k + i b Ω| ("penetration decreases as spring
-                # behaviour becomes negligible", paper III)
-                k_bc = params[P_CLOT_K]
-                loss = b_bc * spin
-                elastic = k_bc / math.sqrt(k_bc * k_bc + loss * loss)
-                cut = min(tip_delta * elastic, min(cap, params[P_CUT_CAP]))
-            # eq. 13, normal part: clot spring along -x at the tip
-            fnx = -params[P_CLOT_K] * tip_delta
-            fcx += fnx
-            tcy += trz * fnx
-            tcz += -try_ * fnx
-            # eqs. 13-15: tangential force opposing the tip's motion; its moment is T_f,x
-            if cut > 0.0 and rho_tip > 0.0 and omega_x_prev != 0.0:
-                magnitude = math.pi * params[P_TENSILE] * cut * cut
-                sign = 1.0 if omega_x_prev > 0.0 else -1.0
-                sb_y = -tbz / rho_tip * (-sign * magnitude)
-                sb_z = tby / rho_tip * (-sign * magnitude)
-                ftx = rot[0, 1] * sb_y + rot[0, 2] * sb_z
-                fty = rot[1, 1] * sb_y + rot[1, 2] * sb_z
-                ftz = rot[2, 1] * sb_y + rot[2, 2] * sb_z
-                fcx += ftx
-                fcy += fty
-                fcz += ftz
-                tcx += try_ * ftz - trz * fty
-                tcy += trz * ftx - trx * ftz
-                tcz += trx * fty - try_ * ftx
-            # eq. 13: the damper acts on the penetration only while it increases
-            if tip_delta > ref_tip and b_bc > 0.0:
-                _add_point_resistance(k_body, b_bc, rot, 1.0, 0.0, 0.0, trx, try_, trz)
-    fex += fcx
-    fey += fcy
-    fez += fcz
-    tex += tcx
-    tey += tcy
-    tez += tcz
-    # ---- solve eq. (4) in the body frame --------------------------------------------------
+    tip = (p[0] + trx, p[1] + try_, p[2] + trz)
+    tip_delta, quadrant = tip_penetration(tip, params, front, edges)
+    if not tip_delta > 0.0:
+        return tip_delta, 0.0, quadrant
+    b_bc = clot_damping(drive_rate, params)
+    spare = spare_torque(rot, field, params, k_body[3, 3], omega_x)
+    cut = cut_depth(tip_delta, spare, b_bc, drive_rate, params)
+    fnx = -params[P_CLOT_K] * tip_delta
+    loads[LOAD_FORCE_CONTACT, 0] += fnx
+    loads[LOAD_TORQUE_CONTACT, 1] += trz * fnx
+    loads[LOAD_TORQUE_CONTACT, 2] += -try_ * fnx
+    rho_tip = math.sqrt(tby * tby + tbz * tbz)
+    if cut > 0.0 and rho_tip > 0.0 and omega_x != 0.0:
+        ftx, fty, ftz = friction_force(rot, params, cut, omega_x, rho_tip)
+        loads[LOAD_FORCE_CONTACT, 0] += ftx
+        loads[LOAD_FORCE_CONTACT, 1] += fty
+        loads[LOAD_FORCE_CONTACT, 2] += ftz
+        loads[LOAD_TORQUE_CONTACT, 0] += try_ * ftz - trz * fty
+        loads[LOAD_TORQUE_CONTACT, 1] += trz * ftx - trx * ftz
+        loads[LOAD_TORQUE_CONTACT, 2] += trx * fty - try_ * ftx
+    if tip_delta > ref_tip and b_bc > 0.0:
+        _add_point_resistance(k_body, b_bc, rot, 1.0, 0.0, 0.0, trx, try_, trz)
+    return tip_delta, cut, quadrant
+
+
+@njit(cache=True, inline='always')
+def solve_velocity(rot: np.ndarray, k_body: np.ndarray, rhs: np.ndarray, wrench: Wrench,
+                   out_v: np.ndarray) -> float:
+    """Eq. 4: solve K V = rhs + Rᵀ (F, T) in the body frame; lab V into ``out_v``.
+
+    ``wrench`` is the external force and torque (lab, about the head centre). The Cholesky
+    factorisation and the solution overwrite ``k_body`` and ``rhs``; returns body Ω_x.
+    """
+    fx, fy, fz, tx, ty, tz = wrench
     for i in range(3):
-        rhs[i] += rot[0, i] * fex + rot[1, i] * fey + rot[2, i] * fez
-        rhs[3 + i] += rot[0, i] * tex + rot[1, i] * tey + rot[2, i] * tez
-    cholesky_solve6(k_body, rhs, low, sol)
+        rhs[i] += rot[0, i] * fx + rot[1, i] * fy + rot[2, i] * fz
+        rhs[3 + i] += rot[0, i] * tx + rot[1, i] * ty + rot[2, i] * tz
+    cholesky_solve6(k_body, rhs, k_body, rhs)
     for i in range(3):
-        out_v[i] = rot[i, 0] * sol[0] + rot[i, 1] * sol[1] + rot[i, 2] * sol[2]
-        out_v[3 + i] = rot[i, 0] * sol[3] + rot[i, 1] * sol[4] + rot[i, 2] * sol[5]
-    info[0] = tip_delta
-    info[1] = cut
-    info[2] = sol[3]
-    info[3] = quadrant
-    if record:
-        aux[A_FORCE_MAG] = fmx
-        aux[A_FORCE_MAG + 1] = fmy
-        aux[A_FORCE_MAG + 2] = fmz
-        aux[A_TORQUE_MAG] = tmx
-        aux[A_TORQUE_MAG + 1] = tmy
-        aux[A_TORQUE_MAG + 2] = tmz
-        aux[A_FORCE_CONTACT] = fcx
-        aux[A_FORCE_CONTACT + 1] = fcy
-        aux[A_FORCE_CONTACT + 2] = fcz
-        aux[A_TORQUE_CONTACT] = tcx
-        aux[A_TORQUE_CONTACT + 1] = tcy
-        aux[A_TORQUE_CONTACT + 2] = tcz
-        aux[A_FIELD] = bx
-        aux[A_FIELD + 1] = by
-        aux[A_FIELD + 2] = bz
+        out_v[i] = rot[i, 0] * rhs[0] + rot[i, 1] * rhs[1] + rot[i, 2] * rhs[2]
+        out_v[3 + i] = rot[i, 0] * rhs[3] + rot[i, 1] * rhs[4] + rot[i, 2] * rhs[5]
+    return rhs[3]
+
+
+@njit(cache=True)
+def rates(p: np.ndarray, rot: np.ndarray, field: np.ndarray, flow_mean_m_per_s: float,
+          drive_rate: float, omega_x_prev: float, params: np.ndarray, k_tail: np.ndarray,
+          front: np.ndarray, edges: np.ndarray, ref_wall: np.ndarray, ref_tip: float,
+          k_body: np.ndarray, rhs: np.ndarray, out_v: np.ndarray, out_wall: np.ndarray,
+          loads: np.ndarray) -> tuple[float, float, float, int]:
+    """Eq. 4 at one stage: the robot's lab velocity and angular velocity, into ``out_v`` (6,).
+
+    Pose: head centre ``p`` (m) and rotation ``rot`` (body -> lab, :func:`quat_to_matrix`);
+    ``field`` (12,) B and G there (:func:`cached_field`). Inputs: mean flow (m/s), the
+    magnets' |ω| (rad/s) and the previous step's body Ω_x (rad/s). Contact memory: the
+    previous penetrations ``ref_wall`` (4,), ``ref_tip`` (m) that decide whether the one-sided
+    dampers act; the new wall penetrations go to ``out_wall``. ``k_body`` (6, 6) and ``rhs``
+    (6,) hold the linear system (overwritten); ``loads`` (N_LOADS, 3) receives the LOAD_*
+    rows. Returns (tip penetration (m), cut depth (m), body Ω_x (rad/s), tip quadrant).
+    """
+    fmx, fmy, fmz, tmx, tmy, tmz = magnetic_wrench(field, rot, params[P_MOMENT])
+    weight, buoyancy, tgx, tgy = gravity_buoyancy(rot, params)
+    resistance_matrix(p, rot, params, k_tail, k_body)
+    flow_load(p, rot, params, flow_mean_m_per_s, k_body, rhs)
+    for i in range(3):
+        loads[LOAD_FORCE_CONTACT, i] = 0.0
+        loads[LOAD_TORQUE_CONTACT, i] = 0.0
+    wall_contact(p, rot, params, ref_wall, out_wall, k_body, loads)
+    tip_delta, cut, quadrant = clot_contact(p, rot, params, field, front, edges, ref_tip,
+                                            omega_x_prev, drive_rate, k_body, loads)
+    fc = LOAD_FORCE_CONTACT
+    tc = LOAD_TORQUE_CONTACT
+    wrench = (fmx + loads[fc, 0], fmy + loads[fc, 1], fmz + weight + buoyancy + loads[fc, 2],
+              tmx + tgx + loads[tc, 0], tmy + tgy + loads[tc, 1], tmz + loads[tc, 2])
+    omega_x = solve_velocity(rot, k_body, rhs, wrench, out_v)
+    loads[LOAD_FORCE_MAG, 0] = fmx
+    loads[LOAD_FORCE_MAG, 1] = fmy
+    loads[LOAD_FORCE_MAG, 2] = fmz
+    loads[LOAD_TORQUE_MAG, 0] = tmx
+    loads[LOAD_TORQUE_MAG, 1] = tmy
+    loads[LOAD_TORQUE_MAG, 2] = tmz
+    for i in range(3):
+        loads[LOAD_FIELD, i] = field[i]
+    return tip_delta, cut, omega_x, quadrant
+
+
+@njit(cache=True, inline='always')
+def store_loads(loads: np.ndarray, aux: np.ndarray) -> None:
+    """Copy :func:`rates`' ``loads`` to the A_FORCE_MAG .. A_FIELD slots of ``aux``."""
+    for i in range(3):
+        aux[A_FORCE_MAG + i] = loads[LOAD_FORCE_MAG, i]
+        aux[A_TORQUE_MAG + i] = loads[LOAD_TORQUE_MAG, i]
+        aux[A_FORCE_CONTACT + i] = loads[LOAD_FORCE_CONTACT, i]
+        aux[A_TORQUE_CONTACT + i] = loads[LOAD_TORQUE_CONTACT, i]
+        aux[A_FIELD + i] = loads[LOAD_FIELD, i]
 
 
 @njit(cache=True)
@@ -584,16 +731,14 @@ def run_steps(n_steps: int, dt: float, phi_in: float, omega_in: float, t_in: flo
     wall_prev = aux[A_PREV_WALL_DELTA:A_PREV_WALL_DELTA + N_WALL_POINTS].copy()
     wall1 = np.empty(N_WALL_POINTS)
     wall2 = np.empty(N_WALL_POINTS)
-    info1 = np.zeros(4)
-    info2 = np.zeros(4)
-    rot = np.empty((3, 3))
-    k_body = np.empty((6, 6))
-    low = np.zeros((6, 6))
-    rhs = np.empty(6)
-    sol = np.empty(6)
-    values = np.empty(FIELD_VALUES)
     v1 = np.empty(6)
     v2 = np.empty(6)
+    rot = np.empty((3, 3))
+    field = np.empty(FIELD_VALUES)
+    k_body = np.empty((6, 6))
+    rhs = np.empty(6)
+    loads = np.empty((N_LOADS, 3))
+    drive_rate = abs(omega_in)
     interval = int(params[P_FRONT_INTERVAL])
     tol = params[P_CACHE_TOL]
     n_trace = trace.shape[0]
@@ -606,15 +751,22 @@ def run_steps(n_steps: int, dt: float, phi_in: float, omega_in: float, t_in: flo
             refresh_field_cache(p[0], p[1], p[2], params, coef)
             aux[A_CACHE_P0:A_CACHE_P0 + 3] = p
             aux[A_CACHE_VALID] = 1.0
-        rates(p, q, phi, flow_mean_m_per_s, params, k_tail, coef, aux, front, edges,
-              wall_prev, aux[A_PREV_TIP_DELTA], wall1, info1, False, rot, k_body, low, rhs,
-              sol, values, v1, dt, abs(omega_in))
+        # Heun: stage 1 at the step's start, stage 2 at the Euler predictor
+        omega_x_prev = aux[A_PREV_OMEGA_X]
+        quat_to_matrix(q, rot)
+        cached_field(p[0], p[1], p[2], phi, params, coef, aux, field)
+        tip1, cut1, omega_x1, quadrant1 = rates(
+            p, rot, field, flow_mean_m_per_s, drive_rate, omega_x_prev, params, k_tail, front,
+            edges, wall_prev, aux[A_PREV_TIP_DELTA], k_body, rhs, v1, wall1, loads)
         for i in range(3):
             p2[i] = p[i] + dt * v1[i]
         quat_rotate_lab(q, v1[3], v1[4], v1[5], dt, q2)
-        rates(p2, q2, phi + omega_in * dt, flow_mean_m_per_s, params, k_tail, coef, aux,
-              front, edges, wall1, info1[0], wall2, info2, True, rot, k_body, low, rhs, sol,
-              values, v2, dt, abs(omega_in))
+        quat_to_matrix(q2, rot)
+        cached_field(p2[0], p2[1], p2[2], phi + omega_in * dt, params, coef, aux, field)
+        _, cut2, omega_x2, _ = rates(
+            p2, rot, field, flow_mean_m_per_s, drive_rate, omega_x_prev, params, k_tail, front,
+            edges, wall1, tip1, k_body, rhs, v2, wall2, loads)
+        store_loads(loads, aux)
         for i in range(3):
             p[i] += 0.5 * dt * (v1[i] + v2[i])
         quat_rotate_lab(q, 0.5 * (v1[3] + v2[3]), 0.5 * (v1[4] + v2[4]),
@@ -622,18 +774,18 @@ def run_steps(n_steps: int, dt: float, phi_in: float, omega_in: float, t_in: flo
         for i in range(4):
             q[i] = q2[i]
         # eq. 17 integrand r_h δ² |Ω_x|, trapezoidal in time, booked to the tip's quadrant
-        integrand = 0.5 * (info1[1] ** 2 * abs(info1[2]) + info2[1] ** 2 * abs(info2[2]))
-        aux[A_REMOVAL_INTEGRAL + int(info1[3])] += params[P_HELIX_RADIUS] * integrand * dt
+        integrand = 0.5 * (cut1 ** 2 * abs(omega_x1) + cut2 ** 2 * abs(omega_x2))
+        aux[A_REMOVAL_INTEGRAL + quadrant1] += params[P_HELIX_RADIUS] * integrand * dt
         for i in range(N_WALL_POINTS):
             aux[A_PREV_WALL_DELTA + i] = wall1[i]
             wall_prev[i] = wall1[i]
-        aux[A_PREV_TIP_DELTA] = info1[0]
-        omega_x = 0.5 * (info1[2] + info2[2])
+        aux[A_PREV_TIP_DELTA] = tip1
+        omega_x = 0.5 * (omega_x1 + omega_x2)
         aux[A_PREV_OMEGA_X] = omega_x
         aux[A_OMEGA_EMA] += (abs(omega_x) - aux[A_OMEGA_EMA]) * min(
             1.0, dt / params[P_STEPOUT_TAU])
-        aux[A_CUT_DEPTH] = info1[1]
-        if info1[0] > 0.0:
+        aux[A_CUT_DEPTH] = cut1
+        if tip1 > 0.0:
             aux[A_LAST_CONTACT_TIME] = t
         aux[A_TIME] = t + dt
         aux[A_PENDING_TIME] += dt
@@ -652,6 +804,6 @@ def run_steps(n_steps: int, dt: float, phi_in: float, omega_in: float, t_in: flo
                 for i in range(3):
                     trace[row, 1 + i] = p[i]
                     trace[row, 4 + i] = aux[A_VELOCITY + i]
-                trace[row, 7] = info1[0]
+                trace[row, 7] = tip1
     pose[0:3] = p
     pose[3:7] = q

@@ -56,14 +56,14 @@ def test_haberman_sayre_factor_tends_to_free_space():
 
 
 def _rates(params, k_tail, p, q=(0.0, 0.0, 0.0, 1.0)):
-    shape = (1, 4)
-    coef = np.zeros((2 * int(params[kn.P_HARMONICS]) + 1, kn.FIELD_VALUES))
-    aux = np.zeros(kn.N_AUX)
+    """Velocity (6,) at pose (p, q) with no field, no flow, a clot-free grid."""
+    rot = np.empty((3, 3))
+    kn.quat_to_matrix(np.asarray(q, float), rot)
     out = np.empty(6)
-    kn.rates(np.asarray(p, float), np.asarray(q, float), 0.0, 0.0, params, k_tail, coef, aux,
-             np.zeros(shape), np.array([0.0, 2e-3]), np.zeros(4), 0.0, np.zeros(4),
-             np.zeros(4), False, np.empty((3, 3)), np.empty((6, 6)), np.zeros((6, 6)),
-             np.empty(6), np.empty(6), np.empty(kn.FIELD_VALUES), out, 1e-4, 0.0)
+    kn.rates(np.asarray(p, float), rot, np.zeros(kn.FIELD_VALUES), 0.0, 0.0, 0.0, params,
+             k_tail, np.zeros((1, 4)), np.array([0.0, 2e-3]), np.zeros(4), 0.0,
+             np.empty((6, 6)), np.empty(6), out, np.empty(kn.N_WALL_POINTS),
+             np.empty((kn.N_LOADS, 3)))
     return out
 
 
