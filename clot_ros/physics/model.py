@@ -2,9 +2,10 @@
 
 Everything derived here is a closed form of the configured values (docs/model.md); the
 kernel (:mod:`clot_ros.physics.kernels`) only sees the flat parameter vector built by
-:func:`kernel_parameters`.
+:func:`kernel_parameters` from the named values of :func:`kernel_parameter_values`.
 """
 
+from collections.abc import Mapping
 from dataclasses import dataclass
 import math
 
@@ -133,73 +134,128 @@ def wall_penalty(config: RigConfig) -> tuple[float, float]:
             (1.0 - w.weighting_w) * load / w.reference_speed_m_per_s)
 
 
-def kernel_parameters(config: RigConfig, sample: ClotSample | None = None,
-                      distance_m: float | None = None, clot_enabled: bool = True) -> FloatArray:
-    """Flat parameter vector (``kernels.N_PARAMS``,) for :func:`kernels.run_steps`."""
+def kernel_parameter_values(config: RigConfig, sample: ClotSample | None = None,
+                            distance_m: float | None = None,
+                            clot_enabled: bool = True) -> dict[str, float | FloatArray]:
+    """Return the kernel's parameters by name: key ``name`` fills slot ``kernels.P_<NAME>``.
+
+    An array value fills consecutive slots from there (the quadrant weights).
+    """
     sample = ClotSample() if sample is None else sample
     pair = magnet_pair(config, distance_m)
     props = robot_properties(config)
     geometry = helix(config)
     h = config.hydrodynamics
     c = config.clot
-    head_rot = head_rotation_matrix(config)
+    s = config.simulation
+    e_x, e_y, e_z = np.diag(head_rotation_matrix(config))
     wall_k, wall_b = wall_penalty(config)
-    tip = geometry.tip_point()
+    tip_x, tip_y, tip_z = geometry.tip_point()
     rc = config.catheter.radius_m
-    p = np.zeros(kn.N_PARAMS)
-    p[kn.P_VISCOSITY] = config.fluid.viscosity_pa_s
-    p[kn.P_FLUID_DENSITY] = config.fluid.density_kg_per_m3
-    p[kn.P_GRAVITY] = config.fluid.gravity_m_per_s2
-    p[kn.P_CATHETER_RADIUS] = rc
-    p[kn.P_MAG_DISTANCE] = pair.magnet_distance_m
-    p[kn.P_MAG_RADIUS] = pair.magnet_radius_m
-    p[kn.P_MAG_LENGTH] = pair.magnet_length_m
-    p[kn.P_MAG_REMANENCE] = pair.remanence_t
-    p[kn.P_USE_DIPOLE] = 1.0 if pair.use_dipole else 0.0
-    p[kn.P_MOMENT] = props.moment_a_m2
-    p[kn.P_HEAD_EQ_RADIUS] = props.head_equivalent_radius_m
-    p[kn.P_HEAD_RADIUS] = 0.5 * config.robot.head_diameter_m
-    p[kn.P_HEAD_HALF_LENGTH] = 0.5 * config.robot.head_length_m
-    p[kn.P_UPSILON_X] = h.upsilon_x
-    p[kn.P_UPSILON_RT] = h.upsilon_r_theta
-    p[kn.P_INTERACTION_ANGLE] = h.interaction_angle_rad
-    p[kn.P_MIN_GAP] = h.minimum_wall_gap_m
-    p[kn.P_WALL_CORRECTIONS] = 1.0 if h.wall_corrections else 0.0
-    p[kn.P_HS_FACTOR] = rft.haberman_sayre_factor(props.head_equivalent_radius_m / rc)
-    p[kn.P_E_X], p[kn.P_E_Y], p[kn.P_E_Z] = np.diag(head_rot)
-    p[kn.P_TIP_X], p[kn.P_TIP_Y], p[kn.P_TIP_Z] = tip
-    p[kn.P_WIRE_RADIUS] = geometry.wire_radius_m
-    p[kn.P_HELIX_RADIUS] = geometry.helix_radius_m
-    p[kn.P_TAIL_ENVELOPE_RADIUS] = geometry.helix_radius_m + geometry.wire_radius_m
-    p[kn.P_TAIL_START_X] = geometry.start_x_m
-    p[kn.P_MASS] = props.mass_kg
-    p[kn.P_VOLUME] = props.volume_m3
-    p[kn.P_COM_X] = props.com_x_m
-    p[kn.P_COV_X] = props.cov_x_m
-    p[kn.P_WALL_K] = wall_k
-    p[kn.P_WALL_B] = wall_b
-    p[kn.P_CLOT_ENABLED] = 1.0 if clot_enabled else 0.0
-    p[kn.P_TENSILE] = c.tensile_strength_pa
-    p[kn.P_CLOT_K] = c.contact_stiffness_n_per_m * sample.stiffness
-    p[kn.P_CHI0] = c.damping_chi0
-    # clot-to-clot variability of the rate dependence: χ1 scaled per clot (the frequency at
-    # which the clot's damping takes over moves by the same factor, inversely)
-    p[kn.P_CHI1] = c.damping_chi1_s * sample.damping
-    p[kn.P_DAMPING_SCALE] = 1.0
-    p[kn.P_CUT_CAP] = 0.5 * geometry.wire_radius_m
-    p[kn.P_SIGMA] = c.removal_sigma
-    p[kn.P_ETA] = c.removal_eta
-    p[kn.P_KAPPA] = c.removal_kappa * sample.removal
     weights = np.asarray(c.quadrant_weights, dtype=np.float64)
     total = weights.sum()
-    p[kn.P_QUAD_W0:kn.P_QUAD_W0 + 4] = 4.0 * weights / total if total > 0.0 else 0.0
-    p[kn.P_CLOT_BACK_X] = c.front_x_m + c.length_m
-    p[kn.P_FRONT_INTERVAL] = config.simulation.front_update_interval_steps
-    p[kn.P_CACHE_TOL] = config.simulation.field_cache_tolerance_m
-    p[kn.P_RATE_TAU] = config.simulation.removal_rate_time_constant_s
-    p[kn.P_STEPOUT_TAU] = config.simulation.step_out_time_constant_s
-    p[kn.P_HARMONICS] = config.simulation.field_harmonics
+    return {
+        # fluid and catheter
+        'viscosity': config.fluid.viscosity_pa_s,
+        'fluid_density': config.fluid.density_kg_per_m3,
+        'gravity': config.fluid.gravity_m_per_s2,
+        'catheter_radius': rc,
+        # magnets and the head's moment
+        'mag_distance': pair.magnet_distance_m,
+        'mag_radius': pair.magnet_radius_m,
+        'mag_length': pair.magnet_length_m,
+        'mag_remanence': pair.remanence_t,
+        'use_dipole': 1.0 if pair.use_dipole else 0.0,
+        'moment': props.moment_a_m2,
+        # head drag
+        'head_eq_radius': props.head_equivalent_radius_m,
+        'head_radius': 0.5 * config.robot.head_diameter_m,
+        'head_half_length': 0.5 * config.robot.head_length_m,
+        'upsilon_x': h.upsilon_x,
+        'upsilon_rt': h.upsilon_r_theta,
+        'interaction_angle': h.interaction_angle_rad,
+        'min_gap': h.minimum_wall_gap_m,
+        'wall_corrections': 1.0 if h.wall_corrections else 0.0,
+        'hs_factor': rft.haberman_sayre_factor(props.head_equivalent_radius_m / rc),
+        'e_x': e_x,
+        'e_y': e_y,
+        'e_z': e_z,
+        # tail geometry
+        'tip_x': tip_x,
+        'tip_y': tip_y,
+        'tip_z': tip_z,
+        'wire_radius': geometry.wire_radius_m,
+        'helix_radius': geometry.helix_radius_m,
+        'tail_envelope_radius': geometry.helix_radius_m + geometry.wire_radius_m,
+        'tail_start_x': geometry.start_x_m,
+        # mass and volume
+        'mass': props.mass_kg,
+        'volume': props.volume_m3,
+        'com_x': props.com_x_m,
+        'cov_x': props.cov_x_m,
+        # wall contact
+        'wall_k': wall_k,
+        'wall_b': wall_b,
+        # clot contact and fretting
+        'clot_enabled': 1.0 if clot_enabled else 0.0,
+        'tensile': c.tensile_strength_pa,
+        'clot_k': c.contact_stiffness_n_per_m * sample.stiffness,
+        'chi0': c.damping_chi0,
+        # clot-to-clot variability of the rate dependence: χ1 scaled per clot (the frequency
+        # at which the clot's damping takes over moves by the same factor, inversely)
+        'chi1': c.damping_chi1_s * sample.damping,
+        'damping_scale': 1.0,
+        'cut_cap': 0.5 * geometry.wire_radius_m,
+        # removal
+        'sigma': c.removal_sigma,
+        'eta': c.removal_eta,
+        'kappa': c.removal_kappa * sample.removal,
+        'quad_w0': 4.0 * weights / total if total > 0.0 else np.zeros(4),
+        'clot_back_x': c.front_x_m + c.length_m,
+        # numerics
+        'front_interval': s.front_update_interval_steps,
+        'cache_tol': s.field_cache_tolerance_m,
+        'rate_tau': s.removal_rate_time_constant_s,
+        'stepout_tau': s.step_out_time_constant_s,
+        'harmonics': s.field_harmonics,
+    }
+
+
+def parameter_slot_name(index: int) -> str:
+    """Name of slot ``index`` of the parameter vector, e.g. ``P_MASS`` or ``P_QUAD_W0+2``."""
+    starts = sorted((value, name) for name, value in vars(kn).items()
+                    if name.startswith('P_') and isinstance(value, int))
+    value, name = max((v, n) for v, n in starts if v <= index)
+    return name if value == index else f'{name}+{index - value}'
+
+
+def parameter_vector(values: Mapping[str, float | FloatArray]) -> FloatArray:
+    """Pack named values (see :func:`kernel_parameter_values`) into the kernel's vector.
+
+    Raises ValueError for a name without a ``kernels.P_*`` slot and unless every slot is
+    filled exactly once.
+    """
+    p = np.zeros(kn.N_PARAMS)
+    count = np.zeros(kn.N_PARAMS, dtype=np.int64)
+    for name, value in values.items():
+        start = getattr(kn, f'P_{name.upper()}', None)
+        if not isinstance(start, int):
+            raise ValueError(f'no kernel parameter slot P_{name.upper()}')
+        block = np.atleast_1d(np.asarray(value, dtype=np.float64))
+        if start + block.size > kn.N_PARAMS:
+            raise ValueError(f'{name}: {block.size} values overrun the parameter vector')
+        p[start:start + block.size] = block
+        count[start:start + block.size] += 1
+    wrong = [f'{parameter_slot_name(i)} ({n}x)' for i, n in enumerate(count) if n != 1]
+    if wrong:
+        raise ValueError('kernel parameter slots not filled exactly once: ' + ', '.join(wrong))
     return p
+
+
+def kernel_parameters(config: RigConfig, sample: ClotSample | None = None,
+                      distance_m: float | None = None, clot_enabled: bool = True) -> FloatArray:
+    """Flat parameter vector (``kernels.N_PARAMS``,) for :func:`kernels.run_steps`."""
+    return parameter_vector(kernel_parameter_values(config, sample, distance_m, clot_enabled))
 
 
 def poiseuille_mean_speed_m_per_s(config: RigConfig, flow_rate_ml_per_h: float) -> float:
