@@ -15,6 +15,7 @@ from clot_ros.physics import kernels as kn
 from clot_ros.physics import magnets, model
 from clot_ros.physics.config import RigConfig
 from clot_ros.physics.simulation import RigInputs, RigSimulation
+from clot_ros.units import SECONDS_PER_MINUTE
 
 Progress = Callable[[int, int], None]
 # Time the robot gets to settle on the wall and lock to the field before a free-swimming
@@ -48,7 +49,7 @@ def trial_removal_rate(config: RigConfig, frequency_hz: float, duration_s: float
     start = sim.state.clot_volume_mm3
     sim.advance(duration_s, RigInputs.constant(frequency_hz, flow_rate_ml_per_h,
                                                concentration_iu_per_ml))
-    return (sim.state.clot_volume_mm3 - start) / duration_s * model.SECONDS_PER_MINUTE
+    return (sim.state.clot_volume_mm3 - start) / duration_s * SECONDS_PER_MINUTE
 
 
 def _mean_sd(values: Sequence[float]) -> tuple[float, float]:

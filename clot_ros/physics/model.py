@@ -17,12 +17,9 @@ from clot_ros.physics import kernels as kn
 from clot_ros.physics import rft
 from clot_ros.physics.config import RigConfig
 from clot_ros.physics.magnets import MagnetPairConfig, remanence_from_pole_face_field
+from clot_ros.units import M3_PER_ML, MM3_PER_M3, SECONDS_PER_HOUR, SECONDS_PER_MINUTE
 
 FloatArray = npt.NDArray[np.float64]
-MM3_PER_M3 = 1e9
-SECONDS_PER_MINUTE = 60.0
-SECONDS_PER_HOUR = 3600.0
-M3_PER_ML = 1e-6
 
 
 @dataclass(frozen=True)

@@ -17,10 +17,9 @@ from clot_ros.physics import kernels as kn
 from clot_ros.physics import model
 from clot_ros.physics.clot_geometry import ClotShape
 from clot_ros.physics.config import RigConfig
+from clot_ros.units import MM3_PER_M3, SECONDS_PER_MINUTE
 
 FloatArray = npt.NDArray[np.float64]
-MM3_PER_M3 = model.MM3_PER_M3
-SECONDS_PER_MINUTE = model.SECONDS_PER_MINUTE
 TRACE_COLUMNS = 8
 # Slack on the step count: a duration that is an exact multiple of the nominal step must not
 # round up to one more step because of floating-point noise.
@@ -208,8 +207,17 @@ class RigSimulation:
             in_contact=bool(a[kn.A_TIME] - a[kn.A_LAST_CONTACT_TIME] <= window))
 
     def clot_shape(self) -> ClotShape:
+        """Return a copy of the clot's current shape (front grid and rear face)."""
         return ClotShape(ring_edges_m=self._edges.copy(), x_front_m=self._front.copy(),
                          x_back_m=float(self._back_x))
+
+    @property
+    def wall_penetrations_m(self) -> FloatArray:
+        """Penetration of the robot's 4 capsule end points into the wall at the last step (m).
+
+        Negative: clear of the wall. The penalty springs of eqs. 9-10 push on the positive ones.
+        """
+        return self._aux[kn.A_PREV_WALL_DELTA:kn.A_PREV_WALL_DELTA + kn.N_WALL_POINTS].copy()
 
     @property
     def rubbed_volume_mm3(self) -> float:

@@ -68,7 +68,7 @@ def test_resting_robot_wall_reaction_balances_buoyant_weight(config):
     assert np.linalg.norm(state.linear_velocity_m_per_s) < 1e-5  # centring along x remains)
     # eq. 10 statics: the springs alone carry the load, k Σδ = |F_c| (head and tail touch)
     wall_k, _ = model.wall_penalty(config)
-    penetrations = sim._aux[kn.A_PREV_WALL_DELTA:kn.A_PREV_WALL_DELTA + kn.N_WALL_POINTS]
+    penetrations = sim.wall_penetrations_m
     assert wall_k * np.sum(np.maximum(penetrations, 0.0)) == pytest.approx(
         state.contact_force_n[2], rel=0.02)
     head_bottom = -state.position_m[2] + 0.5 * config.robot.head_diameter_m
