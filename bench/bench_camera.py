@@ -101,10 +101,11 @@ def node_cost(n_frames: int) -> dict:
 
     from clot_ros.nodes.virtual_camera_node import VirtualCameraNode
     from clot_ros.ros import qos, topics
+    from clot_ros.ros.domains import reserve_domain
     from clot_ros.ros.messages import to_point_cloud
 
     context = Context()
-    rclpy.init(context=context, domain_id=39)
+    rclpy.init(context=context, domain_id=reserve_domain())
     try:
         executor = SingleThreadedExecutor(context=context)
         camera = VirtualCameraNode(context=context)

@@ -19,7 +19,6 @@ JSON line. Timings are wall clock on a shared machine: compare rows, not runs.
 
 import argparse
 import json
-import os
 from pathlib import Path
 import sys
 import tempfile
@@ -53,6 +52,7 @@ from clot_ros.log import msgdefs  # noqa: E402
 from clot_ros.log.writer import LogWriter, create_log_file  # noqa: E402
 from clot_ros.nodes.recorder_node import RecorderNode  # noqa: E402
 from clot_ros.ros import qos  # noqa: E402
+from clot_ros.ros.domains import reserve_domain
 from clot_ros.ros.topics import RIG_TOPIC_TYPES  # noqa: E402
 
 DT_NS = 10_000_000
@@ -180,11 +180,13 @@ def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument('--steps', type=int, default=3000, help='simulated 10 ms steps')
     parser.add_argument('--image', default='132x144', help='camera image WxH (mono8)')
-    parser.add_argument('--domain-id', type=int,
-                        default=int(os.environ.get('BENCH_DOMAIN', 50 + os.getpid() % 40)),
-                        help='ROS domain (default: 50-89 from the process id, private to this '
-                        'run: a shared domain mixes in the messages of other runs)')
+    parser.add_argument('--domain-id', type=int, default=None,
+                        help='ROS domain (default: one reserved for this run with '
+                        'domain_coordinator: a shared domain mixes in the messages of other '
+                        'runs)')
     args = parser.parse_args()
+    if args.domain_id is None:
+        args.domain_id = reserve_domain()
     width, height = (int(v) for v in args.image.split('x'))
     data = make_data(args.steps, width, height)
     n, nbytes = len(data), sum(len(d[2]) for d in data)

@@ -17,9 +17,10 @@ the camera, without the recorder, and with neither. The summary gives each confi
 median real-time factor and the median, over rounds, of the speed ratio with/without the
 camera (issue 4: at least 0.75), both on stderr and in the JSON on stdout.
 
-Uses a private ROS_DOMAIN_ID on loopback (default: one of 50-89 picked from the process id,
-so that two engineers benchmarking on one machine do not receive each other's rig: with a
-shared domain each run records and steps on the other's messages too) and writes logs to a
+Uses a private ROS_DOMAIN_ID on loopback (default: one reserved for this process with
+domain_coordinator, ``clot_ros.ros.domains``, so that two benchmarks or test suites on one
+machine do not receive each other's rig: with a shared domain each run records and steps on
+the other's messages too) and writes logs to a
 temporary folder. Each row also reports the recorder's message count, the check that no other
 rig's messages were mixed in.
 """
@@ -34,7 +35,10 @@ import sys
 import tempfile
 import time
 
-os.environ.setdefault('ROS_DOMAIN_ID', str(50 + os.getpid() % 40))
+from clot_ros.ros.domains import reserve_domain  # noqa: E402
+
+if 'ROS_DOMAIN_ID' not in os.environ:
+    os.environ['ROS_DOMAIN_ID'] = str(reserve_domain())
 os.environ.setdefault('ROS_AUTOMATIC_DISCOVERY_RANGE', 'LOCALHOST')
 
 import rclpy  # noqa: E402
