@@ -50,9 +50,14 @@ class Setting:
 
     def range_text(self) -> str:
         """Return the range as ``[low, high]`` (``(`` when the low end is open)."""
-        low = '-inf' if self.low is None else f'{self.low:g}'
-        high = 'inf' if self.high is None else f'{self.high:g}'
+        low = '-inf' if self.low is None else _number(self.low)
+        high = 'inf' if self.high is None else _number(self.high)
         return f'{"(" if self.low_open else "["}{low}, {high}]'
+
+
+def _number(value: float) -> str:
+    """Format a range end: integers in full, other numbers short (``%g``)."""
+    return str(value) if isinstance(value, int) else f'{value:g}'
 
 
 def setting(description: str = '', *, default: Any = MISSING, unit: str = '',

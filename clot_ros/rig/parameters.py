@@ -21,6 +21,7 @@ from clot_ros.schema import setting
 
 MAGNET_DISTANCE_RANGE_M = (0.0095, 1.0)  # beyond the magnets' own radius, at most 1 m
 COMPRESSIONS = ('none', 'zstd', 'lz4')
+SEED_MAX = 2 ** 31 - 1  # as the camera's seed: `-p seed:=N` reaches both nodes of sim_node
 
 
 def _magnet_distance_m() -> Any:
@@ -76,7 +77,7 @@ class RobotSimParameters:
     duration_s: float = setting('Simulated seconds to run, then finish; 0 = until shut down.',
                                 default=0.0, unit='s', low=0.0, high=1e7, read_only=True)
     seed: int = setting('Seed of the clot-to-clot variability (read-only).', default=0,
-                        read_only=True)
+                        low=0, high=SEED_MAX, read_only=True)
     magnet_distance_m: float = _magnet_distance_m()
     input_timeout_s: float = setting(
         'Wall seconds to wait for an input of a tick before going on without it (counted as '

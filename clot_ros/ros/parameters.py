@@ -13,9 +13,10 @@ default, range, unit and description are written once, in the dataclass. NodePar
   rejected value leaves the running value as it was and the caller gets a one-line reason;
 - accepts an integer for a double parameter (``ros2 param set /magnet_driver frequency_hz
   40``, ``-p frequency_hz:=40``), which plain rclpy refuses as a type change;
-- validates start-up values (``--ros-args -p ...``, launch YAML) before declaring, so a bad
-  one stops the node with :class:`ParameterError` (one line, exit 2) instead of being
-  replaced by the default;
+- validates start-up values (``--ros-args -p ...``, launch YAML) before declaring, and then
+  all of them together with ``check``, so a bad one stops the node with
+  :class:`ParameterError` (one line naming the node, exit 2) instead of being replaced by the
+  default or accepted and found unusable later;
 - keeps the current values (``params['name']``, or typed: ``params.build(Schema)``) and calls
   ``on_change(names)`` after a successful runtime change; ``check(values)`` judges a change
   that spans several parameters (the style of rclpy's on-set callbacks: only our own).
@@ -32,6 +33,7 @@ from rcl_interfaces.msg import (
     ParameterDescriptor,
     SetParametersResult,
 )
+from rclpy.exceptions import ParameterException
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 
@@ -156,14 +158,23 @@ class NodeParameters:
                 if reason is not None:
                     raise ParameterError(f'{node.get_name()}: invalid parameter: {reason}')
                 rclpy_internals.set_parameter_override(node, override)
-            if spec.default is None or spec.default == []:
-                # An array without a value: declared by type (rclpy cannot type an empty list).
-                declared = node.declare_parameter(spec.name, spec.type_, spec.descriptor())
-            else:
-                declared = node.declare_parameter(spec.name, spec.default, spec.descriptor())
+            try:
+                if spec.default is None or spec.default == []:
+                    # An array without a value: declared by type (rclpy cannot type []).
+                    declared = node.declare_parameter(spec.name, spec.type_, spec.descriptor())
+                else:
+                    declared = node.declare_parameter(spec.name, spec.default,
+                                                      spec.descriptor())
+            except ParameterException as exc:  # rclpy's own refusal (a start-up value)
+                raise ParameterError(f'{node.get_name()}: invalid parameter: {exc}') from None
             value = declared.value
             self.values[spec.name] = list(value) if isinstance(value, (list, tuple)) else (
                 [] if value is None else value)
+        if check is not None:
+            # Start-up values are judged as a runtime change would be: together.
+            reason = check(dict(self.values))
+            if reason is not None:
+                raise ParameterError(f'{node.get_name()}: invalid parameters: {reason}')
         node.add_pre_set_parameters_callback(self._pre_set)
         node.add_on_set_parameters_callback(self._on_set)
         node.add_post_set_parameters_callback(self._post_set)

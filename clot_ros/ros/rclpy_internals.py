@@ -12,6 +12,9 @@ other module of clot_ros touches a private rclpy attribute (``make lint`` greps 
   for a double parameter.
 - :func:`time_source`: ``Node._time_source`` is the node's TimeSource (the ``/clock``
   subscription that drives its ROS clock); sim_node shares one among its nodes.
+- :func:`init_error`: rclpy raises the C extension's ``RCLError`` / ``UnknownROSArgsError``
+  (``rclpy._rclpy_pybind11``, not re-exported) for a bad ``--params-file``, a malformed
+  ``-p`` or an unknown ROS argument; the runner turns them into one line.
 - :class:`ExecutorAwareNode`: rclpy's ``Executor.add_node`` assigns ``node.executor``; a node
   that must choose the form of its subscription callbacks by executor (rclpy 7.1's
   EventsExecutor cannot call a ``(msg, info)`` callback: "SystemError: null argument to
@@ -21,6 +24,7 @@ other module of clot_ros touches a private rclpy attribute (``make lint`` greps 
 from typing import Any
 
 from rclpy.executors import Executor
+from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.time_source import TimeSource
@@ -51,6 +55,21 @@ def time_source(node: Node) -> TimeSource:
     if not isinstance(source, TimeSource):
         raise RuntimeError('rclpy changed Node._time_source (see clot_ros.ros.rclpy_internals)')
     return source
+
+
+# rclpy 7.1: the C extension's exception types (RCLError subclasses RuntimeError).
+RCLError: type[Exception] = _rclpy.RCLError
+UnknownROSArgsError: type[Exception] = _rclpy.UnknownROSArgsError
+
+
+def init_error(exc: BaseException) -> str | None:
+    """Return one line for an error of ``rclpy.init`` (bad ROS arguments), None for others."""
+    if isinstance(exc, UnknownROSArgsError):  # str(exc) is the list's repr: "['--bogus']"
+        return f'unknown ROS arguments: {str(exc).strip("[]").replace(chr(39), "")}'
+    if isinstance(exc, RCLError):
+        # "failed to initialize rcl: Couldn't parse ...: '<arg>'. Error: ..., at /src/...c:271"
+        return str(exc).split(', at /')[0].replace('failed to initialize rcl: ', '')
+    return None
 
 
 class ExecutorAwareNode(Node):

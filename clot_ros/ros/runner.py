@@ -31,6 +31,7 @@ from rclpy.node import Node
 from rclpy.signals import SignalHandlerOptions
 from rclpy.task import Future
 
+from clot_ros.ros import rclpy_internals
 from clot_ros.ros.parameters import ParameterError
 from clot_ros.schema import ConfigError
 
@@ -131,8 +132,15 @@ def run_nodes(program: str, build: Callable[[Context], Sequence[Node]],
     gives the status of a run that ended normally (default 0).
     """
     context = Context()
-    rclpy.init(args=list(args) if args is not None else None, context=context,
-               signal_handler_options=SignalHandlerOptions.NO)
+    try:
+        rclpy.init(args=list(args) if args is not None else None, context=context,
+                   signal_handler_options=SignalHandlerOptions.NO)
+    except Exception as exc:  # noqa: BLE001 - only rclpy's argument errors are one line
+        line = rclpy_internals.init_error(exc)
+        if line is None:
+            raise
+        print(f'{program}: error: {line}', file=sys.stderr)
+        return 2
     install_signal_handlers()
     nodes: list[Node] = []
     code = 0

@@ -68,6 +68,31 @@ def test_sim_node_signal_exits_zero_without_traceback(tmp_path, signum):
     assert SUMMARY.match(summary[0]).group(1) == 'interrupted'
 
 
+@pytest.mark.parametrize('ros_args, error', [
+    (['--params-file', '/nonexistent/params.yaml'],
+     "sim_node: error: Couldn't parse params file: '--params-file /nonexistent/params.yaml'"),
+    (['-p', ':=3'], "sim_node: error: Couldn't parse parameter override rule: '-p :=3'"),
+    (['--bogus'], 'sim_node: error: unknown ROS arguments: --bogus'),
+    (['-p', 'seed:=-1'],
+     'sim_node: error: robot_sim: invalid parameter: seed = -1 is out of range [0, 2147483647]'),
+    (['-p', 'method:=foo'], 'sim_node: error: virtual_camera: invalid parameter: method must '
+     'be one of optical_depth, silhouette'),
+    (['-p', 'robot_optical_depth_low:=15.0'], 'sim_node: error: virtual_camera: invalid '
+     'parameters: robot_optical_depth_low must not exceed robot_optical_depth'),
+])
+def test_sim_node_bad_start_up_input_is_one_line_and_exit_2(tmp_path, ros_args, error):
+    """Argument errors of rcl, and values refused only together, are start-up errors too."""
+    procs.require_built_package()
+    args = procs.ros2() + ['run', 'clot_ros', 'sim_node', '--ros-args', *ros_args,
+                           '-p', 'duration_s:=0.5', '-p', f'output_dir:={tmp_path}']
+    result = procs.run(args, DOMAIN, timeout_s=300.0)
+    assert result.returncode == 2, result.stderr
+    assert 'Traceback' not in result.stderr
+    errors = [line for line in result.stderr.splitlines() if line.startswith('sim_node:')]
+    assert len(errors) == 1 and errors[0].startswith(error), errors
+    assert list(tmp_path.iterdir()) == []  # nothing recorded
+
+
 def test_sim_node_bad_parameter_is_one_line_error():
     procs.require_built_package()
     result = procs.run(_sim_node('frequency_hz:=500.0', 'duration_s:=1.0'), DOMAIN,

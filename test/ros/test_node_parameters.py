@@ -79,3 +79,8 @@ def test_bad_start_up_value_is_one_line_naming_it(make_node):
 def test_defaults_from_elsewhere_and_start_up_overrides(make_node):
     _, params, _ = make_node([Parameter('gain', value=2)], defaults={'limit': 8.0})
     assert params['gain'] == 2.0 and params['limit'] == 8.0
+
+
+def test_start_up_values_are_also_checked_together(make_node):
+    with pytest.raises(ParameterError, match=r'^gains: invalid parameters: gain must not exceed'):
+        make_node([Parameter('gain', value=6.0)])
