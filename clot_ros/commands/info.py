@@ -2,8 +2,11 @@
 
 The JSON form is the contract's (../shared/INTERFACE.md): ``topics`` (topic, type, count),
 ``start_s``, ``end_s``, ``duration_s`` (simulated seconds), ``complete`` and ``parameters``
-(per node). The human form adds the frequency and flow settings and the initial and final clot
-volume. Exit status 0 whenever anything could be read, 2 when nothing could.
+(per node), and ``damaged``: one entry per damaged region (``start_byte``, ``end_byte``,
+``topics``, ``start_s``, ``end_s``, ``messages_lost``, ``reason``; null where the file does not
+tell), empty for an intact file. The human form lists the damaged regions too and adds the
+frequency and flow settings and the initial and final clot volume. Exit status 0 whenever
+anything could be read, 2 when nothing could.
 """
 
 import argparse
@@ -51,7 +54,7 @@ def read_log(path: str,
 def contract_json(summary: dict) -> dict:
     """Select the INTERFACE.md JSON object (exactly its keys)."""
     return {key: summary[key] for key in
-            ('topics', 'start_s', 'end_s', 'duration_s', 'complete', 'parameters')}
+            ('topics', 'start_s', 'end_s', 'duration_s', 'complete', 'parameters', 'damaged')}
 
 
 def _param(params: dict, node: str, name: str) -> Any:
@@ -88,16 +91,21 @@ def _fmt(value: Any, unit: str = '', spec: str = 'g') -> str:
 def run(args: argparse.Namespace) -> int:
     log, summary = read_log(args.log, keep_topics=(CLOT_VOLUME, CAMERA_VOLUME))
     if not summary['complete']:
-        print(f'clot-ros info: warning: {args.log} is incomplete '
-              f'({"; ".join(log.problems) or "no footer"}); showing what could be read',
-              file=sys.stderr)
+        lost = [r['messages_lost'] for r in summary['damaged']]
+        regions = f'{len(lost)} damaged region{"s" if len(lost) != 1 else ""}, ' + (
+            'messages lost unknown' if None in lost else f'{sum(lost)} messages lost') \
+            if lost else '; '.join(log.problems) or 'no footer'
+        print(f'clot-ros info: warning: {args.log} is incomplete ({regions}); '
+              f'showing what could be read', file=sys.stderr)
     if args.json:
         print(json.dumps(contract_json(summary)))
         return 0
     s = settings(summary['parameters'])
     info = log.info()
+    described = {region.describe() for region in log.damaged}
+    others = [p for p in log.problems if p not in described and 'more damaged regions' not in p]
     state = 'complete' if summary['complete'] else \
-        f'INCOMPLETE ({"; ".join(log.problems) or "no footer"})'
+        f'INCOMPLETE ({"; ".join(others) or "damaged, see below"})'
     lines = [
         f'file:      {args.log} ({log.path.stat().st_size / 1e6:.2f} MB, {state})',
         f'written:   {info.get("package", "?")} {info.get("version", "?")}, '
@@ -125,5 +133,8 @@ def run(args: argparse.Namespace) -> int:
     twidth = max([len(t['type']) for t in summary['topics']] + [4])
     for t in summary['topics']:
         lines.append(f'  {t["topic"]:<{width}}  {t["type"]:<{twidth}}  {t["count"]:>8}')
+    if summary['damaged']:
+        lines.append(f'damaged:   {len(summary["damaged"])} region(s)')
+        lines.extend(f'  {region.describe()}' for region in log.damaged)
     print('\n'.join(lines))
     return 0

@@ -31,8 +31,9 @@ def test_info_json_is_the_contract_form(log):
     result = clot_ros('info', log, '--json')
     assert result.returncode == 0, result.stderr
     info = json.loads(result.stdout)
-    assert set(info) == {'topics', 'start_s', 'end_s', 'duration_s', 'complete', 'parameters'}
-    assert info['complete'] is True
+    assert set(info) == {'topics', 'start_s', 'end_s', 'duration_s', 'complete', 'parameters',
+                         'damaged'}
+    assert info['complete'] is True and info['damaged'] == []
     assert info['start_s'] == 0.0 and info['end_s'] == pytest.approx(14.99)
     assert info['duration_s'] == pytest.approx(14.99)
     topics = {t['topic']: t for t in info['topics']}
