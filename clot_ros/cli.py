@@ -39,14 +39,17 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: list[str] | None = None) -> int:
-    parser = build_parser()
-    args = parser.parse_args(argv)
-    module = importlib.import_module(args._module)
+    command = 'clot-ros'
     try:
+        parser = build_parser()
+        args = parser.parse_args(argv)
+        command = f'clot-ros {args.command}'
+        module = importlib.import_module(args._module)
         return int(module.run(args) or 0)
     except UserError as exc:
-        print(f'clot-ros {args.command}: error: {exc}', file=sys.stderr)
+        print(f'{command}: error: {exc}', file=sys.stderr)
         return 2
-    except KeyboardInterrupt:
-        print(f'clot-ros {args.command}: interrupted', file=sys.stderr)
+    except KeyboardInterrupt as exc:  # a command may say what it kept: raise it with a message
+        detail = f' ({exc})' if str(exc) else ''
+        print(f'{command}: interrupted{detail}', file=sys.stderr)
         return 130

@@ -10,17 +10,22 @@ the paper's (config ``calibration``); ``--targets FILE`` (YAML or JSON) gives a 
     step_out_hz: 67.3                  # optional (omit to keep zeta_x)
 
 Prints the fitted values (JSON with ``--json``); ``--output RIG_YAML`` writes a copy of the
-input configuration with them (comments kept). The shipped config/rig.yaml is the output of
-``clot-ros calibrate --output config/rig.yaml`` on the paper's data.
+input configuration with them (comments kept; an existing file only with ``--force``). The
+shipped config/rig.yaml is the output of ``clot-ros calibrate --output config/rig.yaml
+--force`` on the paper's data. Inputs are bounded and the output checked before the fit
+starts; if the output cannot be written after all, the fitted values are still printed and
+the configuration is saved to a file in the temporary directory (named in the error, exit 2).
 """
 
 import argparse
 import json
 import math
 from pathlib import Path
-from typing import TYPE_CHECKING
+from typing import TYPE_CHECKING, Any
 
 from clot_ros.cli import UserError
+from clot_ros.commands import _limits as limits
+from clot_ros.commands import _outputs as outputs
 
 if TYPE_CHECKING:  # imported when the command runs (the CLI starts without them)
     from clot_ros.physics.calibration import CalibrationTargets
@@ -33,17 +38,23 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument('--targets', default=None, metavar='FILE',
                         help="target data (YAML/JSON); default: the paper's")
     parser.add_argument('--duration-s', type=float, default=None, metavar='T',
-                        help='simulated seconds per removal trial (default: config)')
+                        help='simulated seconds per removal trial (default: config; at most '
+                             f'{limits.MAX_DURATION_S:g})')
     parser.add_argument('--max-evaluations', type=int, default=None, metavar='N',
-                        help='objective evaluations of the removal fit (default: config)')
+                        help='objective evaluations of the removal fit (default: config; at '
+                             f'most {limits.MAX_EVALUATIONS})')
     parser.add_argument('--trials', type=int, default=0, metavar='N',
                         help='fit the mean of the N validation trials (default 0: the nominal '
-                             'clot, no clot-to-clot variability; fast)')
+                             'clot, no clot-to-clot variability; fast; at most '
+                             f'{limits.MAX_TRIALS})')
     parser.add_argument('--search', type=int, default=None, metavar='N',
                         help='global stage: evaluate N Halton starting points before the simplex '
-                             '(default: config calibration.search_points)')
+                             '(default: config calibration.search_points; at most '
+                             f'{limits.MAX_SEARCH_POINTS})')
     parser.add_argument('--output', default=None, metavar='RIG_YAML',
-                        help='write the calibrated configuration here')
+                        help='write the calibrated configuration here (.yaml/.yml)')
+    parser.add_argument('--force', action='store_true',
+                        help='replace an existing --output file (e.g. the --config itself)')
     parser.add_argument('--json', action='store_true', help='print one JSON object')
     parser.add_argument('--quiet', action='store_true', help='no progress output')
 
@@ -85,37 +96,65 @@ def run(args: argparse.Namespace) -> int:
     from clot_ros.physics.config import default_config_path, load_rig_config
     from clot_ros.schema import ConfigError
 
+    # Every input and output is checked before the first simulation.
     try:
         config = load_rig_config(args.config)
     except ConfigError as exc:
         raise UserError(str(exc)) from exc
     targets, fit_step_out = _load_targets(args.targets, config)
+    where = args.targets or 'the targets'
+    limits.check_frequencies(f'{where}: frequencies_hz', ','.join(
+        f'{f:g}' for f in targets.frequencies_hz), list(targets.frequencies_hz))
     duration = config.calibration.duration_s if args.duration_s is None else args.duration_s
+    limits.check_duration('--duration-s' if args.duration_s is not None
+                          else 'calibration.duration_s (config)', duration)
     evaluations = (config.calibration.max_evaluations if args.max_evaluations is None
                    else args.max_evaluations)
-    if not (math.isfinite(duration) and duration > 0):
-        raise UserError('--duration-s must be > 0')
     if evaluations < 1:
         raise UserError('--max-evaluations must be >= 1')
+    limits.check_at_most('--max-evaluations', evaluations, limits.MAX_EVALUATIONS)
     search = config.calibration.search_points if args.search is None else args.search
     if search < 0:
         raise UserError('--search must be >= 0')
+    limits.check_at_most('--search', search, limits.MAX_SEARCH_POINTS)
+    limits.check_trials('--trials', args.trials, minimum=0)
+    output, source_text = None, ''
+    if args.output is not None:
+        output = outputs.check_output_file('--output', args.output, args.force,
+                                           outputs.YAML_SUFFIXES)
+        source = Path(args.config) if args.config else default_config_path()
+        source_text = source.read_text()
+        keys = [k for k in calibration.fitted_keys()
+                if fit_step_out or k != 'hydrodynamics.zeta_x']
+        try:  # the copy must hold every fitted key: find out now, not after the fit
+            calibration.write_values(source_text, dict.fromkeys(keys, 0.0))
+        except KeyError as exc:
+            raise UserError(f'--output: {source}: {exc.args[0]}') from None
     total = evaluations + search + 1
+    best = [0, math.inf]  # evaluations so far, best objective
 
     def progress(count: int, value: float) -> None:
+        best[0], best[1] = count, min(best[1], value)
         if not args.quiet:
             sys.stderr.write(f'\rcalibrate: evaluation {count}/{total}, '
                              f'objective {value:.4g}   ')
             sys.stderr.flush()
 
-    if args.trials < 0:
-        raise UserError('--trials must be >= 0')
-    result = calibration.calibrate(config, targets, duration, evaluations,
-                                   fit_step_out=fit_step_out, progress=progress,
-                                   trials=args.trials, search_points=search)
+    # Ctrl-C takes effect when the simulation under way returns (at most about a second:
+    # limits.MAX_DURATION_S); the fit is then lost, but not silently.
+    try:
+        result = calibration.calibrate(config, targets, duration, evaluations,
+                                       fit_step_out=fit_step_out, progress=progress,
+                                       trials=args.trials, search_points=search)
+    except KeyboardInterrupt:
+        if not args.quiet:
+            sys.stderr.write('\n')
+        raise KeyboardInterrupt(f'after {best[0]} evaluations, best objective {best[1]:.4g}; '
+                                'nothing fitted' + (', nothing written' if output else '')
+                                ) from None
     if not args.quiet:
         sys.stderr.write('\n')
-    report = {
+    report: dict[str, Any] = {
         'values': result.values,
         'step_out_hz': result.step_out_hz,
         'rates': [{'frequency_hz': f, 'target_mm3_per_min': t, 'model_mm3_per_min': m}
@@ -127,14 +166,18 @@ def run(args: argparse.Namespace) -> int:
         'trials': args.trials,
         'search_points': search,
     }
-    if args.output:
-        source = Path(args.config) if args.config else default_config_path()
-        text = calibration.write_values(source.read_text(), result.values)
+    error = None
+    if output is not None:
+        text = calibration.write_values(source_text, result.values)
         try:
-            Path(args.output).write_text(text)
+            outputs.write_text_atomically(output, text, args.force)
+            report['output'] = args.output
         except OSError as exc:
-            raise UserError(f'cannot write {args.output}: {exc.strerror}') from exc
-        report['output'] = args.output
+            error = outputs.write_error(output, exc)
+            fallback = outputs.fallback_file('clot-ros-calibrate-', '.yaml', text)
+            if fallback is not None:
+                report['fallback_output'] = str(fallback)
+                error += f'; the calibrated configuration was saved to {fallback} instead'
     if args.json:
         print(json.dumps(report))
     else:
@@ -144,4 +187,7 @@ def run(args: argparse.Namespace) -> int:
         for row in report['rates']:
             print(f'{row["frequency_hz"]:6.1f} Hz  target {row["target_mm3_per_min"]:8.3f}  '
                   f'model {row["model_mm3_per_min"]:8.3f} mm3/min')
+    if error is not None:
+        sys.stdout.flush()
+        raise UserError(f'{error} (the fitted values are printed above)')
     return 0

@@ -12,15 +12,21 @@ Writes into DIR (created if missing):
 - ``summary.txt`` (and ``summary.json``): settings, volumes, fitted rates, mean speed.
 
 Works on damaged logs too (with what could be read); a plot whose topics are missing says so.
+DIR is checked before the log is read: ``-o ''`` and a non-empty DIR are refused (``--force``
+writes into it, replacing an earlier report's files). A file that cannot be written after all
+does not stop the others; the summary is still printed, then one error line (exit 2).
 """
 
 import argparse
+from collections.abc import Callable
 import json
 import math
 from pathlib import Path
+import sys
 from typing import TYPE_CHECKING, Any
 
 from clot_ros.cli import UserError
+from clot_ros.commands import _outputs as outputs
 from clot_ros.commands.info import contract_json, float64_value, read_log, settings
 
 if TYPE_CHECKING:  # numpy and matplotlib are imported when the command runs
@@ -43,7 +49,10 @@ TOPICS = {
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument('log', metavar='LOG.mcap', help='run log written by the recorder')
     parser.add_argument('-o', '--output', metavar='DIR', required=True,
-                        help='directory for the PNG plots and summary files')
+                        help='directory for the PNG plots and summary files (created if '
+                             'missing; a non-empty one only with --force)')
+    parser.add_argument('--force', action='store_true',
+                        help='write into a non-empty directory, replacing an earlier report')
 
 
 def _series(summary: dict, topic: str) -> 'Series':
@@ -88,12 +97,21 @@ def _no_data(ax: 'Axes', what: str) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    out = outputs.check_output_directory('-o', args.output, args.force)
     log, summary = read_log(args.log, keep_topics=TOPICS.values())
-    out = Path(args.output)
+    failures: list[str] = []  # writes that failed after the checks (disk full, removed, ...)
     try:
         out.mkdir(parents=True, exist_ok=True)
     except OSError as exc:
-        raise UserError(f'cannot create {out}: {exc.strerror}') from None
+        failures.append(f'cannot create {out}: {exc.strerror or exc}')
+
+    def save(name: str, write: Callable[[Path], object]) -> None:
+        if failures and not out.is_dir():
+            return  # the directory could not be created: said once
+        try:
+            outputs.write_atomically(out / name, write, args.force)
+        except OSError as exc:
+            failures.append(outputs.write_error(out / name, exc))
 
     import matplotlib
     matplotlib.use('Agg')
@@ -133,7 +151,7 @@ def run(args: argparse.Namespace) -> int:
     ax.set_ylabel('clot volume ratio v/v₀ (–)')
     ax.set_title(title, fontsize=9)
     ax.grid(alpha=0.3)
-    fig.savefig(out / 'volume_ratio.png', dpi=120)
+    save('volume_ratio.png', lambda path: fig.savefig(path, dpi=120, format='png'))
     plt.close(fig)
 
     # 2. removal rate
@@ -156,7 +174,7 @@ def run(args: argparse.Namespace) -> int:
     ax.set_ylabel('removal rate (mm³/min, negative = shrinking)')
     ax.set_title(title, fontsize=9)
     ax.grid(alpha=0.3)
-    fig.savefig(out / 'removal_rate.png', dpi=120)
+    save('removal_rate.png', lambda path: fig.savefig(path, dpi=120, format='png'))
     plt.close(fig)
 
     # 3. robot speed and magnet frequency
@@ -187,7 +205,7 @@ def run(args: argparse.Namespace) -> int:
     ax2.set_xlabel('simulated time (s)')
     ax2.set_ylabel('rotation frequency (Hz)')
     ax2.grid(alpha=0.3)
-    fig.savefig(out / 'speed_frequency.png', dpi=120)
+    save('speed_frequency.png', lambda path: fig.savefig(path, dpi=120, format='png'))
     plt.close(fig)
 
     result = {
@@ -207,7 +225,7 @@ def run(args: argparse.Namespace) -> int:
         'plots': ['volume_ratio.png', 'removal_rate.png', 'speed_frequency.png'],
         'topics': contract_json(summary)['topics'],
     }
-    (out / 'summary.json').write_text(json.dumps(result, indent=2) + '\n')
+    save('summary.json', lambda path: path.write_text(json.dumps(result, indent=2) + '\n'))
 
     def f(value: Any, spec: str = '.3f', unit: str = '') -> str:
         return 'n/a' if value is None else f'{value:{spec}}{unit}'
@@ -228,7 +246,11 @@ def run(args: argparse.Namespace) -> int:
         f'mean frequency   {f(result["mean_frequency_hz"])} Hz (actual)',
         'plots            ' + ', '.join(result['plots']),
     ]
-    (out / 'summary.txt').write_text('\n'.join(text) + '\n')
+    save('summary.txt', lambda path: path.write_text('\n'.join(text) + '\n'))
     print('\n'.join(text))
+    if failures:
+        sys.stdout.flush()
+        more = f' (and {len(failures) - 1} more)' if len(failures) > 1 else ''
+        raise UserError(f'{failures[0]}{more}; the summary is printed above')
     print(f'report written to {out}/')
     return 0

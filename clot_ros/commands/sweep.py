@@ -3,15 +3,27 @@
 ``clot-ros sweep --freqs 20:45:1 --duration-s 8 --trials 6 --json`` prints one JSON object
 ``{"points": [{"frequency_hz", "removal_rate_mm3_per_min", "removal_rate_sd"}, ...], ...}``
 (rate negative = clot shrinking; sd over the trials, 0 for one trial). Trial k of every
-frequency uses the clot drawn from seed S + k. ``--plot PNG`` draws the curve with error bars.
+frequency uses the clot drawn from seed S + k. ``--plot PNG`` draws the curve with error bars
+(``--force`` to replace an existing file). Inputs are bounded (clot_ros.commands._limits) and
+outputs checked (clot_ros.commands._outputs) before the first simulation; Ctrl-C prints the
+finished frequencies and exits 130; a plot that cannot be written still prints the sweep, then
+exits 2.
 """
 
 import argparse
 import json
 import math
 import sys
+from typing import TYPE_CHECKING, Any
 
 from clot_ros.cli import UserError
+from clot_ros.commands import _limits as limits
+from clot_ros.commands import _outputs as outputs
+
+if TYPE_CHECKING:  # imported when the command runs (the CLI starts without them)
+    from pathlib import Path
+
+    from clot_ros.physics.experiments import SweepPoint
 
 # Removal rates the paper measured (Section III, Figs. 6-8), drawn on the plot for comparison.
 PAPER_EXPERIMENT_HZ = (30.0, 35.0, 40.0)
@@ -21,7 +33,7 @@ PLOT_DPI = 150
 
 
 def parse_frequencies(text: str) -> list[float]:
-    """``A:B:STEP`` (inclusive) or a comma-separated list of frequencies in Hz."""
+    """``A:B:STEP`` (inclusive) or a comma-separated list of frequencies in Hz (bounded)."""
     try:
         if ':' in text:
             parts = [float(p) for p in text.split(':')]
@@ -30,25 +42,34 @@ def parse_frequencies(text: str) -> list[float]:
             start, stop, step = parts
             if not (step > 0 and stop >= start and all(math.isfinite(v) for v in parts)):
                 raise UserError(f'--freqs {text!r}: need START <= STOP and STEP > 0')
+            count = limits.grid_size(start, stop, step)
+            if count > limits.MAX_FREQUENCY_POINTS:  # before the grid is built in memory
+                raise UserError(f'--freqs {text!r}: {limits.count_text(count)} frequencies, '
+                                f'above the limit of {limits.MAX_FREQUENCY_POINTS}')
             from clot_ros.physics.experiments import frequency_grid
-            return frequency_grid(start, stop, step)
-        values = [float(p) for p in text.split(',') if p.strip()]
+            values = frequency_grid(start, stop, step)
+        else:
+            values = [float(p) for p in text.split(',') if p.strip()]
     except ValueError as exc:
         raise UserError(f'--freqs {text!r}: expected A:B:STEP or f1,f2,... (Hz)') from exc
     if not values or not all(math.isfinite(v) for v in values):
         raise UserError(f'--freqs {text!r}: no valid frequencies')
+    limits.check_frequencies('--freqs', text, values)
     return values
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument('--freqs', required=True, metavar='A:B:STEP',
-                        help='frequencies in Hz: START:STOP:STEP (inclusive) or f1,f2,...')
+                        help='frequencies in Hz: START:STOP:STEP (inclusive) or f1,f2,... '
+                             f'(at most {limits.MAX_FREQUENCY_POINTS}, |f| <= '
+                             f'{limits.MAX_FREQUENCY_HZ:g} Hz)')
     parser.add_argument('--duration-s', type=float, required=True, metavar='T',
-                        help='simulated seconds per trial')
+                        help=f'simulated seconds per trial (at most {limits.MAX_DURATION_S:g})')
     parser.add_argument('--trials', type=int, default=1, metavar='N',
-                        help='trials (clots) per frequency (default 1)')
+                        help=f'trials (clots) per frequency (default 1, at most '
+                             f'{limits.MAX_TRIALS})')
     parser.add_argument('--seed', type=int, default=0, metavar='S',
-                        help='seed of the first trial (default 0)')
+                        help='seed of the first trial (default 0; 0 <= S + trials - 1 < 2**32)')
     parser.add_argument('--flow-rate-ml-per-h', type=float, default=None, metavar='Q',
                         help="pump flow (default: the paper's, config validation)")
     parser.add_argument('--lytic-concentration-iu-per-ml', type=float, default=0.0,
@@ -56,7 +77,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument('--config', default=None, metavar='RIG_YAML',
                         help='rig model file (default: config/rig.yaml)')
     parser.add_argument('--json', action='store_true', help='print one JSON object')
-    parser.add_argument('--plot', default=None, metavar='PNG', help='write a Fig. 9-like plot')
+    parser.add_argument('--plot', default=None, metavar='PNG',
+                        help='write a Fig. 9-like plot (format from the extension: png, pdf, '
+                             'svg, ...)')
+    parser.add_argument('--force', action='store_true', help='replace an existing --plot file')
     parser.add_argument('--quiet', action='store_true', help='no progress bar')
 
 
@@ -66,11 +90,18 @@ def run(args: argparse.Namespace) -> int:
     from clot_ros.physics.config import load_rig_config
     from clot_ros.schema import ConfigError
 
+    # Every input and output is checked before the first simulation.
     frequencies = parse_frequencies(args.freqs)
-    if not (math.isfinite(args.duration_s) and args.duration_s > 0):
-        raise UserError('--duration-s must be > 0')
-    if args.trials < 1:
-        raise UserError('--trials must be >= 1')
+    limits.check_duration('--duration-s', args.duration_s)
+    limits.check_trials('--trials', args.trials)
+    simulations = len(frequencies) * args.trials
+    if simulations > limits.MAX_SIMULATIONS:
+        raise UserError(f'--freqs {args.freqs!r} x --trials {args.trials}: {simulations} '
+                        f'simulations, above the limit of {limits.MAX_SIMULATIONS}')
+    limits.check_seed('--seed', args.seed, args.trials)
+    plot = None
+    if args.plot is not None:
+        plot = outputs.check_output_file('--plot', args.plot, args.force, outputs.plot_formats())
     try:
         config = load_rig_config(args.config)
     except ConfigError as exc:
@@ -83,28 +114,68 @@ def run(args: argparse.Namespace) -> int:
             and args.lytic_concentration_iu_per_ml >= 0):
         raise UserError('--lytic-concentration-iu-per-ml must be >= 0')
     bar = ProgressBar('sweep', enabled=not args.quiet)
-    points = experiments.sweep(config, frequencies, args.duration_s, args.trials, args.seed,
-                               flow, args.lytic_concentration_iu_per_ml, progress=bar)
+    points: list[SweepPoint] = []
+
+    def progress(count: int, _total: int) -> None:
+        bar(len(points) * args.trials + count, simulations)
+
+    # One frequency at a time (each is independent: trial k uses seed + k), so that a Ctrl-C
+    # keeps the finished points; it takes effect when the trial under way returns (a trial
+    # is one numba call, at most about a second: limits.MAX_DURATION_S).
+    try:
+        for frequency in frequencies:
+            points += experiments.sweep(config, [frequency], args.duration_s, args.trials,
+                                        args.seed, flow, args.lytic_concentration_iu_per_ml,
+                                        progress=progress)
+    except KeyboardInterrupt:
+        bar.close()
+        _print(_result(points, args, flow, interrupted=True), points, args)
+        raise KeyboardInterrupt(f'{len(points)} of {len(frequencies)} frequencies done'
+                                + (', their results printed' if points else '')) from None
     bar.close()
-    result = {'points': [p.as_json() for p in points], 'duration_s': args.duration_s,
-              'trials': args.trials, 'seed': args.seed, 'flow_rate_ml_per_h': flow,
-              'lytic_concentration_iu_per_ml': args.lytic_concentration_iu_per_ml}
-    if args.plot:
-        _plot(points, args, flow)
-        result['plot'] = args.plot
-    if args.json:
-        print(json.dumps(result))
-    else:
-        print(f'{"frequency_hz":>12} {"removal_mm3_per_min":>20} {"sd":>8}')
-        for p in points:
-            print(f'{p.frequency_hz:12.2f} {p.removal_rate_mm3_per_min:20.4f} '
-                  f'{p.removal_rate_sd:8.4f}')
-        if args.plot:
-            print(f'plot: {args.plot}', file=sys.stderr)
+    result = _result(points, args, flow)
+    error = None
+    if plot is not None:
+        try:
+            _plot(points, args, flow, plot)
+            result['plot'] = args.plot
+        except OSError as exc:
+            error = outputs.write_error(plot, exc)
+        except KeyboardInterrupt:
+            _print(result, points, args)
+            raise KeyboardInterrupt(f'{args.plot} not written, the sweep printed') from None
+    _print(result, points, args)
+    if error is not None:
+        raise UserError(f'{error} (the sweep is printed above)')
     return 0
 
 
-def _plot(points: list, args: argparse.Namespace, flow: float) -> None:
+def _result(points: list['SweepPoint'], args: argparse.Namespace, flow: float,
+            interrupted: bool = False) -> dict[str, Any]:
+    result: dict[str, Any] = {
+        'points': [p.as_json() for p in points], 'duration_s': args.duration_s,
+        'trials': args.trials, 'seed': args.seed, 'flow_rate_ml_per_h': flow,
+        'lytic_concentration_iu_per_ml': args.lytic_concentration_iu_per_ml}
+    if interrupted:
+        result['interrupted'] = True
+    return result
+
+
+def _print(result: dict[str, Any], points: list['SweepPoint'], args: argparse.Namespace) -> None:
+    if args.json:
+        print(json.dumps(result), flush=True)
+        return
+    print(f'{"frequency_hz":>12} {"removal_mm3_per_min":>20} {"sd":>8}')
+    for p in points:
+        print(f'{p.frequency_hz:12.2f} {p.removal_rate_mm3_per_min:20.4f} '
+              f'{p.removal_rate_sd:8.4f}')
+    sys.stdout.flush()
+    if 'plot' in result:
+        print(f'plot: {result["plot"]}', file=sys.stderr)
+
+
+def _plot(points: list['SweepPoint'], args: argparse.Namespace, flow: float,
+          path: 'Path') -> None:
     import matplotlib
     matplotlib.use('Agg')
     import matplotlib.pyplot as plt
@@ -124,9 +195,10 @@ def _plot(points: list, args: argparse.Namespace, flow: float) -> None:
     ax.set_title(f'Removal rate vs frequency, flow {flow:g} ml/h')
     ax.legend(fontsize=8)
     fig.tight_layout()
+    fmt = path.suffix[1:].lower()
     try:
-        fig.savefig(args.plot, dpi=PLOT_DPI)
-    except OSError as exc:
-        raise UserError(f'cannot write {args.plot}: {exc.strerror}') from exc
+        outputs.write_atomically(
+            path, lambda temporary: fig.savefig(temporary, dpi=PLOT_DPI, format=fmt),
+            args.force)
     finally:
         plt.close(fig)

@@ -3,7 +3,9 @@
 ``clot-ros validate --json`` prints ``{"checks": [{"name", "paper", "model", "tolerance",
 "ok"}, ...]}``. Each check is a simulation measured as the paper measured it (docs/model.md,
 "Validation"); ``ok`` is ``|model - paper| <= tolerance``. Exit status 0 whenever the checks
-ran (a failed check is a finding about the model, reported in the JSON), 2 on bad input.
+ran (a failed check is a finding about the model, reported in the JSON), 2 on bad input,
+including a broken configuration file: rig.yaml (``--config``) and camera.yaml
+(``--camera-config``) are both read and checked before the checks start. Ctrl-C exits 130.
 """
 
 import argparse
@@ -11,6 +13,7 @@ import json
 from typing import TYPE_CHECKING, Any
 
 from clot_ros.cli import UserError
+from clot_ros.commands import _limits as limits
 
 if TYPE_CHECKING:  # imported when the command runs (the CLI starts without them)
     from clot_ros.physics.config import RigConfig
@@ -34,8 +37,11 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument('--json', action='store_true', help='print one JSON object')
     parser.add_argument('--config', default=None, metavar='RIG_YAML',
                         help='rig model file (default: config/rig.yaml)')
+    parser.add_argument('--camera-config', default=None, metavar='CAMERA_YAML',
+                        help='camera model file, checked too (default: config/camera.yaml)')
     parser.add_argument('--trials', type=int, default=None, metavar='N',
-                        help='trials per removal point (default: config validation.trials)')
+                        help='trials per removal point (default: config validation.trials; at '
+                             f'most {limits.MAX_TRIALS})')
     parser.add_argument('--quiet', action='store_true', help='no progress bar')
 
 
@@ -92,21 +98,37 @@ def run_checks(config: 'RigConfig', trials: int,
     return checks
 
 
+def _config_error(path: object, exc: Exception) -> UserError:
+    """One line naming the file (validate reads two)."""
+    message = str(exc)
+    return UserError(message if str(path) in message else f'{path}: {message}')
+
+
 def run(args: argparse.Namespace) -> int:
+    from clot_ros.camera.config import default_camera_config_path, load_camera_config
     from clot_ros.commands._progress import ProgressBar
-    from clot_ros.physics.config import load_rig_config
+    from clot_ros.physics.config import default_config_path, load_rig_config
     from clot_ros.schema import ConfigError
 
+    # Every configuration file the rig uses is read and checked, not only the model's.
+    rig_path = args.config or default_config_path()
     try:
-        config = load_rig_config(args.config)
+        config = load_rig_config(rig_path)
     except ConfigError as exc:
-        raise UserError(str(exc)) from exc
+        raise _config_error(rig_path, exc) from exc
+    camera_path = args.camera_config or default_camera_config_path()
+    try:
+        load_camera_config(camera_path, rig=config)
+    except ConfigError as exc:
+        raise _config_error(camera_path, exc) from exc
     trials = config.validation.trials if args.trials is None else args.trials
-    if trials < 1:
-        raise UserError('--trials must be >= 1')
+    limits.check_trials('--trials' if args.trials is not None else 'validation.trials (config)',
+                        trials)
     bar = ProgressBar('validate', enabled=not args.quiet)
-    checks = run_checks(config, trials, progress=bar)
-    bar.close()
+    try:  # Ctrl-C takes effect when the simulation under way returns (about a second at most)
+        checks = run_checks(config, trials, progress=bar)
+    finally:
+        bar.close()
     if args.json:
         print(json.dumps({'checks': checks}))
     else:

@@ -7,6 +7,7 @@ import pytest
 import yaml
 
 from clot_ros.cli import main
+from clot_ros.physics import experiments
 from clot_ros.physics.calibration import write_values
 from clot_ros.physics.config import default_config_path, load_rig_config
 
@@ -26,8 +27,23 @@ def test_sweep_json_form(capsys, tmp_path):
     assert plot.read_bytes()[:8] == b'\x89PNG\r\n\x1a\n'
 
 
+def test_sweep_command_gives_the_library_sweep(capsys, config):
+    # the command sweeps one frequency at a time (to keep finished points on Ctrl-C)
+    code = main(['sweep', '--freqs', '30,35', '--duration-s', '0.3', '--trials', '2',
+                 '--seed', '3', '--json', '--quiet'])
+    assert code == 0
+    points = json.loads(capsys.readouterr().out)['points']
+    expected = experiments.sweep(config, [30.0, 35.0], 0.3, 2, 3,
+                                 config.validation.flow_rate_ml_per_h)
+    assert points == [p.as_json() for p in expected]
+
+
 @pytest.mark.parametrize('args', [
     ['sweep', '--freqs', '40:30:5', '--duration-s', '1'],
+    ['sweep', '--freqs', '30', '--duration-s', '1', '--seed', '-1'],
+    ['sweep', '--freqs', '30', '--duration-s', '31'],
+    ['sweep', '--freqs', '20:45:1e-9', '--duration-s', '1'],
+    ['sweep', '--freqs', '30', '--duration-s', '1', '--plot', 'fig9.mcap'],
     ['sweep', '--freqs', 'abc', '--duration-s', '1'],
     ['sweep', '--freqs', '30', '--duration-s', '-1'],
 ])
