@@ -12,6 +12,12 @@ The output is byte for byte what ``mcap.writer.Writer`` (mcap 1.6, defaults: eve
 repeated schemas and channels, statistics, summary offsets, chunk CRCs, no data-section CRC)
 writes for the same calls; ``test/log/test_log_mcap_writer.py`` checks it on random call
 sequences, so readers (mcap, rosbags, rosbag2's MCAP storage, Foxglove) see the same files.
+
+After a failed write (a full disk): :attr:`McapWriter.good_offset` is where the file's whole
+records end (the stream may hold part of a record after it); a record is counted in the
+summary (chunk index, metadata index) only once it was written whole, and
+:meth:`McapWriter.discard_chunk` gives up the chunk in progress, so that :meth:`finish` after
+cutting the file at ``good_offset`` writes a summary of exactly what the file holds.
 """
 
 from collections.abc import Callable, Iterable
@@ -86,6 +92,14 @@ class McapWriter:
         self._chunk_start = 0
         self._chunk_end = 0
         self._index: dict[int, list[int]] = {}
+        # Where the whole records written so far end (header, chunks with their message
+        # indexes, metadata): a failed write leaves at most part of a record after it.
+        self.good_offset = 0
+
+    @property
+    def last_log_time(self) -> int | None:
+        """The latest log time of a message in a chunk written whole (None: no chunk yet)."""
+        return max((c.message_end_time for c in self._chunk_indexes), default=None)
 
     # -- records outside chunks ------------------------------------------------------------
     def _write_records(self, builder: RecordBuilder) -> None:
@@ -96,6 +110,7 @@ class McapWriter:
         builder = RecordBuilder()
         Header(profile, library).write(builder)
         self._write_records(builder)
+        self.good_offset = self._stream.tell()
 
     def register_schema(self, name: str, encoding: str, data: bytes) -> int:
         schema_id = len(self._schemas) + 1
@@ -122,12 +137,13 @@ class McapWriter:
 
     def add_metadata(self, name: str, data: dict[str, str]) -> None:
         offset = self._stream.tell()
-        self._metadata_count += 1
         builder = RecordBuilder()
         Metadata(name=name, metadata=data).write(builder)
-        self._metadata_indexes.append(MetadataIndex(offset=offset, length=builder.count,
-                                                    name=name))
+        length = builder.count
         self._write_records(builder)
+        self._metadata_count += 1
+        self._metadata_indexes.append(MetadataIndex(offset=offset, length=length, name=name))
+        self.good_offset = offset + length
 
     # -- messages --------------------------------------------------------------------------
     def add_message(self, channel_id: int, log_time: int, data: bytes, publish_time: int,
@@ -167,7 +183,6 @@ class McapWriter:
     def _finalize_chunk(self) -> None:
         if not self._chunk_messages:
             return
-        self._chunk_count += 1
         chunk_data = bytes(self._chunk)
         compressed = self._compress(chunk_data) if self._compress else chunk_data
         chunk = Chunk(compression=self._compression, data=compressed,
@@ -191,6 +206,9 @@ class McapWriter:
             parts.append(struct.pack(f'<{len(entries)}Q', *entries))
             position += 15 + size
         stream.write(b''.join(parts))
+        # Written whole: part of the file's summary from now on.
+        self._chunk_count += 1
+        self.good_offset = position
         self._chunk_indexes.append(ChunkIndex(
             message_start_time=chunk.message_start_time,
             message_end_time=chunk.message_end_time,
@@ -204,12 +222,49 @@ class McapWriter:
         self._chunk_end = 0
         self._index = {}
 
+    def discard_chunk(self) -> int:
+        """Give up the chunk in progress (its messages leave the statistics); return its size.
+
+        After a write of it failed for good: the summary then counts only the chunks in the
+        file.
+        """
+        dropped = self._chunk_messages
+        if dropped:
+            counts = self._channel_counts
+            for channel_id, entries in self._index.items():
+                left = counts.get(channel_id, 0) - len(entries) // 2
+                if left > 0:
+                    counts[channel_id] = left
+                else:
+                    counts.pop(channel_id, None)
+            self.message_count -= dropped
+            self._start = min((c.message_start_time for c in self._chunk_indexes), default=0)
+            self._end = max((c.message_end_time for c in self._chunk_indexes), default=0)
+        self._chunk = bytearray()
+        self._chunk_messages = 0
+        self._chunk_start = 0
+        self._chunk_end = 0
+        self._index = {}
+        return dropped
+
     def flush(self) -> None:
         """Close the chunk in progress (if it holds a message) and flush the stream."""
         self._finalize_chunk()
         self._stream.flush()
 
     # -- summary ---------------------------------------------------------------------------
+    def finish_without_summary(self) -> None:
+        """End the file with a footer that points to no summary (50 bytes: a full disk).
+
+        A valid MCAP: readers read it record by record (``mcap``'s reader does, finding no
+        summary). The chunk in progress is not written.
+        """
+        builder = RecordBuilder()
+        DataEnd(0).write(builder)
+        Footer(summary_start=0, summary_offset_start=0, summary_crc=0).write(builder)
+        self._write_records(builder)
+        self._stream.write(MAGIC)
+
     def finish(self) -> None:
         """Write the last chunk, the summary (as ``mcap.writer.Writer.finish``) and footer."""
         self._finalize_chunk()

@@ -16,18 +16,28 @@ The records are written by :class:`clot_ros.log.mcap_writer.McapWriter`: the byt
 Crash safety: the chunk in progress is closed and handed to the OS whenever it holds
 ``flush_interval_ns`` of log time (0.5 s of simulated time by default) or on :meth:`flush`,
 so a SIGKILL loses at most that much; the file written so far stays a readable MCAP prefix.
+
+A failed write (``OSError``: a full disk, an I/O error): the file is a :class:`LogFile`, which
+writes every record whole or raises, so the writer knows where its whole records end;
+:meth:`LogWriter.abort` cuts the file there, writes what it still can (the chunk in progress,
+the summary) and closes it: what reached the disk stays readable, with or without summary.
 """
 
 from collections.abc import Sequence
 from datetime import datetime, timezone
+import errno
+import io
 import json
 import os
 from pathlib import Path
-from typing import Any, BinaryIO
+from typing import TYPE_CHECKING, Any, BinaryIO
 
 from clot_ros import __version__
 from clot_ros.log import msgdefs, qos_yaml
 from clot_ros.log.mcap_writer import McapWriter
+
+if TYPE_CHECKING:
+    from _typeshed import ReadableBuffer
 
 LIBRARY = f'clot_ros {__version__} (mcap python writer)'
 PARAMETERS_RECORD = 'parameters'
@@ -46,9 +56,30 @@ def log_file_name(frequency_hz: float | None, when: datetime | None = None,
     return name + '.mcap'
 
 
+class LogFile(io.FileIO):
+    """A log file, unbuffered: every ``write()`` writes all its bytes or raises ``OSError``.
+
+    ``FileIO.write`` may write only part of its bytes (a disk filling up) and a buffered file
+    may fail on bytes written long before; here the bytes of a ``write()`` that returned are
+    in the file, so :class:`LogWriter` knows where its whole records end. The writer hands
+    over whole records (a chunk at a time), so this costs few system calls.
+    """
+
+    def write(self, data: 'ReadableBuffer', /) -> int:
+        view = memoryview(data).cast('B')
+        total = len(view)
+        done = 0
+        while done < total:
+            written = super().write(view[done:])
+            if not written:  # 0: nothing more fits (a full disk that reports no error)
+                raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC), self.name)
+            done += written
+        return total
+
+
 def create_log_file(output_dir: str | os.PathLike, frequency_hz: float | None,
                     when: datetime | None = None) -> tuple[Path, BinaryIO]:
-    """Create a new log file in ``output_dir`` (never an existing one) and open it for writing."""
+    """Create a new log file in ``output_dir`` (never an existing one); open it as a LogFile."""
     directory = Path(output_dir)
     directory.mkdir(parents=True, exist_ok=True)
     when = when or datetime.now(timezone.utc)
@@ -59,7 +90,7 @@ def create_log_file(output_dir: str | os.PathLike, frequency_hz: float | None,
             fd = os.open(path, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o644)
         except FileExistsError:
             continue
-        return path, os.fdopen(fd, 'wb')
+        return path, LogFile(fd, 'wb')
     raise FileExistsError(f'no free log file name in {directory}')
 
 
@@ -92,6 +123,8 @@ class LogWriter:
         this much log time (crash-safety bound).
     :param chunk_size: also close a chunk when it holds this many bytes.
     :param compression: ``'none'`` (rosbag2's default), ``'zstd'`` or ``'lz4'``.
+
+    Any method that writes may raise ``OSError`` (a full disk); then call :meth:`abort`.
     """
 
     def __init__(self, stream: BinaryIO, *, flush_interval_ns: int = 500_000_000,
@@ -105,6 +138,7 @@ class LogWriter:
         self._chunk_start_ns: int | None = None
         self._dirty = False
         self._closed = False
+        self.complete = False  # closed with its summary (close(), or abort() had room)
         self.message_count = 0
         self.bytes_written = 0
         self.counts: dict[str, int] = {}
@@ -180,16 +214,82 @@ class LogWriter:
             os.fsync(self._stream.fileno())
 
     def close(self) -> None:
-        """Write the summary and index, then close the file (idempotent)."""
+        """Write the summary and index, then close the file (idempotent).
+
+        If that fails (``OSError``, raised again), the file is closed as by :meth:`abort`.
+        """
         if self._closed:
             return
-        self._closed = True
         try:
             self._writer.finish()
             self._stream.flush()
             os.fsync(self._stream.fileno())
+        except OSError:
+            self.abort()
+            raise
+        self._closed = True
+        self.complete = True
+        self._stream.close()
+
+    @property
+    def last_log_time_in_file_ns(self) -> int | None:
+        """The latest log time of a message written whole to the file (None: none yet)."""
+        return self._writer.last_log_time
+
+    def abort(self, parameters: dict[str, dict[str, Any]] | None = None) -> int | None:
+        """Close the file after a failed write, keeping all it holds whole; idempotent.
+
+        The file is cut where its whole records end (a failed write leaves part of a record
+        after them), then the chunk in progress, a last ``parameters`` record (when given) and
+        the summary are written if there is room. If that fails, the chunk in progress is
+        given up and the summary tried once more; failing again, the file ends with a footer
+        without summary (50 bytes, which the cut almost always made room for: readers then
+        read it record by record), else it is left cut, as after a SIGKILL. :attr:`complete`
+        tells whether the summary is there. Never raises ``OSError``.
+        Return the log time of the last message in the file (None: no message reached it).
+        """
+        writer = self._writer
+        if self._closed:
+            return writer.last_log_time
+        self._closed = True
+
+        def everything() -> None:
+            writer.flush()  # the chunk in progress first: the messages matter most
+            if parameters is not None:
+                write_parameters(self, parameters)
+            writer.finish()
+
+        try:
+            for step, with_summary in ((everything, True), (writer.finish, True),
+                                       (writer.finish_without_summary, False)):
+                if not self._cut():
+                    break
+                try:
+                    step()
+                    self._stream.flush()
+                    os.fsync(self._stream.fileno())
+                    self.complete = with_summary
+                    break
+                except OSError:
+                    writer.discard_chunk()
+            else:
+                self._cut()
         finally:
-            self._stream.close()
+            try:
+                self._stream.close()
+            except OSError:
+                pass  # a buffered stream that still cannot flush: its fd is closed anyway
+        return writer.last_log_time
+
+    def _cut(self) -> bool:
+        """Truncate the file where its whole records end; return whether it could."""
+        good = self._writer.good_offset
+        try:
+            self._stream.truncate(good)
+            self._stream.seek(good)
+        except (OSError, ValueError):  # io.UnsupportedOperation is both
+            return False
+        return True
 
 
 def info_record(extra: dict[str, Any] | None = None) -> dict[str, str]:

@@ -29,14 +29,25 @@ the latest after ~0.5 s of simulated or 2 s of wall time (messages until then ar
 memory); a log opened before the frequency was known is renamed when it comes in. Parameters
 of every node are collected from their parameter services and from ``/parameter_events`` and
 written as a ``parameters`` MCAP metadata record whenever they change.
+
+A full disk or any other I/O error while writing stops the recording, never the process with a
+traceback: the file is cut after its last whole record and closed with what still fits (the
+chunk in progress, the parameters, the summary: :meth:`clot_ros.log.writer.LogWriter.abort`),
+so that it reads up to the last message that reached the disk; a file that no message reached
+is removed. One ERROR log line and an ERROR ``/diagnostics`` status (``recorder``) name the
+file and the simulated time it reads to; :attr:`RecorderNode.stopped_future` completes (the
+run ends: sim_node and the standalone recorder exit 1). The recorder does not start (exit 2)
+when ``output_dir`` has less than :data:`MIN_FREE_BYTES` free.
 """
 
 from collections.abc import Callable, Sequence
 from datetime import datetime, timezone
 import os
+from pathlib import Path
+import shutil
 import sys
 import time
-from typing import Any
+from typing import Any, BinaryIO, cast
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from rcl_interfaces.msg import ParameterEvent, ParameterValue
@@ -70,7 +81,7 @@ from clot_ros.ros.messages import diagnostic_array, diagnostic_status
 from clot_ros.ros.parameters import NodeParameters, param_specs, use_sim_time_by_default
 from clot_ros.ros.qos import DEEP_QUEUE_DEPTH, RELIABLE_QOS
 from clot_ros.ros.rclpy_internals import ExecutorAwareNode, delivers_message_info
-from clot_ros.ros.runner import run_nodes
+from clot_ros.ros.runner import StartupError, run_nodes
 from clot_ros.ros.topics import CLOCK, DIAGNOSTICS, RIG_TOPIC_TYPES
 
 DRAIN_LIMIT = 10000
@@ -79,6 +90,9 @@ DIAGNOSTICS_PERIOD_S = 1.0
 FSYNC_PERIOD_S = 1.0
 OPEN_AFTER_WALL_S = 2.0
 MAGNET_DRIVER = '/magnet_driver'
+# The recorder does not start with less free space than this in output_dir (a 60 s run of
+# sim_node writes about 17 MB; this only refuses a disk that is already full).
+MIN_FREE_BYTES = 1024 * 1024
 
 
 def _qos_for_offers(offers: Sequence[QoSProfile]) -> QoSProfile:
@@ -109,11 +123,19 @@ class _Topic:
         self.registered = False  # has a channel in the open log
 
 
-class RecorderNode(ExecutorAwareNode):
-    """The MCAP recorder; see the module docstring. ``close()`` finalises the file."""
+OpenLog = Callable[[str, 'float | None', datetime], tuple[Path, BinaryIO]]
 
-    def __init__(self, **kwargs: Any) -> None:
+
+class RecorderNode(ExecutorAwareNode):
+    """The MCAP recorder; see the module docstring. ``close()`` finalises the file.
+
+    :param open_log: creates the log file (default :func:`clot_ros.log.writer.create_log_file`);
+        a test hands in one whose stream fails (a full disk).
+    """
+
+    def __init__(self, open_log: OpenLog = create_log_file, **kwargs: Any) -> None:
         super().__init__('recorder', **kwargs)
+        self._open_log = open_log
         use_sim_time_by_default(self)  # the rig owns /clock; an explicit override wins
         self.params = NodeParameters(self, param_specs(
             RecorderParameters, {'topics': list(RIG_TOPIC_TYPES)}))
@@ -130,6 +152,11 @@ class RecorderNode(ExecutorAwareNode):
             raise ValueError(f'output_dir {self.output_dir!r}: {exc.strerror}') from None
         if not os.access(self.output_dir, os.W_OK | os.X_OK):
             raise ValueError(f'output_dir {self.output_dir!r} is not writable')
+        free = shutil.disk_usage(self.output_dir).free
+        if free < MIN_FREE_BYTES:
+            raise StartupError(
+                f'output_dir {self.output_dir!r}: no space to record ({free / 1e6:.3f} MB free, '
+                f'at least {MIN_FREE_BYTES / 1e6:.3f} MB needed)')
 
         self.log_path: str | None = None
         self._writer: LogWriter | None = None
@@ -142,6 +169,12 @@ class RecorderNode(ExecutorAwareNode):
         self.diagnostics_published = 0
         self._events_sub = None
         self._closed = False
+        # After a failed write: why (strerror), and the log time the file reads to.
+        self.failure: str | None = None
+        self.failure_detail = ''
+        self.written_until_ns: int | None = None
+        self._failed_path = ''
+        self.stopped_future = Future()  # completes (with the reason) when recording stops
         self._timeline = SimTimeline()
         self._have_clock = CLOCK in self.topic_names
         self._topics: dict[str, _Topic] = {}
@@ -283,11 +316,14 @@ class RecorderNode(ExecutorAwareNode):
         topic.count += 1
         writer = self._writer
         if writer is not None:
-            if not topic.registered:
-                self._register(topic)
-            # MCAP sequence 0: rosbag2 writes 0; the EventsExecutor gives no publisher
-            # sequence numbers.
-            writer.write(topic.name, t_ns, data, t_ns, 0)
+            try:  # free unless it raises (Python >= 3.11)
+                if not topic.registered:
+                    self._register(topic)
+                # MCAP sequence 0: rosbag2 writes 0; the EventsExecutor gives no publisher
+                # sequence numbers.
+                writer.write(topic.name, t_ns, data, t_ns, 0)
+            except OSError as exc:
+                self._stop_recording(exc)
         else:
             if self._first_wall is None:
                 self._first_wall = time.monotonic()
@@ -357,22 +393,77 @@ class RecorderNode(ExecutorAwareNode):
         if self._writer is not None or self._closed:
             return
         self._named_frequency = self._frequency_hz()
-        path, stream = create_log_file(self.output_dir, self._named_frequency, self._started_at)
-        self._writer = LogWriter(stream, flush_interval_ns=self._flush_ns,
-                                 compression=self.compression)
+        try:
+            path, stream = self._open_log(self.output_dir, self._named_frequency,
+                                          self._started_at)
+        except OSError as exc:
+            self._stop_recording(exc)
+            return
         self.log_path = str(path)
-        self._writer.add_metadata('clot_ros', info_record({
-            'recorder_node': self.get_fully_qualified_name(),
-            'topics': self.topic_names,
-            'log_time': 'simulated time (ns)',
-        }))
-        if self.run_parameters:
-            write_parameters(self._writer, self.run_parameters)
-            self._parameters_dirty = False
-        pending, self._pending = self._pending, []
-        for name, t_ns, data, seq in pending:
-            self._write(name, t_ns, data, seq)
+        try:
+            writer = LogWriter(stream, flush_interval_ns=self._flush_ns,
+                               compression=self.compression)
+        except OSError as exc:  # not even the header fits: the file is removed
+            stream.close()
+            self._stop_recording(exc)
+            return
+        self._writer = writer
+        try:
+            writer.add_metadata('clot_ros', info_record({
+                'recorder_node': self.get_fully_qualified_name(),
+                'topics': self.topic_names,
+                'log_time': 'simulated time (ns)',
+            }))
+            if self.run_parameters:
+                write_parameters(writer, self.run_parameters)
+                self._parameters_dirty = False
+            pending, self._pending = self._pending, []
+            for name, t_ns, data, seq in pending:
+                self._write(name, t_ns, data, seq)
+        except OSError as exc:
+            self._stop_recording(exc)
+            return
         self.get_logger().info(f'recording to {self.log_path}')
+
+    def _stop_recording(self, exc: OSError) -> None:
+        """Stop recording after a failed write (a full disk): keep what the file holds, say why.
+
+        Never raises: called from subscription callbacks, the timer and ``close()``.
+        """
+        if self.failure is not None:
+            return
+        self._closed = True
+        self._pending = []
+        reason = exc.strerror or str(exc) or type(exc).__name__
+        path = self.log_path
+        writer = self._writer
+        last_ns = writer.abort(self.run_parameters) if writer is not None else None
+        if path is None:
+            where = f'no log could be created in {self.output_dir}'
+        elif last_ns is None:
+            try:
+                os.unlink(path)
+                where = f'{path} removed (no message had reached it)'
+            except OSError:
+                where = f'{path} holds no message'
+            self.log_path = None
+        else:
+            complete = writer is not None and writer.complete
+            summary = 'with its summary' if complete else 'without summary'
+            where = f'{path} reads to {last_ns / 1e9:.3f} s of simulated time ({summary})'
+        self.failure = reason
+        self.failure_detail = where
+        self.written_until_ns = last_ns
+        self._failed_path = path or ''
+        text = f'recording stopped: {reason}; {where}'
+        if self.context.ok():
+            self.get_logger().error(text)
+            self._last_diag = time.monotonic()
+            self._publish_diagnostics(self._last_diag)
+        else:  # after a shutdown (close()), rosout and /diagnostics are gone
+            print(f'[ERROR] [{self.get_name()}]: {text}', file=sys.stderr)
+        if not self.stopped_future.done():
+            self.stopped_future.set_result(reason)
 
     def close(self) -> None:
         """Finalise the log (summary, index, parameters); idempotent. Safe before any data."""
@@ -381,10 +472,16 @@ class RecorderNode(ExecutorAwareNode):
         try:
             if self._writer is None:
                 self._open()
+            if self._closed:  # opening it failed (_stop_recording)
+                return
             self._closed = True
             if self._writer is not None:
-                write_parameters(self._writer, self.run_parameters)
-                self._writer.close()
+                try:
+                    write_parameters(self._writer, self.run_parameters)
+                    self._writer.close()
+                except OSError as exc:
+                    self._stop_recording(exc)
+                    return
                 if self.context.ok():  # after a signal, rosout is gone
                     self.get_logger().info(
                         f'closed {self.log_path}: {self._writer.message_count} messages')
@@ -465,9 +562,14 @@ class RecorderNode(ExecutorAwareNode):
 
     # -- housekeeping (steady clock) -------------------------------------------------------
     def _housekeeping(self) -> None:
-        if self._closed or not self.context.ok():
+        if not self.context.ok():
             return
         now = time.monotonic()
+        if self._closed:
+            if self.failure is not None and now - self._last_diag >= DIAGNOSTICS_PERIOD_S:
+                self._last_diag = now
+                self._publish_diagnostics(now)  # the ERROR status, for late subscribers
+            return
         self._ticks += 1
         # Graph queries cost CPU in sim_node's one thread: parameters every 0.2 s, QoS 0.5 s.
         if self._ticks % 4 == 1:
@@ -484,19 +586,26 @@ class RecorderNode(ExecutorAwareNode):
             # Opened before the driver's parameters came in (another process): fix the name.
             self._named_frequency = self._frequency_hz()
             assert self.log_path is not None  # _open() set it with the writer
-            self.log_path = str(rename_log_file(self.log_path, self._named_frequency,
-                                                self._started_at))
-            self.get_logger().info(f'renamed the log to {self.log_path}')
+            try:
+                self.log_path = str(rename_log_file(self.log_path, self._named_frequency,
+                                                    self._started_at))
+                self.get_logger().info(f'renamed the log to {self.log_path}')
+            except OSError as exc:  # the data is safe under its first name: keep it
+                self.get_logger().warning(f'cannot rename {self.log_path}: {exc.strerror}')
         if writer is not None:
-            if self._parameters_dirty:
-                write_parameters(writer, self.run_parameters)
-                self._parameters_dirty = False
-            if now - self._last_fsync >= FSYNC_PERIOD_S:
-                # Wall-clock bound for a stalled sim and for power loss: flush + fsync.
-                if writer.message_count != self._synced_count:
-                    writer.flush(fsync=True)
-                    self._synced_count = writer.message_count
-                self._last_fsync = now
+            try:
+                if self._parameters_dirty:
+                    write_parameters(writer, self.run_parameters)
+                    self._parameters_dirty = False
+                if now - self._last_fsync >= FSYNC_PERIOD_S:
+                    # Wall-clock bound for a stalled sim and for power loss: flush + fsync.
+                    if writer.message_count != self._synced_count:
+                        writer.flush(fsync=True)
+                        self._synced_count = writer.message_count
+                    self._last_fsync = now
+            except OSError as exc:
+                self._stop_recording(exc)
+                return
         if now - self._last_diag >= DIAGNOSTICS_PERIOD_S:
             self._last_diag = now
             self._publish_diagnostics(now)
@@ -504,6 +613,7 @@ class RecorderNode(ExecutorAwareNode):
     def _publish_diagnostics(self, now: float) -> None:
         writer = self._writer
         message = 'waiting for the first messages' if writer is None else 'recording'
+        level = DiagnosticStatus.OK
         elapsed = max(now - self._start_wall, 1e-9)
         values = {
             'path': self.log_path or '',
@@ -512,7 +622,14 @@ class RecorderNode(ExecutorAwareNode):
             'megabytes': round((writer.bytes_written if writer else 0) / 1e6, 3),
             'topics_with_data': sum(1 for t in self._topics.values() if t.count),
         }
-        status = diagnostic_status('recorder', 'clot_ros', DiagnosticStatus.OK, message,
+        if self.failure is not None:
+            level = DiagnosticStatus.ERROR
+            message = f'recording stopped: {self.failure}; {self.failure_detail}'
+            values['path'] = self._failed_path
+            values['error'] = self.failure
+            values['written_until_s'] = '' if self.written_until_ns is None \
+                else f'{self.written_until_ns / 1e9:.3f}'
+        status = diagnostic_status('recorder', 'clot_ros', level, message,
                                    {k: str(v) for k, v in values.items()})
         self._diag_pub.publish(diagnostic_array(self.get_clock().now().nanoseconds, [status]))
         self.diagnostics_published += 1
@@ -530,14 +647,23 @@ def _to_python(value: ParameterValue) -> Any:
 
 
 def main(args: list[str] | None = None) -> int:
-    """Record until Ctrl-C / SIGTERM (the shared rig main); the log is finalised on the way out."""
+    """Record until Ctrl-C / SIGTERM (the shared rig main); the log is finalised on the way out.
+
+    A failed write (a full disk) ends the run too: exit status 1 (2: no space at start).
+    """
     def report_log(nodes: Sequence[Node], completed: bool) -> None:
         recorder = nodes[0]
         if isinstance(recorder, RecorderNode) and recorder.log_path:
             print(f'recorder: log {recorder.log_path}', file=sys.stderr)
 
+    def stopped(nodes: Sequence[Node]) -> Future:
+        return cast(RecorderNode, nodes[0]).stopped_future  # main builds only the recorder
+
+    def exit_code(nodes: Sequence[Node]) -> int:
+        return 1 if cast(RecorderNode, nodes[0]).failure is not None else 0
+
     return run_nodes('recorder', lambda context: [RecorderNode(context=context)], args,
-                     finish=report_log)
+                     done=stopped, finish=report_log, exit_code=exit_code)
 
 
 if __name__ == '__main__':

@@ -181,6 +181,10 @@ class RobotSimNode(Node):
         """Begin the run once ``ready()`` (default: all matched) or after a few seconds."""
         self.scheduler.request_start(ready or self._matched)
 
+    def stop(self) -> None:
+        """End the run at the next tick (sim_node: the recording stopped)."""
+        self.scheduler.stop_after_next_tick()
+
     def _matched(self) -> bool:
         for pub in (self._pub_clock, self._pub_pose, self._pub_shape):
             if pub.get_subscription_count() < self.count_subscribers(pub.topic_name):

@@ -14,7 +14,10 @@ the rig. Their clocks, stamps and timers are the same; ``use_sim_time`` is read 
 robot_sim starts the clock once every node's publishers and subscriptions are matched. When
 ``duration_s`` (> 0) of simulated time has passed, sim_node lets the last messages arrive,
 closes the recorder (finalising the MCAP log), prints one summary line on stdout and exits 0;
-Ctrl-C and SIGTERM do the same (the summary then says where the run stopped).
+Ctrl-C and SIGTERM do the same (the summary then says where the run stopped). When the
+recorder stops recording (a full disk: :attr:`RecorderNode.stopped_future`) the run ends
+there too, the summary says ``recording stopped: <reason>`` and where the log reads to, and
+the exit status is 1.
 """
 
 from collections.abc import Sequence
@@ -23,6 +26,7 @@ import sys
 from rclpy.clock import ROSClock
 from rclpy.context import Context
 from rclpy.node import Node
+from rclpy.task import Future
 
 from clot_ros.nodes.magnet_driver_node import MagnetDriverNode
 from clot_ros.nodes.recorder_node import RecorderNode
@@ -96,10 +100,38 @@ def robot_of(nodes: Sequence[Node]) -> RobotSimNode:
     return next(n for n in nodes if isinstance(n, RobotSimNode))
 
 
+def recorder_of(nodes: Sequence[Node]) -> RecorderNode | None:
+    """Return the recorder among ``nodes`` (None: a rig without one)."""
+    return next((n for n in nodes if isinstance(n, RecorderNode)), None)
+
+
+def run_end(nodes: Sequence[Node]) -> Future:
+    """Return a future that completes when ``duration_s`` passed or the recorder stopped."""
+    end = Future()
+    robot = robot_of(nodes)
+
+    def complete(future: Future) -> None:
+        if not end.done():
+            end.set_result(future.result())
+
+    def recording_stopped(future: Future) -> None:
+        # The clock stops with the recording: at real_time_factor 0 the rig never idles, and
+        # the runner's drain would go on simulating for seconds.
+        robot.stop()
+        complete(future)
+
+    robot.finished_future.add_done_callback(complete)
+    recorder = recorder_of(nodes)
+    if recorder is not None:
+        recorder.stopped_future.add_done_callback(recording_stopped)
+    return end
+
+
 def summary_line(nodes: Sequence[Node], completed: bool) -> str:
     """Return the one-line summary of a run (volumes, mean removal rate, log path)."""
     robot = robot_of(nodes)
-    log_path = next((n.log_path for n in nodes if isinstance(n, RecorderNode)), None)
+    recorder = recorder_of(nodes)
+    log_path = recorder.log_path if recorder is not None else None
     sim_s = robot.sim_time_s
     wall_s = robot.wall_time_s
     initial = robot.initial_volume_mm3
@@ -107,17 +139,25 @@ def summary_line(nodes: Sequence[Node], completed: bool) -> str:
     rate = (final - initial) / (sim_s / 60.0) if sim_s > 0.0 else 0.0
     factor = f'{sim_s / wall_s:.1f}x real time' if wall_s > 0.0 else 'not started'
     how = 'done' if completed else 'interrupted'
+    log = log_path or 'none'
+    if recorder is not None and recorder.failure is not None:
+        how = f'recording stopped: {recorder.failure}'
+        if recorder.written_until_ns is not None:
+            log += f' (reads to {recorder.written_until_ns / 1e9:.2f} s)'
     return (f'{PROGRAM}: {how}: {sim_s:.2f} s simulated in {wall_s:.2f} s ({factor}); '
             f'clot volume {initial:.3f} -> {final:.3f} mm3; mean removal rate '
-            f'{rate:.4f} mm3/min; log {log_path or "none"}')
+            f'{rate:.4f} mm3/min; log {log}')
 
 
 def main(args: list[str] | None = None) -> None:
     def finish(nodes: Sequence[Node], completed: bool) -> None:
         print(summary_line(nodes, completed), flush=True)
 
-    sys.exit(run_nodes(PROGRAM, build, args, done=lambda nodes: robot_of(nodes).finished_future,
-                       finish=finish))
+    def exit_code(nodes: Sequence[Node]) -> int:
+        recorder = recorder_of(nodes)
+        return 1 if recorder is not None and recorder.failure is not None else 0
+
+    sys.exit(run_nodes(PROGRAM, build, args, done=run_end, finish=finish, exit_code=exit_code))
 
 
 if __name__ == '__main__':

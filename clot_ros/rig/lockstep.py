@@ -209,6 +209,11 @@ class LockstepScheduler:
         else:
             self._set_pacing(False)
 
+    def stop_after_next_tick(self) -> None:
+        """End the run at the next tick, as if ``duration_ns`` ended there."""
+        if not self.finished:
+            self.duration_ns = (self.tick + 1) * TICK_NS
+
     def try_advance(self) -> None:
         """Integrate and publish the next tick if its inputs are in and it is due."""
         if not self.started or self.finished:

@@ -129,7 +129,7 @@ def run_nodes(program: str, build: Callable[[Context], Sequence[Node]],
     The run ends normally when the future ``done(nodes)`` completes (``duration_s``);
     ``finish(nodes, completed)`` runs after the nodes are closed and before they are destroyed
     (the summary line); ``completed`` is False after Ctrl-C / SIGTERM. ``exit_code(nodes)``
-    gives the status of a run that ended normally (default 0).
+    gives the status of a run that ended normally (default 0; ``finish`` runs either way).
     """
     context = Context()
     try:
@@ -179,7 +179,7 @@ def run_nodes(program: str, build: Callable[[Context], Sequence[Node]],
                     except Exception as exc:  # report it, go on with the others
                         print(f'{node.get_name()}: error while closing: {exc}',
                               file=sys.stderr)
-            if finish is not None and nodes and code == 0:
+            if finish is not None and nodes and (code == 0 or completed):
                 finish(nodes, completed)
         except KeyboardInterrupt:
             pass  # a second Ctrl-C while finalising: still exit cleanly

@@ -27,6 +27,7 @@ from clot_ros.nodes.virtual_camera_node import VirtualCameraNode
 from clot_ros.physics.clot_geometry import ClotShape
 from clot_ros.ros import qos, topics
 from clot_ros.ros.messages import to_point_cloud
+from clot_ros.ros.parameters import ParameterError
 
 pytestmark = pytest.mark.ros
 DOMAIN_ID = reserve_domain()
@@ -232,3 +233,19 @@ def test_camera_goes_on_in_its_thread_when_the_worker_dies(ros_alone):
     # It recalibrates on its last estimate, then estimates again.
     assert spin_until(executor, rig, lambda: len(rig.volumes) >= 3)
     assert rig.volumes[-1] == pytest.approx(SHAPE.volume_mm3(), rel=0.02)
+
+
+@pytest.mark.parametrize('overrides, reason', [
+    ([Parameter('method', Parameter.Type.STRING, 'magic')],
+     'virtual_camera: invalid parameter: method must be one of optical_depth, silhouette'),
+    ([Parameter('robot_optical_depth_low', Parameter.Type.DOUBLE, 15.0)],
+     'virtual_camera: invalid parameters: robot_optical_depth_low must not exceed'),
+])
+def test_bad_start_up_values_are_refused_like_runtime_ones(overrides, reason):
+    context = Context()
+    rclpy.init(context=context, domain_id=DOMAIN_ID_KILLED_WORKER)
+    try:
+        with pytest.raises(ParameterError, match=f'^{reason}'):
+            VirtualCameraNode(context=context, parameter_overrides=overrides)
+    finally:
+        rclpy.try_shutdown(context=context)
