@@ -24,6 +24,9 @@ from clot_ros.commands import _outputs as outputs
 from clot_ros.log.mcap_writer import McapWriter
 from clot_ros.physics.config import default_config_path, load_rig_config
 
+# About 50 runs of the command line as a process (~2 s each): not in make test-fast.
+pytestmark = pytest.mark.slow
+
 ROOT = Path(__file__).resolve().parents[1]
 PNG = b'\x89PNG\r\n\x1a\n'
 # A sweep that would take minutes if it started: refusals must come before any computing.
