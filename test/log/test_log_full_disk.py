@@ -290,8 +290,9 @@ def _sim_node(output_dir: Path, duration_s: float = 60.0) -> list[str]:
                            '-p', f'output_dir:={output_dir}']
 
 
-def _check_stopped_run(result: subprocess.CompletedProcess, output_dir: Path,
-                       reason: str) -> None:
+def _assert_stopped_with_one_error(result: subprocess.CompletedProcess,
+                                   reason: str) -> re.Match[str]:
+    """Check exit 1, no traceback, one ERROR line naming ``reason``; return its match."""
     assert result.returncode == 1, result.stderr[-3000:]
     assert 'Traceback' not in result.stderr and 'FATAL' not in result.stderr, \
         result.stderr[-3000:]
@@ -299,6 +300,12 @@ def _check_stopped_run(result: subprocess.CompletedProcess, output_dir: Path,
     assert len(errors) == 1, errors
     match = ERROR_LINE.search(errors[0])
     assert match and match.group(1) == reason, errors[0]
+    return match
+
+
+def _check_stopped_run(result: subprocess.CompletedProcess, output_dir: Path,
+                       reason: str) -> None:
+    match = _assert_stopped_with_one_error(result, reason)
     lines = [line for line in result.stdout.splitlines() if line.startswith('sim_node:')]
     assert len(lines) == 1, result.stdout
     summary = SUMMARY.match(lines[0])
@@ -371,13 +378,7 @@ def test_recorder_executable_exits_1_on_a_write_error(tmp_path):
     finally:
         rig.terminate()
         rig.wait(timeout=30)
-    assert result.returncode == 1, result.stderr[-3000:]
-    assert 'Traceback' not in result.stderr and 'FATAL' not in result.stderr, \
-        result.stderr[-3000:]
-    errors = [line for line in result.stderr.splitlines() if '[ERROR]' in line]
-    assert len(errors) == 1, errors
-    match = ERROR_LINE.search(errors[0])
-    assert match and match.group(1) == 'File too large', errors[0]
+    match = _assert_stopped_with_one_error(result, 'File too large')
     path = match.group(2)
     assert f'recorder: log {path}' in result.stderr.splitlines()
     scan, _ = read_both(path)
