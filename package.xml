@@ -30,6 +30,10 @@
   <exec_depend>python3-skimage</exec_depend>
   <!-- pip keys of rosdistro: mcap-ros2-support brings mcap -->
   <exec_depend>mcap-ros2-support</exec_depend>
+  <!-- foxglove_bridge needs the PyPI package foxglove-sdk (==0.30.3, requirements.txt). rosdistro
+       has no rosdep key for it (rosdep/python.yaml: none; jazzy's foxglove_bridge and
+       foxglove_msgs are the C++ bridge's packages, not this Python SDK), so it cannot be
+       declared here: on a ROS install, `pip install foxglove-sdk==0.30.3`. -->
 
   <test_depend>python3-pytest</test_depend>
   <test_depend>python3-hypothesis</test_depend>
@@ -37,6 +41,8 @@
   <test_depend>domain_coordinator</test_depend>
   <!-- test/log: other readers of the logs -->
   <test_depend>python3-rosbags-pip</test_depend>
+  <!-- test/nodes/test_foxglove_bridge.py: a real Foxglove WebSocket client -->
+  <test_depend>python3-websockets</test_depend>
   <!-- test/test_lint.py: ruff (ament_flake8 + ament_pep257 rules) and mypy -->
   <test_depend>python3-ruff-pip</test_depend>
   <test_depend>python3-mypy</test_depend>

@@ -16,6 +16,7 @@ NODE_EXECUTABLES = {
     'virtual_camera': 'clot_ros.nodes.virtual_camera_node:main',
     'recorder': 'clot_ros.nodes.recorder_node:main',
     'replay': 'clot_ros.nodes.replay_node:main',
+    'foxglove_bridge': 'clot_ros.nodes.foxglove_bridge_node:main',
 }
 
 setup(

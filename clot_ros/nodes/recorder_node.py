@@ -466,11 +466,14 @@ class RecorderNode(ExecutorAwareNode):
             self.stopped_future.set_result(reason)
 
     def close(self) -> None:
-        """Finalise the log (summary, index, parameters); idempotent. Safe before any data."""
+        """Finalise the log (summary, index, parameters); idempotent.
+
+        A run stopped before any message arrived (Ctrl-C during start-up) leaves no file.
+        """
         if self._closed:
             return
         try:
-            if self._writer is None:
+            if self._writer is None and self._pending:
                 self._open()
             if self._closed:  # opening it failed (_stop_recording)
                 return

@@ -1,6 +1,7 @@
 """``sim_node``: the whole rig in one process.
 
-magnet_driver, syringe_pump, robot_sim, virtual_camera and recorder, each its own Node in one
+magnet_driver, syringe_pump, robot_sim, virtual_camera, recorder and foxglove_bridge (off
+unless ``-p foxglove_port:=N``), each its own Node in one
 rclpy context, on one executor (EventsExecutor), talking only over topics, exactly as when
 they run as separate processes (``launch/rig.launch.py``). Parameters given with
 ``--ros-args -p name:=value`` reach every node that declares ``name`` (``-p
@@ -28,6 +29,7 @@ from rclpy.context import Context
 from rclpy.node import Node
 from rclpy.task import Future
 
+from clot_ros.nodes.foxglove_bridge_node import FoxgloveBridgeNode
 from clot_ros.nodes.magnet_driver_node import MagnetDriverNode
 from clot_ros.nodes.recorder_node import RecorderNode
 from clot_ros.nodes.robot_sim_node import RobotSimNode
@@ -85,6 +87,8 @@ def build(context: Context, camera: bool = True, recorder: bool = True) -> list[
             nodes.append(VirtualCameraNode(context=context))
         if recorder:
             nodes.append(RecorderNode(context=context))
+        # Off unless -p foxglove_port:=N (N >= 0): then no subscription, server or timer.
+        nodes.append(FoxgloveBridgeNode(context=context))
     except BaseException:
         for node in reversed(nodes):
             node.destroy_node()

@@ -132,3 +132,23 @@ class ReplayParameters:
     follow_clock: bool = setting(
         're-simulation: on each /clock t of a running simulator, publish the messages logged '
         'at or before t (no pacing, no /clock)', default=False, read_only=True)
+
+
+FOXGLOVE_PORT_OFF = -1  # foxglove_port: no server, no subscriptions (the default)
+FOXGLOVE_PORT_ANY = 0  # foxglove_port: a free port, chosen by the system and logged
+
+
+@dataclass(frozen=True, kw_only=True)
+class FoxgloveBridgeParameters:
+    """``foxglove_bridge``: the rig's topics on a Foxglove WebSocket server (all read-only)."""
+
+    foxglove_host: str = setting('address the Foxglove WebSocket server binds to',
+                                 default='127.0.0.1', read_only=True)
+    foxglove_port: int = setting(
+        'TCP port of the Foxglove WebSocket server; -1 = off (no server, no subscriptions), '
+        '0 = a free port (logged)', default=FOXGLOVE_PORT_OFF, low=FOXGLOVE_PORT_OFF,
+        high=65535, read_only=True)
+    foxglove_queue_limit: int = setting(
+        'messages buffered per client; the oldest message is dropped beyond it (a client '
+        'that falls that far behind on control messages is disconnected)', default=1024,
+        low=1, high=1_000_000, read_only=True)

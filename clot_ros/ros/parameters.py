@@ -17,6 +17,8 @@ default, range, unit and description are written once, in the dataclass. NodePar
   all of them together with ``check``, so a bad one stops the node with
   :class:`ParameterError` (one line naming the node, exit 2) instead of being replaced by the
   default or accepted and found unusable later;
+- refuses to change ``use_sim_time`` once the node runs (every rig node shares robot_sim's
+  clock; sim_node even shares one TimeSource);
 - keeps the current values (``params['name']``, or typed: ``params.build(Schema)``) and calls
   ``on_change(names)`` after a successful runtime change; ``check(values)`` judges a change
   that spans several parameters (the style of rclpy's on-set callbacks: only our own).
@@ -45,6 +47,11 @@ _SCALAR_TYPES = {bool: Parameter.Type.BOOL, int: Parameter.Type.INTEGER,
                  float: Parameter.Type.DOUBLE, str: Parameter.Type.STRING}
 _ARRAY_TYPES = {bool: Parameter.Type.BOOL_ARRAY, int: Parameter.Type.INTEGER_ARRAY,
                 float: Parameter.Type.DOUBLE_ARRAY, str: Parameter.Type.STRING_ARRAY}
+
+
+USE_SIM_TIME = 'use_sim_time'
+USE_SIM_TIME_READ_ONLY = ('use_sim_time is read-only once the node runs: every rig node shares '
+                          "robot_sim's /clock (set it at start-up: -p use_sim_time:=false)")
 
 
 class ParameterError(Exception):
@@ -175,6 +182,7 @@ class NodeParameters:
             reason = check(dict(self.values))
             if reason is not None:
                 raise ParameterError(f'{node.get_name()}: invalid parameters: {reason}')
+        # Registered last: use_sim_time was settled before (use_sim_time_by_default).
         node.add_pre_set_parameters_callback(self._pre_set)
         node.add_on_set_parameters_callback(self._on_set)
         node.add_post_set_parameters_callback(self._post_set)
@@ -194,9 +202,12 @@ class NodeParameters:
                 for p in parameters]
 
     def _on_set(self, parameters: list[Parameter]) -> SetParametersResult:
-        # Judge only our own parameters (rclpy's advice); leave use_sim_time & co. to rclpy.
+        # Judge only our own parameters (rclpy's advice), and use_sim_time: the rig's nodes
+        # share robot_sim's clock, so one node switching clocks would break every stamp.
         mine = {}
         for parameter in parameters:
+            if parameter.name == USE_SIM_TIME:
+                return SetParametersResult(successful=False, reason=USE_SIM_TIME_READ_ONLY)
             spec = self._specs.get(parameter.name)
             if spec is None or parameter.type_ != spec.type_:
                 continue  # a wrong type is refused by rclpy with its own reason
@@ -227,5 +238,5 @@ def use_sim_time_by_default(node: Node) -> None:
     Every rig node but robot_sim runs on robot_sim's ``/clock`` (INTERFACE.md, "Time"), also
     when started on its own; ``-p use_sim_time:=false`` runs it on the wall clock instead.
     """
-    if not rclpy_internals.has_parameter_override(node, 'use_sim_time'):
-        node.set_parameters([Parameter('use_sim_time', Parameter.Type.BOOL, True)])
+    if not rclpy_internals.has_parameter_override(node, USE_SIM_TIME):
+        node.set_parameters([Parameter(USE_SIM_TIME, Parameter.Type.BOOL, True)])

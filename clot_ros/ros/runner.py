@@ -23,6 +23,7 @@ import time
 from types import FrameType
 
 import rclpy
+from rclpy.clock import Clock, ClockType
 from rclpy.context import Context
 from rclpy.exceptions import ParameterException
 from rclpy.executors import Executor, ExternalShutdownException
@@ -76,14 +77,31 @@ def spin_until(executor: Executor, context: Context, done: Future | None = None)
     """Spin ``executor`` until ``done`` completes, a stop signal, or ``context`` shutdown.
 
     ``spin_until_future_complete`` keeps the loop in the executor (C++ for the
-    EventsExecutor; a third cheaper per message than ``spin_once`` from Python); it comes back
-    every ``SPIN_PERIOD_S`` to look at the stop flag.
+    EventsExecutor; a third cheaper per message than ``spin_once`` from Python). Its timeout
+    does not bring it back while callbacks keep coming (a rig at real_time_factor 0 never
+    idles), so a steady-clock timer of the first node looks at the stop flag every
+    ``SPIN_PERIOD_S`` and completes the future the executor waits on.
     """
-    future = done if done is not None else Future()
-    while context.ok() and not future.done():
-        if _stop_signal:
-            raise StopRequested()
-        executor.spin_until_future_complete(future, timeout_sec=SPIN_PERIOD_S)
+    waiter = Future()
+
+    def wake(_future: Future | None = None) -> None:
+        if not waiter.done():
+            waiter.set_result(None)
+
+    if done is not None:
+        done.add_done_callback(wake)
+    nodes = executor.get_nodes()
+    watch = nodes[0].create_timer(
+        SPIN_PERIOD_S, lambda: wake() if _stop_signal else None,
+        clock=Clock(clock_type=ClockType.STEADY_TIME)) if nodes else None
+    try:
+        while context.ok() and not (done is not None and done.done()):
+            if _stop_signal:
+                raise StopRequested()
+            executor.spin_until_future_complete(waiter, timeout_sec=SPIN_PERIOD_S)
+    finally:
+        if watch is not None:
+            nodes[0].destroy_timer(watch)
     if not context.ok():
         raise ExternalShutdownException()
 

@@ -136,3 +136,17 @@ def test_an_unwritable_output_dir_fails_at_start(tmp_path):
                 Parameter('output_dir', value=str(blocker / 'runs'))])
     finally:
         rclpy.try_shutdown(context=context)
+
+
+def test_a_run_stopped_before_any_message_leaves_no_log(tmp_path):
+    """Ctrl-C during start-up: nothing was recorded, so no 0-message file looks like a run."""
+    context = make_context(DOMAIN_ID)
+    try:
+        recorder = RecorderNode(context=context, parameter_overrides=[
+            Parameter('output_dir', value=str(tmp_path))])
+        recorder.close()
+        assert recorder.log_path is None
+        recorder.destroy_node()
+    finally:
+        rclpy.try_shutdown(context=context)
+    assert list(tmp_path.iterdir()) == []

@@ -31,10 +31,13 @@ def test_one_clock_subscription_drives_every_sim_time_node(tmp_path):
         runner.spin_until(executor, context, robot.finished_future)
         runner.drain(executor, context)
         assert robot.tick * TICK_NS == 400_000_000
-        for node in nodes:
-            if node is not robot:
-                assert node.get_clock().now().nanoseconds == robot.tick * TICK_NS, \
-                    node.get_name()
+        # Every node on simulated time (the idle foxglove_bridge is not: it drives nothing).
+        on_sim_time = [n for n in nodes
+                       if n is not robot and n.get_parameter('use_sim_time').value]
+        assert {n.get_name() for n in on_sim_time} == {
+            'magnet_driver', 'syringe_pump', 'virtual_camera', 'recorder'}
+        for node in on_sim_time:
+            assert node.get_clock().now().nanoseconds == robot.tick * TICK_NS, node.get_name()
         for node in nodes:
             if hasattr(node, 'close'):
                 node.close()

@@ -1,5 +1,6 @@
 """sim_node as a user runs it: `ros2 run clot_ros sim_node --ros-args ...` in a subprocess."""
 
+import os
 import re
 import signal
 import subprocess
@@ -44,17 +45,27 @@ def test_sim_node_exits_zero_after_duration_with_one_summary_line(tmp_path):
 
 
 @pytest.mark.parametrize('signum', [signal.SIGINT, signal.SIGTERM])
-def test_sim_node_signal_exits_zero_without_traceback(tmp_path, signum):
+@pytest.mark.parametrize('to_group', [False, True], ids=['process', 'process_group'])
+@pytest.mark.parametrize('real_time_factor', ['1.0', '0.0'])
+def test_sim_node_signal_exits_zero_without_traceback(tmp_path, signum, to_group,
+                                                      real_time_factor):
+    """Ctrl-C or SIGTERM, to sim_node or its process group (timeout, systemd), at any speed.
+
+    At real_time_factor 0 the rig never idles: the stop must not wait for a quiet moment.
+    """
     procs.require_built_package()
     err = tmp_path / 'stderr.txt'
     with open(err, 'w') as stderr, open(tmp_path / 'stdout.txt', 'w') as stdout:
         proc = subprocess.Popen(
-            _sim_node('real_time_factor:=1.0', f'output_dir:={tmp_path}'),
-            env=procs.env(DOMAIN), stdout=stdout, stderr=stderr)
+            _sim_node(f'real_time_factor:={real_time_factor}', f'output_dir:={tmp_path}'),
+            env=procs.env(DOMAIN), stdout=stdout, stderr=stderr, start_new_session=to_group)
         try:
             assert procs.wait_for_text(err, '[robot_sim]: running', 240.0, proc), (
                 err.read_text()[-3000:])
-            proc.send_signal(signum)
+            if to_group:  # the camera's worker process receives it too
+                os.killpg(proc.pid, signum)
+            else:
+                proc.send_signal(signum)
             code = proc.wait(timeout=30.0)
         finally:
             if proc.poll() is None:
@@ -66,6 +77,10 @@ def test_sim_node_signal_exits_zero_without_traceback(tmp_path, signum):
     summary = (tmp_path / 'stdout.txt').read_text().strip().splitlines()
     assert len(summary) == 1 and SUMMARY.match(summary[0]), summary
     assert SUMMARY.match(summary[0]).group(1) == 'interrupted'
+    # A normal shutdown: nothing to complain about (the camera's worker outlives the signal).
+    assert '[ERROR]' not in text, text[-3000:]
+    assert not [line for line in text.splitlines() if '[WARN]' in line and (
+        'worker' in line or 'closing' in line)], text[-3000:]
 
 
 @pytest.mark.parametrize('ros_args, error', [

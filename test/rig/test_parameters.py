@@ -24,6 +24,7 @@ NODES = {
     'virtual_camera': parameters.VirtualCameraParameters,
     'recorder': parameters.RecorderParameters,
     'replay': parameters.ReplayParameters,
+    'foxglove_bridge': parameters.FoxgloveBridgeParameters,
 }
 
 

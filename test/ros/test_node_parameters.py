@@ -84,3 +84,10 @@ def test_defaults_from_elsewhere_and_start_up_overrides(make_node):
 def test_start_up_values_are_also_checked_together(make_node):
     with pytest.raises(ParameterError, match=r'^gains: invalid parameters: gain must not exceed'):
         make_node([Parameter('gain', value=6.0)])
+
+
+def test_use_sim_time_is_read_only_once_the_node_runs(make_node):
+    node, _, _ = make_node()
+    result = node.set_parameters([Parameter('use_sim_time', value=True)])[0]
+    assert not result.successful and 'use_sim_time is read-only' in result.reason
+    assert node.get_parameter('use_sim_time').value is False

@@ -1,0 +1,276 @@
+"""``foxglove_bridge``: the rig's topics on a Foxglove WebSocket server (``foxglove-sdk``).
+
+Off by default (``foxglove_port`` -1: no server, no subscriptions, no timers; sim_node always
+builds it). With ``foxglove_port`` >= 0 it serves the Foxglove WebSocket protocol (subprotocol
+``foxglove.sdk.v1``) on ``foxglove_host``:``foxglove_port`` (0: a free port, logged as
+``foxglove_bridge: serving ws://HOST:PORT``):
+
+- every rig topic (:data:`clot_ros.ros.topics.RIG_TOPIC_TYPES` and the top camera's two) is a
+  channel with its ROS 2 type: schema encoding ``ros2msg`` with the concatenated definition
+  the recorder writes (:func:`clot_ros.log.msgdefs.full_definition`), message encoding
+  ``cdr``, payloads the serialised bytes as received (raw subscriptions, no decoding);
+- a ROS topic is subscribed only while a client is subscribed to its channel, with its
+  publishers' QoS (latched topics: a transient-local subscription);
+- a message's log time is its header stamp (simulated time), else the node's clock (the
+  latest ``/clock``); the server time (the latest log time, else the node's clock) is
+  broadcast at 10 Hz of simulated time;
+- clients may publish on ``/pump/cmd_flow_rate_ml_per_h`` only (CDR std_msgs/Float64 or JSON
+  ``{"data": 12.5}``); the flow is checked against the pump's range before it is sent on;
+- anything wrong a client sends (an unknown topic, bad data, an out-of-range flow) is
+  refused, the rig runs on, and ``/diagnostics`` (``foxglove_bridge: server``) says WARN with
+  the reason at once; otherwise OK at 1 Hz with the URL and the subscribed topics.
+
+Parameters: :class:`clot_ros.rig.parameters.FoxgloveBridgeParameters`, all read-only.
+"""
+
+import sys
+from typing import Any, cast
+
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
+from rclpy.clock import Clock, ClockType
+from rclpy.node import Node
+from rclpy.subscription import Subscription
+from std_msgs.msg import Float64
+
+from clot_ros.log import msgdefs
+from clot_ros.rig.parameters import FOXGLOVE_PORT_OFF, FoxgloveBridgeParameters
+from clot_ros.ros import qos, rclpy_internals, topics
+from clot_ros.ros.cdr import header_stamp_ns
+from clot_ros.ros.foxglove import (
+    CLIENT_ENCODINGS,
+    CLIENT_TOPICS,
+    MESSAGE_ENCODING,
+    SCHEMA_ENCODING,
+    ClientChannelInfo,
+    Event,
+    bridge_topics,
+    flow_command,
+    sdk_listener,
+    topic_qos,
+)
+from clot_ros.ros.messages import diagnostic_array, diagnostic_status
+from clot_ros.ros.parameters import NodeParameters, param_specs, use_sim_time_by_default
+from clot_ros.ros.runner import StartupError, run_single
+
+NODE_NAME = 'foxglove_bridge'
+STATUS_NAME = f'{NODE_NAME}: server'
+HARDWARE_ID = 'foxglove_websocket'
+TIME_PERIOD_S = 0.1  # server time broadcast: the timer (node clock) and forwarded messages
+EVENT_POLL_S = 0.02  # wall seconds between looks at the clients' queued events
+TIME_PERIOD_NS = 100_000_000
+DIAGNOSTICS_EVERY = 10  # time broadcasts: 1 Hz
+
+
+class _Topic:
+    """A served topic: its Foxglove channel, the clients subscribed, the ROS subscription."""
+
+    def __init__(self, name: str, type_name: str, channel: Any) -> None:
+        self.name = name
+        self.type_name = type_name
+        self.stamped = msgdefs.has_header_stamp(type_name) or name == topics.CLOCK
+        self.channel = channel
+        self.clients: set[int] = set()
+        self.subscription: Subscription | None = None
+
+
+class FoxgloveBridgeNode(Node):
+    """The Foxglove bridge; see the module docstring for topics and parameters."""
+
+    def __init__(self, **kwargs: Any) -> None:
+        super().__init__(NODE_NAME, **kwargs)
+        # use_sim_time is settled before the parameters are declared (NodeParameters), and
+        # only when the bridge is on: off, its clock drives nothing (sim_node shares /clock).
+        port = rclpy_internals.parameter_overrides(self).get('foxglove_port')
+        if port is not None and port.value != FOXGLOVE_PORT_OFF:
+            use_sim_time_by_default(self)
+        self.params = NodeParameters(self, param_specs(FoxgloveBridgeParameters))
+        self.settings = self.params.build(FoxgloveBridgeParameters)
+        self.server: Any = None
+        self.port: int | None = None
+        self.url = ''
+        self.rejected = 0
+        self.last_rejection = ''
+        self._new_rejection = False
+        self._ticks = 0
+        self._time_sent_ns = -TIME_PERIOD_NS
+        self._topics: dict[int, _Topic] = {}
+        self._client_channels: dict[tuple[int, int], ClientChannelInfo] = {}
+        if self.settings.foxglove_port == FOXGLOVE_PORT_OFF:
+            return  # off: the rig pays nothing
+        try:  # the SDK only where the bridge serves: the rig runs without it
+            import foxglove
+            from foxglove.websocket import Capability, ServerListener
+        except ModuleNotFoundError as exc:
+            raise StartupError(f'{NODE_NAME}: foxglove_port needs the foxglove-sdk package '
+                               f'(pip install foxglove-sdk==0.30.3): {exc}') from None
+        self._listener = sdk_listener(self._wake)
+        self._pub_cmd = self.create_publisher(Float64, topics.PUMP_CMD_FLOW_RATE,
+                                              qos.RELIABLE_QOS)
+        self._pub_diagnostics = self.create_publisher(DiagnosticArray, topics.DIAGNOSTICS,
+                                                      qos.RELIABLE_QOS)
+        self._fox_context = foxglove.Context()
+        for name, type_name in bridge_topics().items():
+            schema = foxglove.Schema(name=type_name, encoding=SCHEMA_ENCODING,
+                                     data=msgdefs.full_definition(type_name).encode())
+            channel = foxglove.Channel(name, schema=schema, message_encoding=MESSAGE_ENCODING,
+                                       context=self._fox_context)
+            self._topics[channel.id()] = _Topic(name, type_name, channel)
+        try:
+            self.server = foxglove.start_server(
+                name=NODE_NAME, host=self.settings.foxglove_host,
+                port=self.settings.foxglove_port,
+                capabilities=[Capability.ClientPublish, Capability.Time],
+                # sdk_listener() subclasses the SDK's ServerListener (typed as ours here)
+                server_listener=cast('ServerListener', self._listener),
+                supported_encodings=list(CLIENT_ENCODINGS),
+                context=self._fox_context, message_backlog_size=self.settings.foxglove_queue_limit)
+        except Exception as exc:  # the SDK raises its own error types (e.g. address in use)
+            raise StartupError(f'{NODE_NAME}: cannot serve on {self.settings.foxglove_host}:'
+                               f'{self.settings.foxglove_port}: {exc}') from None
+        self._listener.attach_log()
+        self.port = int(self.server.port)
+        self.url = f'ws://{self.settings.foxglove_host}:{self.port}'
+        self.get_logger().info(f'serving {self.url} ({len(self._topics)} channels)')
+        self._timer = self.create_timer(TIME_PERIOD_S, self._on_timer)
+        self._events_timer = self.create_timer(
+            EVENT_POLL_S, self._on_events, clock=Clock(clock_type=ClockType.STEADY_TIME))
+
+    # --- executor thread ------------------------------------------------------------------
+    def _wake(self) -> None:
+        # From the SDK's threads: nothing here touches the executor (rclpy's executors are
+        # not to be driven from foreign threads); a wall-clock timer takes the queued events.
+        pass
+
+    def _on_events(self) -> None:
+        for event in self._listener.take():
+            try:
+                self._handle(event)
+            except Exception as exc:  # a client must never take the rig down
+                self._reject(f'{event.kind} from client {event.client}: {exc}')
+
+    def _handle(self, event: Event) -> None:
+        if event.kind == 'refused':
+            self._reject(event.reason)
+        elif event.kind in ('subscribe', 'unsubscribe'):
+            topic = self._topics.get(event.channel)
+            if topic is None:
+                self._reject(f'client {event.client}: {event.kind} to unknown channel '
+                             f'{event.channel}')
+                return
+            if event.kind == 'subscribe':
+                topic.clients.add(event.client)
+            else:
+                topic.clients.discard(event.client)
+            self._update_subscription(topic)
+        elif event.kind == 'advertise':
+            assert event.info is not None
+            if event.info.topic not in CLIENT_TOPICS:
+                self._reject(f'client {event.client}: publishing on {event.info.topic} refused '
+                             f'(only {", ".join(CLIENT_TOPICS)})')
+            self._client_channels[(event.client, event.channel)] = event.info
+        elif event.kind == 'unadvertise':
+            self._client_channels.pop((event.client, event.channel), None)
+        elif event.kind == 'data':
+            self._on_client_data(event)
+
+    def _update_subscription(self, topic: _Topic) -> None:
+        if topic.clients and topic.subscription is None:
+            topic.subscription = self.create_subscription(
+                msgdefs.message_class(topic.type_name), topic.name, self._forward(topic),
+                topic_qos(topic.name), raw=True)
+        elif not topic.clients and topic.subscription is not None:
+            self.destroy_subscription(topic.subscription)
+            topic.subscription = None
+
+    def _forward(self, topic: _Topic) -> Any:
+        log = topic.channel.log
+        clock = self.get_clock()
+
+        def callback(data: bytes) -> None:
+            stamp = header_stamp_ns(data) if topic.stamped else None
+            t_ns = stamp if stamp is not None else clock.now().nanoseconds
+            log(data, log_time=t_ns)
+            if t_ns >= self._time_sent_ns + TIME_PERIOD_NS:
+                self._broadcast_time(t_ns)
+        return callback
+
+    def _broadcast_time(self, t_ns: int) -> None:
+        if self.server is not None:
+            self.server.broadcast_time(t_ns)
+            self._time_sent_ns = t_ns
+
+    def _on_client_data(self, event: Event) -> None:
+        info = self._client_channels.get((event.client, event.channel))
+        if info is None:
+            self._reject(f'client {event.client}: data on unadvertised channel {event.channel}')
+            return
+        if info.topic not in CLIENT_TOPICS:
+            self._reject(f'client {event.client}: publishing on {info.topic} refused')
+            return
+        try:
+            flow = flow_command(info.encoding, event.data)
+        except ValueError as exc:
+            self._reject(f'client {event.client}: {info.topic}: {exc}')
+            return
+        self._pub_cmd.publish(Float64(data=flow))
+
+    def _reject(self, reason: str) -> None:
+        self.rejected += 1
+        self.last_rejection = reason
+        self._new_rejection = True
+        self.get_logger().warning(f'refused: {reason}')
+        self._publish_diagnostics()
+
+    def _on_timer(self) -> None:
+        self._on_events()
+        if self.server is None:
+            return
+        self._broadcast_time(self.get_clock().now().nanoseconds)
+        if self._ticks % DIAGNOSTICS_EVERY == 0:
+            self._publish_diagnostics()
+        self._ticks += 1
+
+    def subscribed_topics(self) -> list[str]:
+        """Return the topics subscribed now (those a client is subscribed to)."""
+        return sorted(t.name for t in self._topics.values() if t.subscription is not None)
+
+    def _publish_diagnostics(self) -> None:
+        subscribed = self.subscribed_topics()
+        clients = set().union(*(t.clients for t in self._topics.values()))
+        clients.update(client for client, _ in self._client_channels)
+        if self._new_rejection:
+            level, message = DiagnosticStatus.WARN, f'refused: {self.last_rejection}'
+        else:
+            level = DiagnosticStatus.OK
+            message = f'serving {self.url}: {len(subscribed)} topics subscribed'
+        self._new_rejection = False
+        status = diagnostic_status(STATUS_NAME, HARDWARE_ID, level, message, {
+            'url': self.url,
+            'clients': str(len(clients)),
+            'subscribed_topics': ' '.join(subscribed),
+            'refused_inputs': str(self.rejected),
+            'last_refused': self.last_rejection})
+        self._pub_diagnostics.publish(diagnostic_array(self.get_clock().now().nanoseconds,
+                                                       [status]))
+
+    def close(self) -> None:
+        """Stop the server (idempotent); the node stays valid until destroyed."""
+        server, self.server = self.server, None
+        if server is not None:
+            self._listener.detach_log()
+            server.stop()
+            for topic in self._topics.values():
+                topic.channel.close()
+
+    def destroy_node(self) -> None:
+        """Stop the server, then destroy the node."""
+        self.close()
+        super().destroy_node()
+
+
+def main(args: list[str] | None = None) -> None:
+    sys.exit(run_single(NODE_NAME, FoxgloveBridgeNode, args))
+
+
+if __name__ == '__main__':
+    main()
