@@ -22,11 +22,12 @@ import math
 from pathlib import Path
 import re
 import typing
-from typing import Any
+from typing import Any, TypeVar
 
 import yaml
 
 PACKAGE_NAME = 'clot_ros'
+T = TypeVar('T')
 _SETTING = 'clot_ros.setting'
 # PyYAML (YAML 1.1) reads 1e3 (no dot, no exponent sign) as a string.
 _YAML11_FLOAT = re.compile(r'[-+]?(\d+\.?\d*|\.\d+)[eE][-+]?\d+')
@@ -176,6 +177,12 @@ def build(cls: type, raw: Any, prefix: str = '', where: str = '') -> Any:
         if key not in declared:
             raise ConfigError(f'{lead}{prefix}{key}: unknown key')
     return cls(**values)
+
+
+def from_values(cls: type[T], values: Mapping[str, Any], **extra: Any) -> T:
+    """Return the dataclass ``cls`` built from the entries of ``values`` that are its fields."""
+    names = {f.name for f in fields(cls)}  # type: ignore[arg-type]
+    return cls(**{k: v for k, v in values.items() if k in names}, **extra)
 
 
 def as_mapping(obj: Any) -> Any:

@@ -103,7 +103,7 @@ class FoxgloveBridgeNode(Node):
         except ModuleNotFoundError as exc:
             raise StartupError(f'{NODE_NAME}: foxglove_port needs the foxglove-sdk package '
                                f'(pip install foxglove-sdk==0.30.3): {exc}') from None
-        self._listener = sdk_listener(self._wake)
+        self._listener = sdk_listener()
         self._pub_cmd = self.create_publisher(Float64, topics.PUMP_CMD_FLOW_RATE,
                                               qos.RELIABLE_QOS)
         self._pub_diagnostics = self.create_publisher(DiagnosticArray, topics.DIAGNOSTICS,
@@ -136,11 +136,6 @@ class FoxgloveBridgeNode(Node):
             EVENT_POLL_S, self._on_events, clock=Clock(clock_type=ClockType.STEADY_TIME))
 
     # --- executor thread ------------------------------------------------------------------
-    def _wake(self) -> None:
-        # From the SDK's threads: nothing here touches the executor (rclpy's executors are
-        # not to be driven from foreign threads); a wall-clock timer takes the queued events.
-        pass
-
     def _on_events(self) -> None:
         for event in self._listener.take():
             try:

@@ -104,11 +104,12 @@ class RobotSimNode(Node):
         if self.get_parameter('use_sim_time').value:
             self.get_logger().warning('robot_sim publishes /clock: ignoring use_sim_time')
             self.set_parameters([Parameter('use_sim_time', Parameter.Type.BOOL, False)])
+        shipped_rig = load_rig_config()  # the defaults (magnet_distance_m) come from it
         self.params = NodeParameters(
-            self, param_specs(RobotSimParameters, rig_defaults(load_rig_config())),
+            self, param_specs(RobotSimParameters, rig_defaults(shipped_rig)),
             on_change=self._on_params_changed)
         settings = self.settings = self.params.build(RobotSimParameters)
-        config = load_rig_config(settings.rig_config or None)
+        config = load_rig_config(settings.rig_config) if settings.rig_config else shipped_rig
         try:
             self.sim = RigSimulation(config, seed=settings.seed,
                                      magnet_distance_m=settings.magnet_distance_m)

@@ -64,7 +64,7 @@ from clot_ros.ros.messages import (
 )
 from clot_ros.ros.parameters import NodeParameters, param_specs, use_sim_time_by_default
 from clot_ros.ros.runner import run_single
-from clot_ros.schema import as_mapping
+from clot_ros.schema import as_mapping, from_values
 
 NODE_NAME = 'virtual_camera'
 VIEW_TOPICS = {'side': (topics.CAMERA_IMAGE, topics.CAMERA_INFO),
@@ -86,7 +86,6 @@ class VirtualCameraNode(Node):
         specs = (param_specs(CameraConfig, camera_defaults, exclude=('robot',))
                  + param_specs(EstimatorConfig, as_mapping(estimator))
                  + param_specs(VirtualCameraParameters))
-        self._config_names = {spec.name for spec in specs} - {'frame_processing'}
         self.params = NodeParameters(self, specs, on_change=self._on_params_changed,
                                      check=self._check_settings)
         processing = str(self.params['frame_processing'])
@@ -200,11 +199,8 @@ class VirtualCameraNode(Node):
 
     # --- parameters ------------------------------------------------------------------
     def _build(self, values: dict[str, Any]) -> tuple[CameraConfig, EstimatorConfig]:
-        camera = {k: v for k, v in values.items() if k in self._config_names}
-        return (CameraConfig(robot=self._robot, **{
-                    k: v for k, v in camera.items() if k in CameraConfig.__dataclass_fields__}),
-                EstimatorConfig(**{k: v for k, v in camera.items()
-                                   if k in EstimatorConfig.__dataclass_fields__}))
+        return (from_values(CameraConfig, values, robot=self._robot),
+                from_values(EstimatorConfig, values))
 
     def _configs(self) -> tuple[CameraConfig, EstimatorConfig] | None:
         """Return the configs of the parameters; None (the reason kept) if unusable."""

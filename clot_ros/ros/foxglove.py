@@ -139,8 +139,7 @@ class BridgeListener:
     ``refused`` event.
     """
 
-    def __init__(self, wake: Callable[[], None]) -> None:
-        self._wake = wake
+    def __init__(self) -> None:
         self._lock = threading.Lock()
         self._events: deque[Event] = deque()
         self._log_handler = _SdkLogHandler(self._put)
@@ -156,7 +155,6 @@ class BridgeListener:
     def _put(self, event: Event) -> None:
         with self._lock:
             self._events.append(event)
-        self._wake()
 
     def take(self) -> list[Event]:
         """Return the queued events, oldest first, and empty the queue."""
@@ -189,7 +187,7 @@ class BridgeListener:
         self._put(Event('data', client.id, client_channel_id, data=bytes(data)))
 
 
-def sdk_listener(wake: Callable[[], None]) -> BridgeListener:
+def sdk_listener() -> BridgeListener:
     """Return a BridgeListener that is also the SDK's ``ServerListener`` (imports the SDK).
 
     Subclassing the SDK's Protocol keeps its default methods for the events the bridge does
@@ -200,4 +198,4 @@ def sdk_listener(wake: Callable[[], None]) -> BridgeListener:
     class SdkBridgeListener(BridgeListener, ServerListener):
         """BridgeListener, registered with the SDK's server."""
 
-    return SdkBridgeListener(wake)
+    return SdkBridgeListener()

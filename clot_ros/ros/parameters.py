@@ -25,7 +25,7 @@ default, range, unit and description are written once, in the dataclass. NodePar
 """
 
 from collections.abc import Callable, Iterable, Mapping
-from dataclasses import MISSING, dataclass, fields
+from dataclasses import MISSING, dataclass
 import typing
 from typing import Any, TypeVar
 
@@ -40,7 +40,7 @@ from rclpy.node import Node
 from rclpy.parameter import Parameter
 
 from clot_ros.ros import rclpy_internals
-from clot_ros.schema import Setting, check_value, settings_of
+from clot_ros.schema import Setting, check_value, from_values, settings_of
 
 T = TypeVar('T')
 _SCALAR_TYPES = {bool: Parameter.Type.BOOL, int: Parameter.Type.INTEGER,
@@ -192,10 +192,7 @@ class NodeParameters:
 
     def build(self, cls: type[T], **extra: Any) -> T:
         """Return an instance of the dataclass ``cls`` from the current values of its fields."""
-        values = {f.name: self.values[f.name] for f in fields(cls)  # type: ignore[arg-type]
-                  if f.name in self.values}
-        values.update(extra)
-        return cls(**values)
+        return from_values(cls, self.values, **extra)
 
     def _pre_set(self, parameters: list[Parameter]) -> list[Parameter]:
         return [_coerced(self._specs[p.name], p) if p.name in self._specs else p
