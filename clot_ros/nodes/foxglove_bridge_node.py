@@ -14,21 +14,35 @@ builds it). With ``foxglove_port`` >= 0 it serves the Foxglove WebSocket protoco
 - a message's log time is its header stamp (simulated time), else the node's clock (the
   latest ``/clock``); the server time (the latest log time, else the node's clock) is
   broadcast at 10 Hz of simulated time;
-- clients may publish on ``/pump/cmd_flow_rate_ml_per_h`` only (CDR std_msgs/Float64 or JSON
-  ``{"data": 12.5}``); the flow is checked against the pump's range before it is sent on;
-- anything wrong a client sends (an unknown topic, bad data, an out-of-range flow) is
+- clients may publish on the command topics only (:data:`clot_ros.ros.foxglove.CLIENT_TOPICS`:
+  ``/pump/cmd_flow_rate_ml_per_h``, ``/magnets/cmd_frequency_hz``; CDR std_msgs/Float64 or
+  JSON ``{"data": 12.5}``); the value is checked against the range of the parameter it
+  commands before it is sent on;
+- Foxglove's Parameters panel gets and sets every node's parameters (``/node.name``) through
+  the nodes' own parameter services (:mod:`clot_ros.ros.remote_parameters`), so ranges and
+  read-only flags hold; a refusal comes back as the running value, and the node's reason as a
+  server status (warning) to the clients; changes (``/parameter_events``) reach the clients
+  subscribed to them;
+- anything wrong a client sends (an unknown topic, bad data, an out-of-range value) is
   refused, the rig runs on, and ``/diagnostics`` (``foxglove_bridge: server``) says WARN with
-  the reason at once; otherwise OK at 1 Hz with the URL and the subscribed topics.
+  the reason at once; otherwise OK at 1 Hz with the URL and the subscribed topics;
+- a client too slow for what it subscribed to loses its oldest messages beyond
+  ``foxglove_queue_limit`` (the SDK never blocks the rig); ``foxglove_bridge: clients`` on
+  ``/diagnostics`` lists the connected clients and says WARN, naming the client, for
+  :data:`DROPS_HOLD_S` after the SDK reports its outbox full (the SDK counts no messages).
 
 Parameters: :class:`clot_ros.rig.parameters.FoxgloveBridgeParameters`, all read-only.
 """
 
 import sys
+import time
 from typing import Any, cast
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
+from rcl_interfaces.msg import ParameterEvent
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
+from rclpy.qos import qos_profile_parameter_events
 from rclpy.subscription import Subscription
 from std_msgs.msg import Float64
 
@@ -40,20 +54,27 @@ from clot_ros.ros.foxglove import (
     CLIENT_ENCODINGS,
     CLIENT_TOPICS,
     MESSAGE_ENCODING,
+    PARAMETER_TIMEOUT_S,
     SCHEMA_ENCODING,
     ClientChannelInfo,
     Event,
+    ParameterRequest,
     bridge_topics,
-    flow_command,
+    command_value,
     sdk_listener,
+    sdk_parameter,
     topic_qos,
 )
 from clot_ros.ros.messages import diagnostic_array, diagnostic_status
 from clot_ros.ros.parameters import NodeParameters, param_specs, use_sim_time_by_default
+from clot_ros.ros.remote_parameters import RemoteParameters, Value, full_name, to_python
 from clot_ros.ros.runner import StartupError, run_single
 
 NODE_NAME = 'foxglove_bridge'
 STATUS_NAME = f'{NODE_NAME}: server'
+CLIENTS_STATUS_NAME = f'{NODE_NAME}: clients'
+PARAMETER_EVENTS = '/parameter_events'  # rclpy's, every node publishes its changes there
+DROPS_HOLD_S = 30.0  # wall seconds a client's drops stay WARN: the SDK reports once per 30 s
 HARDWARE_ID = 'foxglove_websocket'
 TIME_PERIOD_S = 0.1  # server time broadcast: the timer (node clock) and forwarded messages
 EVENT_POLL_S = 0.02  # wall seconds between looks at the clients' queued events
@@ -95,6 +116,10 @@ class FoxgloveBridgeNode(Node):
         self._time_sent_ns = -TIME_PERIOD_NS
         self._topics: dict[int, _Topic] = {}
         self._client_channels: dict[tuple[int, int], ClientChannelInfo] = {}
+        self._addresses: set[str] = set()  # connected clients (host:port, from the SDK)
+        self._drops: dict[str, tuple[int, float]] = {}  # address -> (reports, last, wall s)
+        self._param_names: set[str] = set()  # parameters clients watch for updates
+        self._param_events: Subscription | None = None
         if self.settings.foxglove_port == FOXGLOVE_PORT_OFF:
             return  # off: the rig pays nothing
         try:  # the SDK only where the bridge serves: the rig runs without it
@@ -104,8 +129,9 @@ class FoxgloveBridgeNode(Node):
             raise StartupError(f'{NODE_NAME}: foxglove_port needs the foxglove-sdk package '
                                f'(pip install foxglove-sdk==0.30.3): {exc}') from None
         self._listener = sdk_listener()
-        self._pub_cmd = self.create_publisher(Float64, topics.PUMP_CMD_FLOW_RATE,
-                                              qos.RELIABLE_QOS)
+        self._pub_cmd = {topic: self.create_publisher(Float64, topic, qos.RELIABLE_QOS)
+                         for topic in CLIENT_TOPICS}
+        self._remote = RemoteParameters(self, PARAMETER_TIMEOUT_S)
         self._pub_diagnostics = self.create_publisher(DiagnosticArray, topics.DIAGNOSTICS,
                                                       qos.RELIABLE_QOS)
         self._fox_context = foxglove.Context()
@@ -115,19 +141,21 @@ class FoxgloveBridgeNode(Node):
             channel = foxglove.Channel(name, schema=schema, message_encoding=MESSAGE_ENCODING,
                                        context=self._fox_context)
             self._topics[channel.id()] = _Topic(name, type_name, channel)
+        self._listener.attach_log()  # before the server: its log bridge reads levels once
         try:
             self.server = foxglove.start_server(
                 name=NODE_NAME, host=self.settings.foxglove_host,
                 port=self.settings.foxglove_port,
-                capabilities=[Capability.ClientPublish, Capability.Time],
+                capabilities=[Capability.ClientPublish, Capability.Time,
+                              Capability.Parameters],
                 # sdk_listener() subclasses the SDK's ServerListener (typed as ours here)
                 server_listener=cast('ServerListener', self._listener),
                 supported_encodings=list(CLIENT_ENCODINGS),
                 context=self._fox_context, message_backlog_size=self.settings.foxglove_queue_limit)
         except Exception as exc:  # the SDK raises its own error types (e.g. address in use)
+            self._listener.detach_log()
             raise StartupError(f'{NODE_NAME}: cannot serve on {self.settings.foxglove_host}:'
                                f'{self.settings.foxglove_port}: {exc}') from None
-        self._listener.attach_log()
         self.port = int(self.server.port)
         self.url = f'ws://{self.settings.foxglove_host}:{self.port}'
         self.get_logger().info(f'serving {self.url} ({len(self._topics)} channels)')
@@ -137,6 +165,7 @@ class FoxgloveBridgeNode(Node):
 
     # --- executor thread ------------------------------------------------------------------
     def _on_events(self) -> None:
+        self._remote.expire()
         for event in self._listener.take():
             try:
                 self._handle(event)
@@ -167,6 +196,67 @@ class FoxgloveBridgeNode(Node):
             self._client_channels.pop((event.client, event.channel), None)
         elif event.kind == 'data':
             self._on_client_data(event)
+        elif event.kind in ('get_parameters', 'set_parameters'):
+            assert event.request is not None
+            self._on_parameter_request(event.client, event.kind, event.request)
+        elif event.kind in ('parameters_subscribe', 'parameters_unsubscribe'):
+            self._on_parameters_watch(event.kind == 'parameters_subscribe', event.names)
+        elif event.kind in ('connected', 'disconnected', 'outbox_full'):
+            self._on_client_line(event.kind, event.reason)
+
+    def _on_client_line(self, kind: str, address: str) -> None:
+        """Follow the SDK's lines about a client (``reason``: its address)."""
+        if kind == 'connected':
+            self._addresses.add(address)
+        elif kind == 'disconnected':
+            self._addresses.discard(address)
+            self._drops.pop(address, None)
+        else:
+            reports = self._drops.get(address, (0, 0.0))[0] + 1
+            self._drops[address] = (reports, time.monotonic())
+            self.get_logger().warning(
+                f'client {address} is too slow: its oldest messages are dropped (more than '
+                f'foxglove_queue_limit = {self.settings.foxglove_queue_limit} waiting)')
+            self._publish_diagnostics()
+
+    def _on_parameter_request(self, client: int, kind: str, request: ParameterRequest) -> None:
+        def done(values: list[Value], refused: list[str]) -> None:
+            request.answer(values)
+            if kind == 'set_parameters' or request.names:
+                for reason in refused:
+                    self._refuse_parameter(f'client {client}: {reason}')
+
+        if kind == 'get_parameters':
+            self._remote.get(request.names, done)
+        else:
+            self._remote.set(request.values, done)
+
+    def _refuse_parameter(self, reason: str) -> None:
+        """Refuse a parameter request: WARN on /diagnostics, a warning to the clients."""
+        from foxglove import StatusLevel
+        self._reject(reason)
+        if self.server is not None:
+            self.server.publish_status(f'refused: {reason}', StatusLevel.Warning)
+
+    def _on_parameters_watch(self, subscribe: bool, names: tuple[str, ...]) -> None:
+        if subscribe:
+            self._param_names.update(names)
+        else:
+            self._param_names.difference_update(names)
+        if self._param_names and self._param_events is None:
+            self._param_events = self.create_subscription(
+                ParameterEvent, PARAMETER_EVENTS, self._on_parameter_event,
+                qos_profile_parameter_events)
+        elif not self._param_names and self._param_events is not None:
+            self.destroy_subscription(self._param_events)
+            self._param_events = None
+
+    def _on_parameter_event(self, event: ParameterEvent) -> None:
+        watched = [(name, to_python(p)) for p in (*event.new_parameters,
+                                                  *event.changed_parameters)
+                   if (name := full_name(event.node, p.name)) in self._param_names]
+        if watched and self.server is not None:
+            self.server.publish_parameter_values([sdk_parameter(n, v) for n, v in watched])
 
     def _update_subscription(self, topic: _Topic) -> None:
         if topic.clients and topic.subscription is None:
@@ -203,11 +293,11 @@ class FoxgloveBridgeNode(Node):
             self._reject(f'client {event.client}: publishing on {info.topic} refused')
             return
         try:
-            flow = flow_command(info.encoding, event.data)
+            value = command_value(info.topic, info.encoding, event.data)
         except ValueError as exc:
             self._reject(f'client {event.client}: {info.topic}: {exc}')
             return
-        self._pub_cmd.publish(Float64(data=flow))
+        self._pub_cmd[info.topic].publish(Float64(data=value))
 
     def _reject(self, reason: str) -> None:
         self.rejected += 1
@@ -246,12 +336,31 @@ class FoxgloveBridgeNode(Node):
             'refused_inputs': str(self.rejected),
             'last_refused': self.last_rejection})
         self._pub_diagnostics.publish(diagnostic_array(self.get_clock().now().nanoseconds,
-                                                       [status]))
+                                                       [status, self._clients_status()]))
+
+    def _clients_status(self) -> DiagnosticStatus:
+        """``foxglove_bridge: clients``: the connected clients, WARN while one drops."""
+        now = time.monotonic()
+        dropping = sorted(a for a, (_, last) in self._drops.items()
+                          if now - last < DROPS_HOLD_S)
+        values = {'connected': ' '.join(sorted(self._addresses)),
+                  'queue_limit': str(self.settings.foxglove_queue_limit)}
+        for address, (reports, _) in sorted(self._drops.items()):
+            values[f'outbox_full {address}'] = str(reports)
+        if dropping:
+            level = DiagnosticStatus.WARN
+            message = (f'dropping messages for slow client(s) {" ".join(dropping)}: more than '
+                       f'{self.settings.foxglove_queue_limit} waiting')
+        else:
+            level = DiagnosticStatus.OK
+            message = f'{len(self._addresses)} clients, none dropping'
+        return diagnostic_status(CLIENTS_STATUS_NAME, HARDWARE_ID, level, message, values)
 
     def close(self) -> None:
         """Stop the server (idempotent); the node stays valid until destroyed."""
         server, self.server = self.server, None
         if server is not None:
+            self._listener.release()  # no SDK thread may wait on this node while it stops
             self._listener.detach_log()
             server.stop()
             for topic in self._topics.values():

@@ -3,7 +3,15 @@
 The Foxglove SDK (``foxglove-sdk``) calls its :class:`~foxglove.websocket.ServerListener` from
 its own server threads; :class:`BridgeListener` only queues those events, and the node takes
 them on its executor thread (a wall-clock timer), so that every ROS entity is created, used
-and destroyed there. Importing this module does not import the SDK.
+and destroyed there. A parameter request must be answered from the SDK's callback: the SDK
+thread waits (at most :data:`PARAMETER_WAIT_S`) for the executor thread to answer it through
+the nodes' parameter services (:class:`ParameterRequest`); the executor thread never waits
+for the SDK. Importing this module does not import the SDK.
+
+The SDK (0.30.3) counts no dropped messages: when a client's outbox (``foxglove_queue_limit``
+messages) is full it drops the oldest data message and logs ``outbox for client ADDR full``
+(INFO, at most once per 30 s in a process); :class:`BridgeListener` turns that line, and the
+SDK's ``Registered client`` / ``Unregistered client`` lines, into events.
 """
 
 from collections import deque
@@ -12,21 +20,28 @@ from dataclasses import dataclass
 import json
 import logging
 import math
+import re
 import struct
 import threading
 from typing import TYPE_CHECKING, Any
 
 from rclpy.qos import QoSProfile
 
-from clot_ros.rig.parameters import SyringePumpParameters
+from clot_ros.rig.parameters import MagnetDriverParameters, SyringePumpParameters
 from clot_ros.ros import qos, topics
 from clot_ros.schema import check_value, settings_of
 
 if TYPE_CHECKING:  # foxglove-sdk is imported only when the bridge serves (foxglove_port >= 0)
+    from foxglove import Parameter
     from foxglove.websocket import ChannelView, Client, ClientChannel
 
-# The topics a client may publish on (Foxglove's "client publish"): the pump's flow command.
-CLIENT_TOPICS = (topics.PUMP_CMD_FLOW_RATE,)
+# The topics a client may publish on (Foxglove's "client publish"), each a std_msgs/Float64
+# command checked against the range of the parameter it commands: topic -> (the node's
+# parameters, the parameter).
+CLIENT_TOPICS: dict[str, tuple[type, str]] = {
+    topics.PUMP_CMD_FLOW_RATE: (SyringePumpParameters, 'flow_rate_ml_per_h'),
+    topics.MAGNETS_CMD_FREQUENCY: (MagnetDriverParameters, 'frequency_hz'),
+}
 SCHEMA_ENCODING = 'ros2msg'
 MESSAGE_ENCODING = 'cdr'
 # What a client may send on CLIENT_TOPICS: CDR (as ROS 2 clients do) or JSON ({"data": x}).
@@ -35,9 +50,20 @@ CLIENT_ENCODINGS = ('cdr', 'json')
 _LATCHED = frozenset((topics.CLOT_SHAPE, topics.RIG_MARKERS, topics.CAMERA_INFO,
                       topics.CAMERA_TOP_INFO))
 _RELIABLE = frozenset((topics.CLOCK, topics.DIAGNOSTICS, topics.PUMP_CMD_FLOW_RATE,
-                       topics.CAMERA_IMAGE, topics.CAMERA_TOP_IMAGE))
+                       topics.MAGNETS_CMD_FREQUENCY, topics.CAMERA_IMAGE,
+                       topics.CAMERA_TOP_IMAGE))
 # The Python logger of the SDK's WebSocket server (its Rust log, through pyo3-log).
 SDK_SERVER_LOGGER = 'foxglove.websocket'
+# What the SDK logs at INFO that the bridge reports (the address is the client's host:port).
+_SDK_INFO_EVENTS = (
+    (re.compile(r'^Registered client (\S+)$'), 'connected'),
+    (re.compile(r'^Unregistered client (\S+)$'), 'disconnected'),
+    (re.compile(r'^outbox for client (\S+) full$'), 'outbox_full'),
+)
+# Wall seconds the SDK's thread waits for a parameter request's answer (the nodes' services
+# answer within the bridge's own timeout, PARAMETER_TIMEOUT_S, before this).
+PARAMETER_WAIT_S = 10.0
+PARAMETER_TIMEOUT_S = 8.0
 _CDR_HEADERS = (b'\x00\x00', b'\x00\x01')  # plain CDR, big / little endian
 _FLOAT64 = {b'\x00\x00': struct.Struct('>d'), b'\x00\x01': struct.Struct('<d')}
 
@@ -59,12 +85,12 @@ def topic_qos(topic: str) -> QoSProfile:
     return qos.STATE_QOS
 
 
-def flow_command(encoding: str, data: bytes) -> float:
-    """Return the flow (ml/h) of a client's message on the flow command topic.
+def command_value(topic: str, encoding: str, data: bytes) -> float:
+    """Return the value of a client's message on the command topic ``topic``.
 
     ``encoding`` is the client channel's: ``cdr`` (a serialised std_msgs/Float64) or ``json``
     (``{"data": 12.5}``). Raises ValueError with a one-line reason for anything else, and for
-    a flow the pump would refuse (the pump's own range, :class:`SyringePumpParameters`).
+    a value the commanded node would refuse (its parameter's range, :data:`CLIENT_TOPICS`).
     """
     if encoding == 'cdr':
         header = bytes(data[:2])
@@ -82,10 +108,11 @@ def flow_command(encoding: str, data: bytes) -> float:
     else:
         raise ValueError(f'unsupported encoding {encoding!r}')
     value = float(value)
-    hint, _, setting = settings_of(SyringePumpParameters)['flow_rate_ml_per_h']
-    reason = check_value('flow_rate_ml_per_h', hint, value, setting)[1]
+    schema, name = CLIENT_TOPICS[topic]
+    hint, _, setting = settings_of(schema)[name]
+    reason = check_value(name, hint, value, setting)[1]
     if reason is not None or not math.isfinite(value):
-        raise ValueError(reason or f'flow_rate_ml_per_h = {value} is not finite')
+        raise ValueError(reason or f'{name} = {value} is not finite')
     return value
 
 
@@ -104,7 +131,10 @@ class Event:
     ``kind``: ``subscribe`` / ``unsubscribe`` (``client``, ``channel``: a server channel id),
     ``data`` (``client``, ``channel``: a client channel id, ``data``), ``advertise`` /
     ``unadvertise`` (``client``, ``channel``: a client channel id, ``info``), ``refused``
-    (``reason``: what the SDK refused, from its log).
+    (``reason``: what the SDK refused, from its log), ``connected`` / ``disconnected`` /
+    ``outbox_full`` (``reason``: the client's address, from the SDK's log),
+    ``get_parameters`` / ``set_parameters`` (``request``, to answer),
+    ``parameters_subscribe`` / ``parameters_unsubscribe`` (``names``).
     """
 
     kind: str
@@ -113,13 +143,43 @@ class Event:
     data: bytes = b''
     info: ClientChannelInfo | None = None
     reason: str = ''
+    request: 'ParameterRequest | None' = None
+    names: tuple[str, ...] = ()
+
+
+class ParameterRequest:
+    """A client's parameter get or set, from the SDK's thread to the executor's and back.
+
+    ``names``: to get (empty: every parameter); ``values``: (name, value) to set. The
+    executor thread calls :meth:`answer` with the (name, value) pairs to send back.
+    """
+
+    def __init__(self, names: list[str] | None = None,
+                 values: list[tuple[str, Any]] | None = None) -> None:
+        self.names = list(names or [])
+        self.values = list(values or [])
+        self.result: list[tuple[str, Any]] = []
+        self._answered = threading.Event()
+
+    def answer(self, values: list[tuple[str, Any]]) -> None:
+        """Hand the answer to the waiting SDK thread (any thread; once)."""
+        if not self._answered.is_set():
+            self.result = list(values)
+            self._answered.set()
+
+    def wait(self, timeout_s: float) -> list[tuple[str, Any]]:
+        """Wait (SDK thread) for the answer; [] after ``timeout_s``."""
+        return self.result if self._answered.wait(timeout_s) else []
 
 
 class _SdkLogHandler(logging.Handler):
-    """Queue what the SDK's server logs at WARNING and above (invalid client messages)."""
+    """Queue the SDK server's warnings and errors, and its INFO lines about clients.
+
+    Warnings and errors: invalid client messages; INFO: :data:`_SDK_INFO_EVENTS`.
+    """
 
     def __init__(self, put: Callable[[Event], None]) -> None:
-        super().__init__(logging.WARNING)
+        super().__init__(logging.INFO)
         self._put = put
 
     def emit(self, record: logging.LogRecord) -> None:
@@ -127,7 +187,27 @@ class _SdkLogHandler(logging.Handler):
             reason = record.getMessage()
         except Exception:  # noqa: BLE001 - a log record must never raise here
             reason = str(record.msg)
-        self._put(Event('refused', 0, 0, reason=reason))
+        if record.levelno >= logging.WARNING:
+            self._put(Event('refused', 0, 0, reason=reason))
+            return
+        for pattern, kind in _SDK_INFO_EVENTS:
+            match = pattern.match(reason)
+            if match:
+                self._put(Event(kind, 0, 0, reason=match.group(1)))
+                return
+
+
+def sdk_parameter(name: str, value: Any) -> 'Parameter':
+    """Return the SDK's Parameter for a ROS parameter's Python value (None: not set)."""
+    from foxglove import Parameter, ParameterType
+
+    if isinstance(value, float):
+        return Parameter(name, value=value, type=ParameterType.Float64)
+    if isinstance(value, bytes):
+        return Parameter(name, value=value, type=ParameterType.ByteArray)
+    if isinstance(value, list) and value and all(isinstance(v, float) for v in value):
+        return Parameter(name, value=value, type=ParameterType.Float64Array)
+    return Parameter(name, value=value)
 
 
 class BridgeListener:
@@ -143,14 +223,53 @@ class BridgeListener:
         self._lock = threading.Lock()
         self._events: deque[Event] = deque()
         self._log_handler = _SdkLogHandler(self._put)
+        self._waiting: set[ParameterRequest] = set()
+        self._released = False
+        self._level = logging.NOTSET
 
     def attach_log(self) -> None:
-        """Start queueing the SDK server's warnings and errors."""
-        logging.getLogger(SDK_SERVER_LOGGER).addHandler(self._log_handler)
+        """Start queueing the SDK server's warnings, errors and client lines.
+
+        Call it before the server starts: the SDK's log bridge reads the levels once.
+        """
+        logger = logging.getLogger(SDK_SERVER_LOGGER)
+        self._level = logger.level
+        if logger.getEffectiveLevel() > logging.INFO:
+            logger.setLevel(logging.INFO)
+        logger.addHandler(self._log_handler)
 
     def detach_log(self) -> None:
-        """Stop queueing the SDK server's warnings and errors."""
-        logging.getLogger(SDK_SERVER_LOGGER).removeHandler(self._log_handler)
+        """Stop queueing the SDK server's log."""
+        logger = logging.getLogger(SDK_SERVER_LOGGER)
+        logger.removeHandler(self._log_handler)
+        logger.setLevel(self._level)
+
+    def release(self) -> None:
+        """Answer every waiting parameter request with nothing, and every later one at once.
+
+        Call it before the server stops: its threads must not wait on an executor that is done.
+        """
+        with self._lock:
+            self._released = True
+            waiting = list(self._waiting)
+        for request in waiting:
+            request.answer([])
+
+    def _ask(self, event: Event) -> list['Parameter']:
+        """Queue a parameter request, wait for its answer (SDK thread), convert it."""
+        request = event.request
+        assert request is not None
+        with self._lock:
+            if self._released:
+                return []
+            self._waiting.add(request)
+            self._events.append(event)
+        try:
+            values = request.wait(PARAMETER_WAIT_S)
+        finally:
+            with self._lock:
+                self._waiting.discard(request)
+        return [sdk_parameter(name, value) for name, value in values]
 
     def _put(self, event: Event) -> None:
         with self._lock:
@@ -185,6 +304,26 @@ class BridgeListener:
                         data: bytes) -> None:
         """Queue a message a client published."""
         self._put(Event('data', client.id, client_channel_id, data=bytes(data)))
+
+    def on_get_parameters(self, client: 'Client', param_names: list[str],
+                          request_id: str | None = None) -> list['Parameter']:
+        """Return the parameters a client asks for (all: none named), from the nodes."""
+        request = ParameterRequest(names=list(param_names))
+        return self._ask(Event('get_parameters', client.id, 0, request=request))
+
+    def on_set_parameters(self, client: 'Client', parameters: list['Parameter'],
+                          request_id: str | None = None) -> list['Parameter']:
+        """Set parameters through the nodes; return the values they hold afterwards."""
+        request = ParameterRequest(values=[(p.name, p.get_value()) for p in parameters])
+        return self._ask(Event('set_parameters', client.id, 0, request=request))
+
+    def on_parameters_subscribe(self, param_names: list[str]) -> None:
+        """Queue the first subscription of clients to parameters' updates."""
+        self._put(Event('parameters_subscribe', 0, 0, names=tuple(param_names)))
+
+    def on_parameters_unsubscribe(self, param_names: list[str]) -> None:
+        """Queue the end of the last subscription to parameters' updates."""
+        self._put(Event('parameters_unsubscribe', 0, 0, names=tuple(param_names)))
 
 
 def sdk_listener() -> BridgeListener:

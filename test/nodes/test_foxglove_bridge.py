@@ -54,11 +54,14 @@ def _bridge_rig(rig_factory):
                                                    qos.RELIABLE_QOS),
         topics.CLOT_VOLUME: fake.create_publisher(Float64, topics.CLOT_VOLUME, qos.STATE_QOS),
     }
-    seen = {'diagnostics': [], 'commands': []}
+    seen = {'diagnostics': [], 'commands': [], 'frequency_commands': []}
     fake.create_subscription(DiagnosticArray, topics.DIAGNOSTICS, seen['diagnostics'].append,
                              qos.RELIABLE_QOS)
     fake.create_subscription(Float64, topics.PUMP_CMD_FLOW_RATE,
                              lambda m: seen['commands'].append(m.data), qos.RELIABLE_QOS)
+    fake.create_subscription(Float64, topics.MAGNETS_CMD_FREQUENCY,
+                             lambda m: seen['frequency_commands'].append(m.data),
+                             qos.RELIABLE_QOS)
     rig.spin_in_background()
     return rig, bridge, fake, pubs, seen
 
@@ -149,10 +152,15 @@ async def _client_session(port: int, pubs, bridge) -> dict:
             {'id': 1, 'topic': topics.PUMP_CMD_FLOW_RATE, 'encoding': 'json',
              'schemaName': 'std_msgs/msg/Float64'},
             {'id': 2, 'topic': topics.MAGNETS_FREQUENCY, 'encoding': 'json',
+             'schemaName': 'std_msgs/msg/Float64'},
+            {'id': 3, 'topic': topics.MAGNETS_CMD_FREQUENCY, 'encoding': 'cdr',
              'schemaName': 'std_msgs/msg/Float64'}]}))
         for payload in (b'{"data": 12.5}', b'garbage', b'{"data": 1e9}'):
             await ws.send(struct.pack('<BI', OP_CLIENT_MESSAGE_DATA, 1) + payload)
         await ws.send(struct.pack('<BI', OP_CLIENT_MESSAGE_DATA, 2) + b'{"data": 40.0}')
+        for hz in (-42.5, 250.0):  # CDR std_msgs/Float64; the driver's range is +-100 Hz
+            await ws.send(struct.pack('<BI', OP_CLIENT_MESSAGE_DATA, 3)
+                          + b'\x00\x01\x00\x00' + struct.pack('<d', hz))
         await asyncio.sleep(0.5)
     return {'got': got, 'server_times': server_times, 'k': k}
 
@@ -197,13 +205,16 @@ def test_bridge_serves_rig_topics_to_a_real_client(rig_factory):
         assert (log_ns - 5) % 20_000_000 == 0 and abs((log_ns - 5) // 20_000_000 - k) <= 1
     # Once the client is gone nothing stays subscribed; the good command went through.
     # (the executor spins in its background thread: wait, do not spin it here too)
-    assert _wait(lambda: not bridge.subscribed_topics() and seen['commands'], 5.0)
+    assert _wait(lambda: not bridge.subscribed_topics() and seen['commands']
+                 and seen['frequency_commands'], 5.0)
     assert seen['commands'] == [12.5]
+    assert seen['frequency_commands'] == [-42.5]
     statuses = [s for a in seen['diagnostics'] for s in a.status if s.name == STATUS_NAME]
     refused = [s.message for s in statuses if s.level == DiagnosticStatus.WARN]
     assert any('not JSON' in m for m in refused), refused
     assert any('out of range' in m for m in refused), refused
     assert any(topics.MAGNETS_FREQUENCY in m for m in refused), refused
+    assert any('frequency_hz = 250' in m for m in refused), refused
     assert bridge.server is not None  # still serving
     assert bridge.context.ok()
 
