@@ -1,5 +1,7 @@
-"""A slow Foxglove client on real DDS: it loses its oldest messages, the rig and other clients
-do not wait for it, and ``/diagnostics`` names it.
+"""A slow Foxglove client on real DDS: it loses messages, nothing waits for it, it is named.
+
+It loses its oldest messages, the rig and the other clients do not wait for it, and
+``/diagnostics`` names it.
 
 The slow client is a real websockets client that subscribes to the camera image and then stops
 reading (its socket's receive buffer kept small, so the server's outbox fills soon); a second
@@ -35,13 +37,13 @@ MAX_IMAGES = 600  # 120 MB: far more than any socket buffers hold
 AFTER_DROPS = 20  # /clock messages published once the slow client drops
 
 
-async def _connect(port: int, topic: str, rcvbuf: int | None = None):
+async def _connect(server_port: int, topic: str, rcvbuf: int | None = None):
     sock = socket.socket(socket.AF_INET, socket.SOCK_STREAM)
     if rcvbuf is not None:  # before connecting: a small window, no autotuning
         sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, rcvbuf)
-    sock.connect(('127.0.0.1', port))
+    sock.connect(('127.0.0.1', server_port))
     sock.setblocking(False)
-    ws = await websockets.connect(f'ws://127.0.0.1:{port}', sock=sock,
+    ws = await websockets.connect(f'ws://127.0.0.1:{server_port}', sock=sock,
                                   subprotocols=[SUBPROTOCOL], max_size=None, max_queue=1)
     while True:
         msg = json.loads(await asyncio.wait_for(ws.recv(), 30.0))
@@ -50,7 +52,8 @@ async def _connect(port: int, topic: str, rcvbuf: int | None = None):
             break
     await ws.send(json.dumps({'op': 'subscribe',
                               'subscriptions': [{'id': 1, 'channelId': channel['id']}]}))
-    return ws, '%s:%d' % sock.getsockname()[:2]
+    host, port = sock.getsockname()[:2]
+    return ws, f'{host}:{port}'
 
 
 def _clients_statuses(diagnostics: list) -> list:

@@ -1,5 +1,7 @@
-"""Foxglove's Parameters panel on real DDS: a real WebSocket client gets and sets magnet_driver's
-parameters through the bridge, which goes through the node's own parameter services.
+"""Foxglove's Parameters panel on real DDS, through the nodes' own parameter services.
+
+A real WebSocket client gets and sets magnet_driver's parameters through the bridge, which
+goes through the node's own parameter services.
 
 The client speaks the documented protocol (``foxglove.sdk.v1``): ``getParameters`` /
 ``setParameters`` / ``subscribeParameterUpdates`` requests, ``parameterValues`` and ``status``
@@ -52,7 +54,7 @@ async def _request(ws, op: str, request_id: str, **fields) -> dict:
 
 
 async def _panel_session(port: int) -> dict:
-    """What Foxglove's Parameters panel does: get all, watch, set good and bad values."""
+    """Do what Foxglove's Parameters panel does: get all, watch, set good and bad values."""
     out: dict = {}
     async with websockets.connect(f'ws://127.0.0.1:{port}', subprotocols=[SUBPROTOCOL],
                                   max_size=None) as ws:
