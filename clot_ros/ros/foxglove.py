@@ -69,10 +69,16 @@ _FLOAT64 = {b'\x00\x00': struct.Struct('>d'), b'\x00\x01': struct.Struct('<d')}
 
 
 def bridge_topics() -> dict[str, str]:
-    """Return topic -> ROS type of every channel the bridge serves (the rig's topics)."""
+    """Return topic -> ROS type of every channel the bridge serves.
+
+    The rig's topics, the top camera's and the command topics clients may publish on (the
+    frequency command is not in the recorder's default table).
+    """
     table = dict(topics.RIG_TOPIC_TYPES)
     table[topics.CAMERA_TOP_IMAGE] = table[topics.CAMERA_IMAGE]
     table[topics.CAMERA_TOP_INFO] = table[topics.CAMERA_INFO]
+    for topic in CLIENT_TOPICS:
+        table.setdefault(topic, 'std_msgs/msg/Float64')
     return table
 
 

@@ -109,7 +109,8 @@ async def _client_session(port: int, pubs, bridge) -> dict:
         for name, channel in channels.items():
             type_name = (topics.RIG_TOPIC_TYPES.get(name)
                          or {topics.CAMERA_TOP_IMAGE: 'sensor_msgs/msg/Image',
-                             topics.CAMERA_TOP_INFO: 'sensor_msgs/msg/CameraInfo'}[name])
+                             topics.CAMERA_TOP_INFO: 'sensor_msgs/msg/CameraInfo',
+                             topics.MAGNETS_CMD_FREQUENCY: 'std_msgs/msg/Float64'}[name])
             assert channel['schemaName'] == type_name
             assert channel['schemaEncoding'] == 'ros2msg' and channel['encoding'] == 'cdr'
             assert channel['schema'] == msgdefs.full_definition(type_name)
