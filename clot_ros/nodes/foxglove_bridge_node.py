@@ -315,6 +315,10 @@ class FoxgloveBridgeNode(Node):
             self._publish_diagnostics()
         self._ticks += 1
 
+    def drop_reports(self) -> dict[str, tuple[int, float]]:
+        """Return client address -> (times the SDK reported its outbox full, last: wall s)."""
+        return dict(self._drops)
+
     def subscribed_topics(self) -> list[str]:
         """Return the topics subscribed now (those a client is subscribed to)."""
         return sorted(t.name for t in self._topics.values() if t.subscription is not None)
