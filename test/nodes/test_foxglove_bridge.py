@@ -8,16 +8,13 @@ advertised ``ros2msg`` schema.
 
 import asyncio
 import json
-import re
-import signal
 import struct
-import subprocess
 import time
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
+from foxglove_procs import with_serving_sim_node
 from geometry_msgs.msg import PoseStamped
 from mcap_ros2._dynamic import generate_dynamic
-import node_procs as procs
 import pytest
 from rclpy.node import Node
 from rclpy.parameter import Parameter
@@ -254,28 +251,10 @@ async def _sim_session(port: int) -> dict:
 
 
 def test_sim_node_serves_a_real_client_when_asked(tmp_path):
-    procs.require_built_package()
-    args = procs.ros2() + ['run', 'clot_ros', 'sim_node', '--ros-args', '-p',
-                           'foxglove_port:=0', '-p', 'real_time_factor:=2.0', '-p',
-                           f'output_dir:={tmp_path}']
-    err = tmp_path / 'stderr.txt'
-    with open(err, 'w') as stderr, open(tmp_path / 'stdout.txt', 'w') as stdout:
-        proc = subprocess.Popen(args, env=procs.env(DOMAIN), stdout=stdout, stderr=stderr)
-        try:
-            assert procs.wait_for_text(err, '[robot_sim]: running', 120.0, proc), (
-                err.read_text()[-3000:])
-            match = re.search(r'\[foxglove_bridge\]: serving ws://127\.0\.0\.1:(\d+)',
-                              err.read_text())
-            assert match, err.read_text()[-3000:]
-            got = asyncio.run(_sim_session(int(match.group(1))))
-            assert proc.poll() is None  # garbage from a client: the rig runs on
-            proc.send_signal(signal.SIGINT)
-            code = proc.wait(timeout=30.0)
-        finally:
-            if proc.poll() is None:
-                proc.kill()
-                proc.wait()
-    assert code == 0, err.read_text()[-3000:]
+    # garbage from the client: the rig runs on (checked by with_serving_sim_node)
+    code, got, err = with_serving_sim_node(tmp_path, DOMAIN, 2.0,
+                                           lambda port: asyncio.run(_sim_session(port)))
+    assert code == 0, err[-3000:]
     assert set(got) == set(WATCHED), got.keys()
     log_ns, clock = got[topics.CLOCK]
     assert log_ns == clock.clock.sec * 1_000_000_000 + clock.clock.nanosec

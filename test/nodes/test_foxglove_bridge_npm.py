@@ -13,12 +13,11 @@ packages (test/js/package.json, package-lock.json) are installed with ``npm ci``
 import filecmp
 import json
 from pathlib import Path
-import re
 import shutil
-import signal
 import subprocess
 
 from diagnostic_msgs.msg import DiagnosticStatus
+from foxglove_procs import with_serving_sim_node
 import node_procs as procs
 import pytest
 from rclpy.serialization import deserialize_message
@@ -83,33 +82,18 @@ def _stamp_ns(stamp) -> int:
 
 def test_official_npm_client_matches_the_recorders_log(tmp_path):
     modules = _npm_client()
-    procs.require_built_package()
-    args = procs.ros2() + ['run', 'clot_ros', 'sim_node', '--ros-args', '-p',
-                           'foxglove_port:=0', '-p', 'real_time_factor:=1.0', '-p',
-                           f'output_dir:={tmp_path}']
-    err = tmp_path / 'stderr.txt'
     out_json = tmp_path / 'client.json'
-    with open(err, 'w') as stderr, open(tmp_path / 'stdout.txt', 'w') as stdout:
-        proc = subprocess.Popen(args, env=procs.env(DOMAIN), stdout=stdout, stderr=stderr)
-        try:
-            assert procs.wait_for_text(err, '[robot_sim]: running', 120.0, proc), (
-                err.read_text()[-3000:])
-            match = re.search(r'\[foxglove_bridge\]: serving (ws://127\.0\.0\.1:\d+)',
-                              err.read_text())
-            assert match, err.read_text()[-3000:]
-            client = subprocess.run(
-                ['node', str(JS_DIR / 'foxglove_client.cjs'), match.group(1), str(SECONDS),
-                 str(out_json), *WATCHED], env={**procs.env(DOMAIN), 'NODE_PATH': str(modules)},
-                capture_output=True, text=True, timeout=120)
-            assert client.returncode == 0, client.stderr[-3000:]
-            assert proc.poll() is None, err.read_text()[-3000:]  # the rig runs on
-            proc.send_signal(signal.SIGINT)
-            code = proc.wait(timeout=60.0)
-        finally:
-            if proc.poll() is None:
-                proc.kill()
-                proc.wait()
-    assert code == 0, err.read_text()[-3000:]
+
+    def session(port: int) -> None:
+        client = subprocess.run(
+            ['node', str(JS_DIR / 'foxglove_client.cjs'), f'ws://127.0.0.1:{port}',
+             str(SECONDS), str(out_json), *WATCHED],
+            env={**procs.env(DOMAIN), 'NODE_PATH': str(modules)}, capture_output=True,
+            text=True, timeout=120)
+        assert client.returncode == 0, client.stderr[-3000:]
+
+    code, _, err = with_serving_sim_node(tmp_path, DOMAIN, 1.0, session)
+    assert code == 0, err[-3000:]
     got = json.loads(out_json.read_text())
     assert got['subprotocol'] == 'foxglove.sdk.v1'
     for name in WATCHED:
