@@ -11,9 +11,10 @@ executor) in three configurations, interleaved round by round:
 
 Each run measures a window of ``--window-s`` simulated seconds at real_time_factor 0 that
 starts once the client (if any) is subscribed to every channel; the figure is simulated time
-per wall second in the window (and per CPU second of this process). The summary gives, per
-configuration, the median and range over rounds, and the median over rounds of the speed
-ratio to ``bridge off`` within the round (issue 14: no client within noise of off). Then one
+per wall second in the window, and per CPU second of this process (steadier on a shared
+machine). The summary gives, per configuration, the median and range over rounds, and the
+median and range over rounds of the ratio to ``bridge off`` within the round (issue 14: no
+client within noise of off). Then one
 run at real_time_factor 1 with one client (``--rt-window-s``): whether the rig keeps up (its
 achieved real-time factor), whether the client received every ``/clock`` tick of the window
 in order (nothing dropped on a reliable topic), and what the bridge reported as dropped.
@@ -219,16 +220,20 @@ def main() -> int:
     for config in CONFIGS:
         rtf = [r['real_time_factor'] for r in results if r['config'] == config]
         per_cpu = [r['real_time_factor_per_cpu'] for r in results if r['config'] == config]
-        ratio = [r['real_time_factor'] / off['real_time_factor']
-                 for r in results if r['config'] == config
+        pairs = [(r, off) for r in results if r['config'] == config
                  for off in results if off['config'] == 'bridge off'
                  and off['round'] == r['round']]
+        ratio = [r['real_time_factor'] / off['real_time_factor'] for r, off in pairs]
+        cpu_ratio = [r['real_time_factor_per_cpu'] / off['real_time_factor_per_cpu']
+                     for r, off in pairs]
         summary['configs'][config] = {
             'real_time_factor_median': _median(rtf), 'real_time_factor_range': [min(rtf),
                                                                                 max(rtf)],
             'per_cpu_median': _median(per_cpu),
             'speed_ratio_to_off_median': _median(ratio),
-            'speed_ratio_to_off_range': [round(min(ratio), 3), round(max(ratio), 3)]}
+            'speed_ratio_to_off_range': [round(min(ratio), 3), round(max(ratio), 3)],
+            'per_cpu_ratio_to_off_median': _median(cpu_ratio),
+            'per_cpu_ratio_to_off_range': [round(min(cpu_ratio), 3), round(max(cpu_ratio), 3)]}
     print(f'medians over {args.repeat} round(s), {args.window_s:g} s windows at '
           f'real_time_factor 0:', file=sys.stderr)
     for config, row in summary['configs'].items():
@@ -237,6 +242,10 @@ def main() -> int:
         print(f"  {config:20s} {row['real_time_factor_median']:6.1f}x real time "
               f"[{low:.1f}, {high:.1f}]; speed ratio to off {row['speed_ratio_to_off_median']:.3f}"
               f" [{rlow:.3f}, {rhigh:.3f}]", file=sys.stderr)
+        clow, chigh = row['per_cpu_ratio_to_off_range']
+        print(f"  {'':20s} {row['per_cpu_median']:6.1f}x per CPU s; ratio to off "
+              f"{row['per_cpu_ratio_to_off_median']:.3f} [{clow:.3f}, {chigh:.3f}]",
+              file=sys.stderr)
     if args.rt_window_s > 0:
         print(f'real_time_factor 1, one client, {args.rt_window_s:g} s:', file=sys.stderr)
         rt = run_once('bridge, one client', args.rt_window_s, 1.0)
