@@ -119,7 +119,6 @@ class FoxgloveBridgeNode(Node):
         self._addresses: set[str] = set()  # connected clients (host:port, from the SDK)
         self._drops: dict[str, tuple[int, float]] = {}  # address -> (reports, last, wall s)
         self._param_names: set[str] = set()  # parameters clients watch for updates
-        self._param_events: Subscription | None = None
         if self.settings.foxglove_port == FOXGLOVE_PORT_OFF:
             return  # off: the rig pays nothing
         try:  # the SDK only where the bridge serves: the rig runs without it
@@ -132,6 +131,9 @@ class FoxgloveBridgeNode(Node):
         self._pub_cmd = {topic: self.create_publisher(Float64, topic, qos.RELIABLE_QOS)
                          for topic in CLIENT_TOPICS}
         self._remote = RemoteParameters(self, PARAMETER_TIMEOUT_S)
+        # Subscribed from the start (a rare topic): matched before a client watches a value.
+        self.create_subscription(ParameterEvent, PARAMETER_EVENTS, self._on_parameter_event,
+                                 qos_profile_parameter_events)
         self._pub_diagnostics = self.create_publisher(DiagnosticArray, topics.DIAGNOSTICS,
                                                       qos.RELIABLE_QOS)
         self._fox_context = foxglove.Context()
@@ -243,15 +245,10 @@ class FoxgloveBridgeNode(Node):
             self._param_names.update(names)
         else:
             self._param_names.difference_update(names)
-        if self._param_names and self._param_events is None:
-            self._param_events = self.create_subscription(
-                ParameterEvent, PARAMETER_EVENTS, self._on_parameter_event,
-                qos_profile_parameter_events)
-        elif not self._param_names and self._param_events is not None:
-            self.destroy_subscription(self._param_events)
-            self._param_events = None
 
     def _on_parameter_event(self, event: ParameterEvent) -> None:
+        if not self._param_names:
+            return
         watched = [(name, to_python(p)) for p in (*event.new_parameters,
                                                   *event.changed_parameters)
                    if (name := full_name(event.node, p.name)) in self._param_names]
