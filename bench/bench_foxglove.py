@@ -14,10 +14,11 @@ starts once the client (if any) is subscribed to every channel; the figure is si
 per wall second in the window, and per CPU second of this process (steadier on a shared
 machine). The summary gives, per configuration, the median and range over rounds, and the
 median and range over rounds of the ratio to ``bridge off`` within the round (issue 14: no
-client within noise of off). Then one
-run at real_time_factor 1 with one client (``--rt-window-s``): whether the rig keeps up (its
-achieved real-time factor), whether the client received every ``/clock`` tick of the window
-in order (nothing dropped on a reliable topic), and what the bridge reported as dropped.
+client within noise of off). Then, at real_time_factor 1 (``--rt-window-s``), one run with
+the bridge off (does this machine keep up at all) and one with one client: whether the rig
+keeps up (its achieved real-time factor), whether the client received every ``/clock`` tick
+of the window in order (nothing dropped on a reliable topic), and what the bridge reported as
+dropped.
 
     python bench/bench_foxglove.py                   # 3 rounds, 20 s windows, then rtf 1
     python bench/bench_foxglove.py --repeat 5 --window-s 60
@@ -247,16 +248,21 @@ def main() -> int:
               f"{row['per_cpu_ratio_to_off_median']:.3f} [{clow:.3f}, {chigh:.3f}]",
               file=sys.stderr)
     if args.rt_window_s > 0:
-        print(f'real_time_factor 1, one client, {args.rt_window_s:g} s:', file=sys.stderr)
+        print(f'real_time_factor 1, {args.rt_window_s:g} s: bridge off, then one client:',
+              file=sys.stderr)
+        rt_off = run_once('bridge off', args.rt_window_s, 1.0)  # does the rig keep up at all
+        results.append(rt_off)
         rt = run_once('bridge, one client', args.rt_window_s, 1.0)
         results.append(rt)
         client = rt['client']
         summary['real_time_factor_1'] = {
+            'achieved_bridge_off': rt_off['real_time_factor'],
             'achieved': rt['real_time_factor'], 'clock_in_window': client['clock_in_window'],
             'clock_missing_in_window': client['clock_missing_in_window'],
             'drop_reports': rt['drop_reports']}
         keeps_up = 'keeps up' if rt['real_time_factor'] >= 0.95 else 'does NOT keep up'
-        print(f"  achieved {rt['real_time_factor']:.3f}x ({keeps_up}); client: "
+        print(f"  bridge off: achieved {rt_off['real_time_factor']:.3f}x", file=sys.stderr)
+        print(f"  one client: achieved {rt['real_time_factor']:.3f}x ({keeps_up}); client: "
               f"{client['clock_in_window']} /clock ticks in the window, "
               f"{client['clock_missing_in_window']} missing, in order "
               f"{client['clock_in_order']}; drops reported: {rt['drop_reports'] or 'none'}",
