@@ -17,6 +17,7 @@ NODE_EXECUTABLES = {
     'recorder': 'clot_ros.nodes.recorder_node:main',
     'replay': 'clot_ros.nodes.replay_node:main',
     'foxglove_bridge': 'clot_ros.nodes.foxglove_bridge_node:main',
+    'protocol': 'clot_ros.nodes.protocol_node:main',
 }
 
 setup(
@@ -29,6 +30,7 @@ setup(
         ('share/' + PACKAGE_NAME, ['package.xml']),
         ('share/' + PACKAGE_NAME + '/config', glob('config/*.yaml') + glob('config/*.json')),
         ('share/' + PACKAGE_NAME + '/launch', glob('launch/*.launch.py')),
+        ('share/' + PACKAGE_NAME + '/config/protocols', glob('config/protocols/*.yaml')),
     ],
     install_requires=['setuptools'],
     zip_safe=True,

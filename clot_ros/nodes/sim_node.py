@@ -15,7 +15,10 @@ the rig. Their clocks, stamps and timers are the same; ``use_sim_time`` is read 
 robot_sim starts the clock once every node's publishers and subscriptions are matched. When
 ``duration_s`` (> 0) of simulated time has passed, sim_node lets the last messages arrive,
 closes the recorder (finalising the MCAP log), prints one summary line on stdout and exits 0;
-Ctrl-C and SIGTERM do the same (the summary then says where the run stopped). When the
+Ctrl-C and SIGTERM do the same (the summary then says where the run stopped). With ``-p
+protocol:=FILE`` the protocol node runs the file (:mod:`clot_ros.nodes.protocol_node`): the
+clock starts once its first settings are applied, and the run ends when it ends (exit 1 and
+``protocol failed: <reason>`` in the summary if it failed). When the
 recorder stops recording (a full disk: :attr:`RecorderNode.stopped_future`) the run ends
 there too, the summary says ``recording stopped: <reason>`` and where the log reads to, and
 the exit status is 1.
@@ -31,6 +34,7 @@ from rclpy.task import Future
 
 from clot_ros.nodes.foxglove_bridge_node import FoxgloveBridgeNode
 from clot_ros.nodes.magnet_driver_node import MagnetDriverNode
+from clot_ros.nodes.protocol_node import ProtocolNode
 from clot_ros.nodes.recorder_node import RecorderNode
 from clot_ros.nodes.robot_sim_node import RobotSimNode
 from clot_ros.nodes.syringe_pump_node import SyringePumpNode
@@ -79,6 +83,9 @@ def build(context: Context, camera: bool = True, recorder: bool = True) -> list[
     """Create the rig's nodes in ``context`` (``camera``/``recorder`` False: without them)."""
     nodes: list[Node] = []
     try:
+        # First: a bad protocol file (-p protocol:=FILE) stops sim_node before anything starts.
+        protocol = ProtocolNode(in_rig=True, context=context)
+        nodes.append(protocol)
         nodes.append(MagnetDriverNode(context=context))
         nodes.append(SyringePumpNode(context=context))
         robot = RobotSimNode(autostart=False, context=context)
@@ -89,13 +96,15 @@ def build(context: Context, camera: bool = True, recorder: bool = True) -> list[
             nodes.append(RecorderNode(context=context))
         # Off unless -p foxglove_port:=N (N >= 0): then no subscription, server or timer.
         nodes.append(FoxgloveBridgeNode(context=context))
+        protocol.check_peers({node.get_name() for node in nodes})
     except BaseException:
         for node in reversed(nodes):
             node.destroy_node()
         raise
     share_clock(nodes)
     wait_until_ready(nodes)  # the camera's worker process: before the clock starts
-    robot.start(ready=lambda: all_matched(nodes))
+    # The protocol's steps before its first wait are applied before the clock starts.
+    robot.start(ready=lambda: all_matched(nodes) and protocol.clock_may_start())
     return nodes
 
 
@@ -109,8 +118,13 @@ def recorder_of(nodes: Sequence[Node]) -> RecorderNode | None:
     return next((n for n in nodes if isinstance(n, RecorderNode)), None)
 
 
+def protocol_of(nodes: Sequence[Node]) -> ProtocolNode | None:
+    """Return the protocol node among ``nodes`` (None: a rig built without one)."""
+    return next((n for n in nodes if isinstance(n, ProtocolNode)), None)
+
+
 def run_end(nodes: Sequence[Node]) -> Future:
-    """Return a future that completes when ``duration_s`` passed or the recorder stopped."""
+    """Return a future that completes at ``duration_s``, the recorder's or protocol's end."""
     end = Future()
     robot = robot_of(nodes)
 
@@ -128,6 +142,10 @@ def run_end(nodes: Sequence[Node]) -> Future:
     recorder = recorder_of(nodes)
     if recorder is not None:
         recorder.stopped_future.add_done_callback(recording_stopped)
+    protocol = protocol_of(nodes)
+    if protocol is not None and protocol.protocol is not None:
+        # -p protocol:=FILE: the run ends with the protocol, as with the recording.
+        protocol.finished_future.add_done_callback(recording_stopped)
     return end
 
 
@@ -144,6 +162,9 @@ def summary_line(nodes: Sequence[Node], completed: bool) -> str:
     factor = f'{sim_s / wall_s:.1f}x real time' if wall_s > 0.0 else 'not started'
     how = 'done' if completed else 'interrupted'
     log = log_path or 'none'
+    protocol = protocol_of(nodes)
+    if protocol is not None and protocol.failed:
+        how = f'protocol failed: {protocol.failure}'
     if recorder is not None and recorder.failure is not None:
         how = f'recording stopped: {recorder.failure}'
         if recorder.written_until_ns is not None:
@@ -159,7 +180,9 @@ def main(args: list[str] | None = None) -> None:
 
     def exit_code(nodes: Sequence[Node]) -> int:
         recorder = recorder_of(nodes)
-        return 1 if recorder is not None and recorder.failure is not None else 0
+        protocol = protocol_of(nodes)
+        failed = protocol is not None and protocol.failed
+        return 1 if failed or (recorder is not None and recorder.failure is not None) else 0
 
     sys.exit(run_nodes(PROGRAM, build, args, done=run_end, finish=finish, exit_code=exit_code))
 

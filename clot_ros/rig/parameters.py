@@ -152,3 +152,13 @@ class FoxgloveBridgeParameters:
         'messages buffered per client; the oldest message is dropped beyond it (a client '
         'that falls that far behind on control messages is disconnected)', default=1024,
         low=1, high=1_000_000, read_only=True)
+
+
+@dataclass(frozen=True, kw_only=True)
+class ProtocolParameters:
+    """``protocol``: runs a protocol file against the rig's parameter services."""
+
+    protocol: str = setting(
+        "Path of the protocol file (YAML) to run; config/protocols/ ships the paper's "
+        'Section III protocols. Empty = none (sim_node; the protocol executable needs one).',
+        default='', read_only=True)

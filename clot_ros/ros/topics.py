@@ -27,6 +27,9 @@ CAMERA_TOP_INFO = '/camera/top/camera_info'
 CAMERA_VOLUME = '/camera/volume_mm3'
 CAMERA_REMOVAL_RATE = '/camera/removal_rate_mm3_per_min'
 DIAGNOSTICS = '/diagnostics'
+# issue 13: the protocol node's step records; the rate_controller's state (read by protocols).
+PROTOCOL_STEP = '/protocol/step'
+CONTROLLER_STATE = '/controller/state'
 
 # topic -> ROS type name, in the order of the contract.
 RIG_TOPIC_TYPES: dict[str, str] = {
@@ -50,6 +53,7 @@ RIG_TOPIC_TYPES: dict[str, str] = {
     CAMERA_VOLUME: 'std_msgs/msg/Float64',
     CAMERA_REMOVAL_RATE: 'std_msgs/msg/Float64',
     DIAGNOSTICS: 'diagnostic_msgs/msg/DiagnosticArray',
+    PROTOCOL_STEP: 'diagnostic_msgs/msg/DiagnosticArray',
 }
 
 # The inputs of a run: replaying only these into a fresh robot_sim re-simulates the run.
