@@ -214,7 +214,10 @@ class ProtocolNode(Node):
                   'name': step.name if step else protocol.name,
                   'kind': step.kind if step else 'protocol', 'event': record.event}
         values.update({k: str(v) for k, v in record.values.items()})
-        where = f'{step.label} {step.kind}' if step else f'protocol {protocol.name}'
+        if step is None:
+            where = f'protocol {protocol.name}'
+        else:
+            where = step.label if step.name == step.kind else f'{step.label} {step.kind}'
         line = f'{where} {record.event}: {record.detail} (t = {record.t_ns * 1e-9:.2f} s)'
         level = _LEVELS.get(record.event, DiagnosticStatus.OK)
         if record.event == FAILED:
