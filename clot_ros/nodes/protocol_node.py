@@ -240,7 +240,7 @@ class ProtocolNode(Node):
     def close(self) -> None:
         """Say where the protocol stood if the run ended before it did."""
         sequencer = self.sequencer
-        if sequencer is not None and not sequencer.over:
+        if sequencer is not None and sequencer.begun and not sequencer.over:
             self.get_logger().warning(f'protocol {sequencer.protocol.name} stopped at '
                                       f'{sequencer.position()}: the run ended first')
 
