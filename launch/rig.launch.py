@@ -5,14 +5,15 @@
 
 Starts magnet_driver, syringe_pump, robot_sim, virtual_camera and recorder — the nodes that
 sim_node runs in one process — with the default parameters of config/params.yaml (keyed by
-node name). robot_sim owns /clock; every other node runs on simulated time.
+node name), and with ``protocol:=FILE`` the protocol node (it begins at the first /clock).
+robot_sim owns /clock; every other node runs on simulated time.
 """
 
 import os
 
 from ament_index_python.packages import get_package_share_directory
 from launch.actions import DeclareLaunchArgument
-from launch.conditions import IfCondition
+from launch.conditions import IfCondition, LaunchConfigurationNotEquals
 from launch.substitutions import LaunchConfiguration
 from launch_ros.actions import Node
 
@@ -37,6 +38,9 @@ def generate_launch_description() -> LaunchDescription:
                               description='start the virtual camera'),
         DeclareLaunchArgument('record', default_value='true',
                               description='start the MCAP recorder'),
+        DeclareLaunchArgument('protocol', default_value='',
+                              description='protocol file to run (config/protocols/); '
+                                          'empty = none'),
     ]
     nodes = [
         Node(package='clot_ros', executable='magnet_driver', name='magnet_driver',
@@ -54,5 +58,8 @@ def generate_launch_description() -> LaunchDescription:
         Node(package='clot_ros', executable='recorder', name='recorder', output='screen',
              parameters=[params_file, sim_time],
              condition=IfCondition(LaunchConfiguration('record'))),
+        Node(package='clot_ros', executable='protocol', name='protocol', output='screen',
+             parameters=[sim_time, {'protocol': LaunchConfiguration('protocol')}],
+             condition=LaunchConfigurationNotEquals('protocol', '')),
     ]
     return LaunchDescription(arguments + nodes)
