@@ -25,6 +25,7 @@ pytestmark = pytest.mark.ros
 DOMAIN = reserve_domain()
 S = 1_000_000_000
 TICK_NS = 20_000_000
+LATE_NS = 3 * TICK_NS  # a timer on the simulated clock fires at the first tick it sees past
 STEPS = [
     {'kind': 'set_pump', 'flow_rate_ml_per_h': 5.0},
     {'kind': 'set_magnets', 'frequency_hz': 30.0},
@@ -90,26 +91,27 @@ def test_sim_node_runs_a_protocol_at_its_simulated_times_and_ends_with_it(tmp_pa
     assert result.returncode == 0, result.stderr[-3000:]
     assert 'Traceback' not in result.stderr
     summary = result.stdout.strip().splitlines()
-    assert len(summary) == 1 and summary[0].startswith('sim_node: done: 4.52 s simulated'), summary
+    assert len(summary) == 1 and summary[0].startswith('sim_node: done: '), summary
     messages, parameters = _read(_single_log(runs))
 
     records = _steps(messages)
     at = {(index, event): t_ns for t_ns, index, event, _values in records}
     # The steps before the first wait are applied before the clock starts: at t = 0.
     assert at[('1', 'done')] == at[('2', 'done')] == 0
-    # Waits end on the tick of their deadline, counted from the previous wait's end.
-    assert at[('3', 'done')] == 2 * S
-    assert 2 * S <= at[('4', 'done')] <= at[('5', 'done')] <= 2 * S + 5 * TICK_NS
-    assert at[('6', 'done')] == 3 * S + S // 2
-    assert at[('8', 'timed_out')] == 4 * S + S // 2
-    assert at[('', 'finished')] == 4 * S + S // 2
+    # Waits end at the first tick the node sees at or past their deadline (LATE), counted
+    # from the previous wait's deadline, so the schedule does not drift.
+    assert 2 * S <= at[('3', 'done')] <= 2 * S + LATE_NS
+    assert at[('3', 'done')] <= at[('4', 'done')] <= at[('5', 'done')] <= 2 * S + 5 * TICK_NS
+    assert 3 * S + S // 2 <= at[('6', 'done')] <= 3 * S + S // 2 + LATE_NS
+    assert 4 * S + S // 2 <= at[('8', 'timed_out')] <= 4 * S + S // 2 + LATE_NS
+    assert at[('', 'finished')] == at[('8', 'timed_out')]
     assert [r[2] for r in records if r[1] == '5'] == ['started', 'done']
     lytic = next(values for _t, index, event, values in records if (index, event) == ('5', 'done'))
     assert lytic['agent'] == 'streptokinase' and lytic['flow_rate_ml_per_h'] == '20.0'
     assert lytic['kind'] == 'set_pump' and lytic['name'] == 'lytic' and lytic['steps'] == '8'
 
     # The run ended with the protocol (the next tick).
-    assert max(t for t, _ in messages['/clock']) <= 4 * S + S // 2 + 2 * TICK_NS
+    assert max(t for t, _ in messages['/clock']) <= at[('', 'finished')] + 2 * TICK_NS
     # The pump delivered the protocol's flow from the first tick, then the new one.
     flow = messages['/pump/flow_rate_ml_per_h']
     assert flow[0][1].data == 5.0
@@ -128,6 +130,25 @@ def test_sim_node_runs_a_protocol_at_its_simulated_times_and_ends_with_it(tmp_pa
     assert parameters['/magnet_driver']['enabled'] is False
     assert parameters['/syringe_pump']['agent'] == 'streptokinase'
     assert parameters['/protocol']['protocol'] == str(path)
+
+
+def test_a_failed_protocol_ends_sim_node_with_exit_1_and_says_why(tmp_path):
+    procs.require_built_package()
+    path = _protocol_file(tmp_path, [
+        {'kind': 'set_magnets', 'frequency_hz': 30.0},
+        {'kind': 'wait_volume_ratio', 'name': 'half', 'volume_ratio': 0.5, 'timeout_s': 1.0}])
+    runs = tmp_path / 'runs'
+    result = procs.run(_ros2_run('sim_node', f'protocol:={path}', 'real_time_factor:=0.0',
+                                 f'output_dir:={runs}'), DOMAIN, timeout_s=300.0)
+    assert result.returncode == 1, result.stderr[-3000:]
+    summary = result.stdout.strip().splitlines()
+    assert len(summary) == 1 and summary[0].startswith(
+        'sim_node: protocol failed: step 2 (half): wait_volume_ratio timed out after 1 s: '), (
+        summary)
+    assert 'Traceback' not in result.stderr
+    records = _steps(_read(_single_log(runs))[0])
+    assert [(index, event) for _t, index, event, _v in records][-3:] == [
+        ('2', 'timed_out'), ('2', 'failed'), ('', 'failed')]
 
 
 def test_a_controller_step_without_rate_controller_stops_sim_node_before_it_runs(tmp_path):
@@ -206,8 +227,9 @@ def test_the_protocol_executable_runs_against_a_running_rig(tmp_path):
     at = {(index, event): t_ns for t_ns, index, event, _values in records}
     begin = at[('1', 'started')]
     assert begin > 0  # at the first /clock it received, in the middle of the run
-    assert at[('2', 'done')] == begin + S  # simulated time, on sim_node's clock
-    assert at[('', 'finished')] == begin + S + S // 2
+    # simulated time, on sim_node's clock
+    assert begin + S <= at[('2', 'done')] <= begin + S + LATE_NS
+    assert begin + S + S // 2 <= at[('', 'finished')] <= begin + S + S // 2 + LATE_NS
     assert took_s > 1.5  # the rig runs at real time: the waits took wall time
     flow = messages['/pump/flow_rate_ml_per_h']
     assert {m.data for t, m in flow if t < begin} == {10.0}

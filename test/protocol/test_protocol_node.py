@@ -1,0 +1,208 @@
+"""The protocol node in-process on real DDS, against real parameter services.
+
+A closed-loop protocol runs against a real magnet_driver and a node named rate_controller.
+
+The rate_controller here is the test's own node: it declares the controller parameters of
+INTERFACE.md with a real parameter service and publishes ``/controller/state`` as the contract
+says (status ``rate_controller: state``, key ``converged``) when the test tells it to, so the
+test controls when the controller converges and what it found.
+"""
+
+import time
+
+from diagnostic_msgs.msg import DiagnosticArray
+import pytest
+from rcl_interfaces.msg import SetParametersResult
+import rclpy
+from rclpy.context import Context
+from rclpy.node import Node
+from rclpy.parameter import Parameter
+from ros_domains import reserve_domain
+from rosgraph_msgs.msg import Clock
+
+from clot_ros.nodes.magnet_driver_node import MagnetDriverNode
+from clot_ros.nodes.protocol_node import ProtocolNode
+from clot_ros.protocol.sequencer import FAILED, FINISHED
+from clot_ros.ros import qos, topics
+from clot_ros.ros.messages import diagnostic_array, diagnostic_status
+from clot_ros.ros.runner import make_executor
+
+pytestmark = pytest.mark.ros
+DOMAIN = reserve_domain()
+TICK_NS = 20_000_000
+S = 1_000_000_000
+CLOSED_LOOP = """
+name: loop
+steps:
+  - kind: set_controller
+    name: seek
+    control_mode: seek
+    min_frequency_hz: 20.0
+  - kind: wait_converged
+    timeout_s: 5.0
+  - kind: set_controller
+    control_mode: 'off'
+  - kind: set_magnets
+    name: hold
+    frequency_hz: {controller_state: estimated_optimum_hz}
+  - kind: wait
+    duration_s: 1.0
+"""
+
+
+class _Rig:
+    def __init__(self) -> None:
+        self.context = Context()
+        rclpy.init(context=self.context, domain_id=DOMAIN)
+        self.executor = make_executor(self.context)
+        self.nodes: list[Node] = []
+        self.test = self.add(Node('protocol_test', context=self.context))
+        self.clock = self.test.create_publisher(Clock, topics.CLOCK, qos.RELIABLE_QOS)
+        self.state = self.test.create_publisher(DiagnosticArray, topics.CONTROLLER_STATE,
+                                                qos.STATE_QOS)
+        self.steps: list[DiagnosticArray] = []
+        self.test.create_subscription(DiagnosticArray, topics.PROTOCOL_STEP, self.steps.append,
+                                      qos.STATE_QOS)
+        self.tick = 0
+
+    def add(self, node: Node) -> Node:
+        self.nodes.append(node)
+        self.executor.add_node(node)
+        return node
+
+    def spin_until(self, condition, timeout_s: float = 30.0) -> bool:
+        end = time.monotonic() + timeout_s
+        while not condition():
+            if time.monotonic() > end:
+                return False
+            self.executor.spin_once(timeout_sec=0.02)
+        return True
+
+    def advance(self, ticks: int) -> None:
+        for _ in range(ticks):
+            self.tick += 1
+            msg = Clock()
+            msg.clock.sec, msg.clock.nanosec = divmod(self.tick * TICK_NS, S)
+            self.clock.publish(msg)
+            for _ in range(3):
+                self.executor.spin_once(timeout_sec=0.005)
+
+    def publish_state(self, **values: str) -> None:
+        status = diagnostic_status('rate_controller: state', 'rate_controller', b'\x00', '',
+                                   values)
+        self.state.publish(diagnostic_array(self.tick * TICK_NS, [status]))
+
+    def close(self) -> None:
+        for node in reversed(self.nodes):
+            node.destroy_node()
+        rclpy.try_shutdown(context=self.context)
+
+
+@pytest.fixture
+def rig():
+    made = _Rig()
+    yield made
+    made.close()
+
+
+def _controller(rig: _Rig) -> Node:
+    node = rig.add(Node('rate_controller', context=rig.context))
+    node.declare_parameter('control_mode', 'off')
+    for name in ('target_rate_mm3_per_min', 'min_frequency_hz', 'max_frequency_hz',
+                 'stop_at_volume_ratio'):
+        node.declare_parameter(name, 0.0)
+    return node
+
+
+def _protocol(rig: _Rig, tmp_path, text: str) -> ProtocolNode:
+    path = tmp_path / 'loop.yaml'
+    path.write_text(text)
+    node = ProtocolNode(context=rig.context,
+                        parameter_overrides=[Parameter('protocol', value=str(path))])
+    node.wait_until_ready()
+    return rig.add(node)
+
+
+def _kind(protocol: ProtocolNode) -> str | None:
+    step = protocol.sequencer.current
+    return step.kind if step is not None else None
+
+
+def _events(rig: _Rig) -> list[tuple[str, str, int]]:
+    out = []
+    for array in rig.steps:
+        values = {kv.key: kv.value for kv in array.status[0].values}
+        out.append((values['index'], values['event'],
+                    array.header.stamp.sec * S + array.header.stamp.nanosec))
+    return out
+
+
+def test_seek_until_converged_then_hold_the_estimated_optimum(rig, tmp_path):
+    driver = rig.add(MagnetDriverNode(context=rig.context))
+    controller = _controller(rig)
+    protocol = _protocol(rig, tmp_path, CLOSED_LOOP)
+    assert rig.spin_until(lambda: protocol.count_subscribers(topics.PROTOCOL_STEP) >= 1
+                          and rig.state.get_subscription_count() >= 1)
+    rig.advance(1)  # standalone: the protocol begins at the first /clock
+    assert rig.spin_until(lambda: controller.get_parameter('control_mode').value == 'seek')
+    assert controller.get_parameter('min_frequency_hz').value == 20.0
+    rig.advance(50)
+    rig.publish_state(converged='false', estimated_optimum_hz='30.0')
+    rig.advance(50)
+    assert _kind(protocol) == 'wait_converged'
+    rig.publish_state(converged='true', estimated_optimum_hz='33.5')
+    assert rig.spin_until(lambda: driver.get_parameter('frequency_hz').value == 33.5)
+    assert controller.get_parameter('control_mode').value == 'off'
+    converged_ns = rig.tick * TICK_NS
+    rig.advance(45)
+    assert not protocol.finished_future.done()
+    rig.advance(10)
+    assert rig.spin_until(protocol.finished_future.done)
+    assert protocol.finished_future.result() == FINISHED
+    events = _events(rig)
+    done = {(i, e): t for i, e, t in events}
+    assert done[('1', 'started')] > 0
+    assert done[('2', 'done')] == converged_ns
+    # The hold is counted from the convergence (not from the two set steps after it); a
+    # timer on the simulated clock fires at the first tick it sees past the deadline.
+    assert converged_ns + S <= done[('', 'finished')] <= converged_ns + S + 2 * TICK_NS
+    assert [e for i, e, _t in events if i == '4'] == ['started', 'done']
+
+
+def test_a_wait_that_times_out_fails_the_protocol(rig, tmp_path):
+    rig.add(MagnetDriverNode(context=rig.context))
+    _controller(rig)
+    protocol = _protocol(rig, tmp_path, CLOSED_LOOP)
+    assert rig.spin_until(lambda: protocol.count_subscribers(topics.PROTOCOL_STEP) >= 1)
+    rig.advance(1)
+    assert rig.spin_until(lambda: _kind(protocol) == 'wait_converged')
+    begin_ns = rig.tick * TICK_NS
+    rig.publish_state(converged='false')
+    rig.advance(5 * 50 + 5)
+    assert rig.spin_until(protocol.finished_future.done)
+    assert protocol.finished_future.result() == FAILED and protocol.failed
+    assert protocol.failure == 'step 2 (wait_converged): wait_converged timed out after 5 s'
+    timed_out = next(t for i, e, t in _events(rig) if (i, e) == ('2', 'timed_out'))
+    assert begin_ns + 5 * S <= timed_out <= begin_ns + 5 * S + 2 * TICK_NS
+
+
+def test_a_node_that_refuses_fails_the_step(rig, tmp_path):
+    """Values the declarations allow but the running node refuses end the protocol."""
+    rig.add(MagnetDriverNode(context=rig.context))
+    controller = _controller(rig)
+    controller.add_on_set_parameters_callback(_refuse_low_bounds)
+    protocol = _protocol(rig, tmp_path, CLOSED_LOOP)
+    assert rig.spin_until(lambda: protocol.count_subscribers(topics.PROTOCOL_STEP) >= 1)
+    rig.advance(1)
+    assert rig.spin_until(protocol.finished_future.done)
+    assert protocol.failure == ('step 1 (seek): rate_controller refused: min_frequency_hz '
+                                'must be at least 25')
+    assert controller.get_parameter('control_mode').value == 'off'  # atomic: nothing set
+
+
+def _refuse_low_bounds(parameters):
+    for parameter in parameters:
+        if parameter.name == 'min_frequency_hz' and parameter.value < 25.0:
+            return SetParametersResult(successful=False,
+                                       reason='min_frequency_hz must be at least 25')
+    return SetParametersResult(successful=True)
