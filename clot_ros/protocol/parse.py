@@ -34,8 +34,16 @@ from clot_ros.protocol.steps import (
     Step,
     set_kinds,
 )
-from clot_ros.schema import ConfigError, build, check_value, read_yaml_mapping, settings_of
+from clot_ros.schema import (
+    ConfigError,
+    build,
+    check_value,
+    find_config_file,
+    read_yaml_mapping,
+    settings_of,
+)
 
+PROTOCOLS_DIR = 'protocols'  # under config/: the shipped protocols
 TOP_LEVEL_KEYS = ('name', 'description', 'steps')
 STEP_KEYS = ('kind', 'name')
 
@@ -45,11 +53,28 @@ def kinds() -> tuple[str, ...]:
     return (*set_kinds(), *WAIT_KINDS)
 
 
-def load_protocol(path: str | Path) -> Protocol:
-    """Read and validate the protocol file ``path``; :class:`ConfigError` (one line) if bad."""
-    path = Path(path)
-    if not path.is_file():
-        raise ConfigError(f'{path}: no such protocol file')
+def find_protocol(name: str | Path) -> Path:
+    """Return the protocol file ``name``: a path, or the name of a shipped protocol.
+
+    A bare name (``rubbing_35hz``, with or without ``.yaml``) that is not a file here is looked
+    up in the package's ``config/protocols/`` (source tree, else the installed share dir).
+    """
+    path = Path(name)
+    if path.is_file():
+        return path
+    if path.parent == Path('.') and path.name:
+        file_name = path.name if path.suffix == '.yaml' else f'{path.name}.yaml'
+        try:
+            return find_config_file(f'{PROTOCOLS_DIR}/{file_name}')
+        except ConfigError:
+            pass
+    raise ConfigError(f'{path}: no such protocol file (nor a shipped protocol of that name in '
+                      f'config/{PROTOCOLS_DIR}/)')
+
+
+def load_protocol(name: str | Path) -> Protocol:
+    """Read and validate a protocol file (:func:`find_protocol`); ConfigError (one line) if bad."""
+    path = find_protocol(name)
     return parse_protocol(read_yaml_mapping(path), str(path), default_name=path.stem)
 
 

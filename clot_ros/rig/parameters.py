@@ -159,6 +159,6 @@ class ProtocolParameters:
     """``protocol``: runs a protocol file against the rig's parameter services."""
 
     protocol: str = setting(
-        "Path of the protocol file (YAML) to run; config/protocols/ ships the paper's "
-        'Section III protocols. Empty = none (sim_node; the protocol executable needs one).',
-        default='', read_only=True)
+        "Protocol file (YAML) to run: a path, or the name of one of config/protocols/ (the "
+        "paper's Section III protocols, e.g. rubbing_35hz). Empty = none (sim_node; the "
+        'protocol executable needs one).', default='', read_only=True)

@@ -208,6 +208,14 @@ def test_a_step_that_is_not_a_mapping_and_a_missing_file(tmp_path):
     assert _error(path) == f"{path}: step 1: expected a mapping with a kind, got 'wait 10 s'"
     with pytest.raises(ConfigError, match='no such protocol file'):
         load_protocol(tmp_path / 'absent.yaml')
+    with pytest.raises(ConfigError, match='nor a shipped protocol of that name'):
+        load_protocol('rubbing_36hz')
+
+
+def test_a_shipped_protocol_is_found_by_its_name():
+    shipped = ROOT / 'config' / 'protocols' / 'rubbing_35hz.yaml'
+    assert load_protocol('rubbing_35hz').path == str(shipped)
+    assert load_protocol('rubbing_35hz.yaml') == load_protocol(shipped)
 
 
 def test_wait_steps_are_typed(tmp_path):
