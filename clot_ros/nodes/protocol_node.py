@@ -4,7 +4,9 @@ The file (parameter ``protocol``, read-only) is read and checked at start-up
 (:func:`clot_ros.protocol.parse.load_protocol`): a bad one is one line naming the step and the
 key, and exit status 2, before anything runs. So is a protocol that sets a node that is not
 running (``/rate_controller`` before it exists): its parameter services must answer within
-``SERVICE_TIMEOUT_S`` wall seconds (inside sim_node: the node must be one of sim_node's).
+``SERVICE_TIMEOUT_S`` wall seconds (inside sim_node: the node must be one of sim_node's). Then
+every set value is checked against what the running node declares (its descriptors: type,
+range, read-only; :func:`clot_ros.protocol.parse.check_declared`), also before anything runs.
 
 Each set step is one ``set_parameters_atomically`` call to the node's parameter service, so
 the node's ranges, read-only flags and callbacks apply as for ``ros2 param set``; a refusal
@@ -29,10 +31,14 @@ protocol's initial state; when the protocol ends, sim_node ends the run (exit 1 
 
 from collections.abc import Sequence
 import sys
+import time
 from typing import Any, cast
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
+from rcl_interfaces.msg import ParameterDescriptor, ParameterType
 from rclpy.clock import Clock, ClockType
+from rclpy.exceptions import ParameterNotDeclaredException
+from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.parameter_client import AsyncParameterClient
@@ -40,7 +46,7 @@ from rclpy.task import Future
 from rclpy.timer import Timer
 from std_msgs.msg import Float64
 
-from clot_ros.protocol.parse import load_protocol
+from clot_ros.protocol.parse import Declared, check_declared, load_protocol
 from clot_ros.protocol.sequencer import FAILED, TIMED_OUT, Apply, Output, Record, Sequencer
 from clot_ros.protocol.steps import (
     CONTROLLER_STATUS,
@@ -82,6 +88,7 @@ class ProtocolNode(Node):
         self._param_clients: dict[str, AsyncParameterClient] = {}
         self._deadline_timer: Timer | None = None
         self._begin_timer: Timer | None = None
+        self._checked = False  # checked against the running nodes (check_peers, wait_until_ready)
         if not self.path:
             if not in_rig:
                 raise StartupError('no protocol file: give one with -p protocol:=FILE '
@@ -103,17 +110,31 @@ class ProtocolNode(Node):
                                f'{len(protocol.steps)} steps')
 
     # -- start-up -------------------------------------------------------------------------
-    def check_peers(self, node_names: set[str]) -> None:
-        """Inside sim_node: fail at start-up (one line) if a node the protocol sets is absent."""
+    def check_peers(self, nodes: Sequence[Node]) -> None:
+        """Inside sim_node: check the protocol against the nodes it sets, at start-up.
+
+        One line (StartupError, ConfigError) if a node is absent or declares a set value
+        otherwise (range, type, read-only) than the protocol file's own checks assumed.
+        """
         if self.protocol is None:
             return
-        for node, step in self.protocol.nodes().items():
-            if node not in node_names:
-                raise StartupError(f'{self.path}: {step.label}: /{node} is not running '
-                                   f'(sim_node has no {node} node)')
+        peers = {node.get_name(): node for node in nodes}
+        for name, step in self.protocol.nodes().items():
+            if name not in peers:
+                raise StartupError(f'{self.path}: {step.label}: /{name} is not running '
+                                   f'(sim_node has no {name} node)')
+
+        def declared(node: str, key: str) -> Declared:
+            try:
+                return declared_of(peers[node].describe_parameter(key))
+            except ParameterNotDeclaredException:
+                return Declared('')
+
+        check_declared(self.protocol, declared)
+        self._checked = True
 
     def wait_until_ready(self) -> None:
-        """Standalone: wait for the parameter services of the nodes the protocol sets."""
+        """Standalone: wait for the nodes the protocol sets and check it against them."""
         if self.protocol is None or self._in_rig:
             return
         needed = self.protocol.nodes()
@@ -122,6 +143,39 @@ class ProtocolNode(Node):
                 raise StartupError(
                     f'{self.path}: {needed[node].label}: /{node} is not running (its parameter '
                     f'services did not answer within {SERVICE_TIMEOUT_S:g} s)')
+        descriptors = self._describe()
+        check_declared(self.protocol, lambda node, key: declared_of(descriptors[node, key]))
+        self._checked = True
+
+    def _describe(self) -> dict[tuple[str, str], ParameterDescriptor | None]:
+        """Ask the nodes the protocol sets for the descriptors of the parameters it sets."""
+        assert self.protocol is not None
+        futures = {}
+        for step in self.protocol.steps:
+            action = step.action
+            if isinstance(action, SetParameters):
+                for key in action.values:
+                    if (action.node, key) not in futures:
+                        client = self._param_clients[action.node]
+                        # One name a request: a name the node lacks empties the whole answer.
+                        futures[action.node, key] = client.describe_parameters([key])
+        executor = SingleThreadedExecutor(context=self.context)
+        executor.add_node(self)
+        try:
+            end = time.monotonic() + SERVICE_TIMEOUT_S
+            while not all(f.done() for f in futures.values()) and time.monotonic() < end:
+                executor.spin_once(timeout_sec=BEGIN_POLL_S)
+        finally:
+            executor.remove_node(self)
+            executor.shutdown()
+        result: dict[tuple[str, str], ParameterDescriptor | None] = {}
+        for (node, key), future in futures.items():
+            if not future.done() or future.result() is None:
+                raise StartupError(f'{self.path}: /{node} did not describe its parameter '
+                                   f'{key} within {SERVICE_TIMEOUT_S:g} s')
+            answer = future.result().descriptors
+            result[node, key] = answer[0] if answer else None
+        return result
 
     def clock_may_start(self) -> bool:
         """Whether robot_sim may start the clock: the steps before the first wait are done."""
@@ -129,7 +183,7 @@ class ProtocolNode(Node):
 
     def _try_begin(self) -> None:
         sequencer = self.sequencer
-        if sequencer is None or sequencer.begun:
+        if sequencer is None or sequencer.begun or not self._checked:
             return
         if not all(client.services_are_ready() for client in self._param_clients.values()):
             return
@@ -243,6 +297,27 @@ class ProtocolNode(Node):
         if sequencer is not None and sequencer.begun and not sequencer.over:
             self.get_logger().warning(f'protocol {sequencer.protocol.name} stopped at '
                                       f'{sequencer.position()}: the run ended first')
+
+
+_PARAMETER_TYPES = {ParameterType.PARAMETER_BOOL: 'bool',
+                    ParameterType.PARAMETER_INTEGER: 'integer',
+                    ParameterType.PARAMETER_DOUBLE: 'double',
+                    ParameterType.PARAMETER_STRING: 'string'}
+
+
+def declared_of(descriptor: ParameterDescriptor | None) -> Declared:
+    """Return what ``descriptor`` declares (None or type NOT_SET: not declared)."""
+    if descriptor is None or descriptor.type == ParameterType.PARAMETER_NOT_SET:
+        return Declared('')
+    low = high = None
+    if descriptor.floating_point_range:
+        span = descriptor.floating_point_range[0]
+        low, high = span.from_value, span.to_value
+    elif descriptor.integer_range:
+        span = descriptor.integer_range[0]
+        low, high = float(span.from_value), float(span.to_value)
+    return Declared(_PARAMETER_TYPES.get(descriptor.type, f'parameter type {descriptor.type}'),
+                    bool(descriptor.read_only), low, high)
 
 
 def _uses_controller_state(protocol: Protocol) -> bool:

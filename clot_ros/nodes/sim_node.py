@@ -96,7 +96,7 @@ def build(context: Context, camera: bool = True, recorder: bool = True) -> list[
             nodes.append(RecorderNode(context=context))
         # Off unless -p foxglove_port:=N (N >= 0): then no subscription, server or timer.
         nodes.append(FoxgloveBridgeNode(context=context))
-        protocol.check_peers({node.get_name() for node in nodes})
+        protocol.check_peers(nodes)
     except BaseException:
         for node in reversed(nodes):
             node.destroy_node()

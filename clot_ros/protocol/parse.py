@@ -19,7 +19,9 @@ value (the ranges of the target node's declared parameters, :mod:`clot_ros.rig.p
 a read-only parameter.
 """
 
-from collections.abc import Mapping
+from collections.abc import Callable, Mapping
+from dataclasses import dataclass
+import math
 from pathlib import Path
 from typing import Any
 
@@ -182,3 +184,54 @@ def resolve(action: SetParameters, state: Mapping[str, str]) -> tuple[dict[str, 
             continue
         values[key] = value
     return values, None
+
+
+@dataclass(frozen=True)
+class Declared:
+    """What a running node declares for one parameter (its descriptor, as plain values).
+
+    ``type_name``: ``bool``, ``integer``, ``double``, ``string`` (or another ROS parameter
+    type); empty when the node does not declare the parameter.
+    """
+
+    type_name: str
+    read_only: bool = False
+    low: float | None = None
+    high: float | None = None
+
+
+_TYPE_NAMES = {bool: 'bool', int: 'integer', float: 'double', str: 'string'}
+
+
+def check_declared(protocol: Protocol, declared: Callable[[str, str], Declared]) -> None:
+    """Check every set value against the running nodes' descriptors (``declared(node, key)``).
+
+    Before the protocol runs: the static checks use :mod:`clot_ros.rig.parameters`; this one
+    what the running nodes actually declare (the rate_controller's ranges, whatever its
+    declarations). :class:`ConfigError` (one line naming the step and the key) otherwise.
+    """
+    for step in protocol.steps:
+        action = step.action
+        if not isinstance(action, SetParameters):
+            continue
+        lead = f'{protocol.path}: {step.label}'
+        for key, value in action.values.items():
+            found = declared(action.node, key)
+            if not found.type_name:
+                raise ConfigError(f'{lead}: {key}: /{action.node} has no such parameter')
+            if found.read_only:
+                raise ConfigError(f'{lead}: {key} is read-only on /{action.node}')
+            if isinstance(value, ControllerStateRef):
+                continue  # checked when the step runs
+            given = _TYPE_NAMES.get(type(value), '')
+            if given != found.type_name and not (given == 'integer'
+                                                 and found.type_name == 'double'):
+                raise ConfigError(f'{lead}: {key} is a {found.type_name} on /{action.node}, '
+                                  f'got {value!r}')
+            low = -math.inf if found.low is None else found.low
+            high = math.inf if found.high is None else found.high
+            if isinstance(value, (int, float)) and not isinstance(value, bool) and not (
+                    low <= value <= high or math.isclose(value, low)
+                    or math.isclose(value, high)):
+                raise ConfigError(f'{lead}: {key} = {value!r} is out of range [{low:g}, '
+                                  f'{high:g}] of /{action.node}')

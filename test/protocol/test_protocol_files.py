@@ -10,7 +10,7 @@ from pathlib import Path
 import pytest
 import yaml
 
-from clot_ros.protocol.parse import kinds, load_protocol, parse_step
+from clot_ros.protocol.parse import Declared, check_declared, kinds, load_protocol, parse_step
 from clot_ros.protocol.steps import (
     ControllerStateRef,
     SetParameters,
@@ -223,3 +223,23 @@ def test_wait_steps_are_typed(tmp_path):
                               'timeout_s': 60}])
     action = load_protocol(path).steps[0].action
     assert action == WaitVolumeRatio(volume_ratio=0.9, timeout_s=60.0, on_timeout='fail')
+
+
+def test_checked_against_what_the_running_node_declares(tmp_path):
+    path = _write(tmp_path, [{'kind': 'set_magnets', 'name': 'rub', 'frequency_hz': 35,
+                              'enabled': True}])
+    protocol = load_protocol(path)
+    driver = {'frequency_hz': Declared('double', low=-100.0, high=100.0),
+              'enabled': Declared('bool')}
+    check_declared(protocol, lambda node, key: driver[key])  # an int for a double is fine
+    for changed, expected in (
+            ({'frequency_hz': Declared('double', low=0.0, high=30.0)},
+             'frequency_hz = 35.0 is out of range [0, 30] of /magnet_driver'),
+            ({'enabled': Declared('string')},
+             'enabled is a string on /magnet_driver, got True'),
+            ({'enabled': Declared('')}, 'enabled: /magnet_driver has no such parameter'),
+            ({'frequency_hz': Declared('double', read_only=True)},
+             'frequency_hz is read-only on /magnet_driver')):
+        with pytest.raises(ConfigError) as info:
+            check_declared(protocol, lambda node, key, d={**driver, **changed}: d[key])
+        assert str(info.value) == f'{path}: step 1 (rub): {expected}'

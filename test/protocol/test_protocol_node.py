@@ -8,17 +8,23 @@ says (status ``rate_controller: state``, key ``converged``) when the test tells 
 test controls when the controller converges and what it found.
 """
 
+import threading
 import time
 
 from diagnostic_msgs.msg import DiagnosticArray
 import pytest
-from rcl_interfaces.msg import SetParametersResult
+from rcl_interfaces.msg import (
+    FloatingPointRange,
+    ParameterDescriptor,
+    SetParametersResult,
+)
 import rclpy
 from rclpy.context import Context
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from ros_domains import reserve_domain
 from rosgraph_msgs.msg import Clock
+import yaml
 
 from clot_ros.nodes.magnet_driver_node import MagnetDriverNode
 from clot_ros.nodes.protocol_node import ProtocolNode
@@ -26,6 +32,7 @@ from clot_ros.protocol.sequencer import FAILED, FINISHED
 from clot_ros.ros import qos, topics
 from clot_ros.ros.messages import diagnostic_array, diagnostic_status
 from clot_ros.ros.runner import make_executor
+from clot_ros.schema import ConfigError
 
 pytestmark = pytest.mark.ros
 DOMAIN = reserve_domain()
@@ -108,9 +115,12 @@ def rig():
 def _controller(rig: _Rig) -> Node:
     node = rig.add(Node('rate_controller', context=rig.context))
     node.declare_parameter('control_mode', 'off')
-    for name in ('target_rate_mm3_per_min', 'min_frequency_hz', 'max_frequency_hz',
-                 'stop_at_volume_ratio'):
-        node.declare_parameter(name, 0.0)
+    bounds = ParameterDescriptor(floating_point_range=[
+        FloatingPointRange(from_value=15.0, to_value=60.0, step=0.0)])
+    for name in ('min_frequency_hz', 'max_frequency_hz'):
+        node.declare_parameter(name, 30.0, bounds)
+    node.declare_parameter('target_rate_mm3_per_min', 0.0)
+    node.declare_parameter('stop_at_volume_ratio', 0.0, ParameterDescriptor(read_only=True))
     return node
 
 
@@ -119,8 +129,26 @@ def _protocol(rig: _Rig, tmp_path, text: str) -> ProtocolNode:
     path.write_text(text)
     node = ProtocolNode(context=rig.context,
                         parameter_overrides=[Parameter('protocol', value=str(path))])
-    node.wait_until_ready()
+    _ready(rig, node)
     return rig.add(node)
+
+
+def _ready(rig: _Rig, node: ProtocolNode) -> None:
+    """Run the start-up checks as the runner does, while the rig's nodes answer them."""
+    errors = []
+
+    def check() -> None:
+        try:
+            node.wait_until_ready()
+        except Exception as exc:  # noqa: BLE001 - handed to the test thread
+            errors.append(exc)
+    thread = threading.Thread(target=check)
+    thread.start()
+    rig.spin_until(lambda: not thread.is_alive(), 60.0)
+    thread.join()
+    if errors:
+        node.destroy_node()
+        raise errors[0]
 
 
 def _kind(protocol: ProtocolNode) -> str | None:
@@ -206,3 +234,25 @@ def _refuse_low_bounds(parameters):
             return SetParametersResult(successful=False,
                                        reason='min_frequency_hz must be at least 25')
     return SetParametersResult(successful=True)
+
+
+@pytest.mark.parametrize('step, expected', [
+    ({'min_frequency_hz': 10.0},
+     'min_frequency_hz = 10.0 is out of range [15, 60] of /rate_controller'),
+    ({'stop_at_volume_ratio': 0.5}, 'stop_at_volume_ratio is read-only on /rate_controller'),
+    ({'target_rate_mm3_per_min': 'fast'}, None),  # the planned type catches it in the file
+])
+def test_the_running_node_s_declarations_are_checked_before_anything_runs(
+        rig, tmp_path, step, expected):
+    """Values the file's checks pass but the running node declares otherwise: exit 2."""
+    controller = _controller(rig)
+    text = yaml.safe_dump({'steps': [{'kind': 'set_controller', 'name': 'bounds', **step},
+                                     {'kind': 'wait', 'duration_s': 1.0}]})
+    if expected is None:
+        with pytest.raises(ConfigError, match='target_rate_mm3_per_min must be a number'):
+            _protocol(rig, tmp_path, text)
+        return
+    with pytest.raises(ConfigError) as info:
+        _protocol(rig, tmp_path, text)
+    assert str(info.value) == f'{tmp_path / "loop.yaml"}: step 1 (bounds): {expected}'
+    assert controller.get_parameter('min_frequency_hz').value == 30.0
