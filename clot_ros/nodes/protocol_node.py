@@ -106,7 +106,7 @@ class ProtocolNode(Node):
                                      self._on_controller_state, qos.STATE_QOS)
         self._begin_timer = self.create_timer(BEGIN_POLL_S, self._try_begin,
                                               clock=Clock(clock_type=ClockType.STEADY_TIME))
-        self.get_logger().info(f'protocol {protocol.name} ({self.path}): '
+        self.get_logger().info(f'protocol {protocol.name} ({protocol.path}): '
                                f'{len(protocol.steps)} steps')
 
     # -- start-up -------------------------------------------------------------------------
@@ -121,7 +121,7 @@ class ProtocolNode(Node):
         peers = {node.get_name(): node for node in nodes}
         for name, step in self.protocol.nodes().items():
             if name not in peers:
-                raise StartupError(f'{self.path}: {step.label}: /{name} is not running '
+                raise StartupError(f'{self.protocol.path}: {step.label}: /{name} is not running '
                                    f'(sim_node has no {name} node)')
 
         def declared(node: str, key: str) -> Declared:
@@ -141,8 +141,8 @@ class ProtocolNode(Node):
         for node, client in self._param_clients.items():
             if not client.wait_for_services(timeout_sec=SERVICE_TIMEOUT_S):
                 raise StartupError(
-                    f'{self.path}: {needed[node].label}: /{node} is not running (its parameter '
-                    f'services did not answer within {SERVICE_TIMEOUT_S:g} s)')
+                    f'{self.protocol.path}: {needed[node].label}: /{node} is not running (its '
+                    f'parameter services did not answer within {SERVICE_TIMEOUT_S:g} s)')
         descriptors = self._describe()
         check_declared(self.protocol, lambda node, key: declared_of(descriptors[node, key]))
         self._checked = True
@@ -171,7 +171,7 @@ class ProtocolNode(Node):
         result: dict[tuple[str, str], ParameterDescriptor | None] = {}
         for (node, key), future in futures.items():
             if not future.done() or future.result() is None:
-                raise StartupError(f'{self.path}: /{node} did not describe its parameter '
+                raise StartupError(f'{self.protocol.path}: /{node} did not describe its parameter '
                                    f'{key} within {SERVICE_TIMEOUT_S:g} s')
             answer = future.result().descriptors
             result[node, key] = answer[0] if answer else None
