@@ -57,7 +57,7 @@ from clot_ros.protocol.steps import (
     WaitVolumeRatio,
 )
 from clot_ros.rig.parameters import ProtocolParameters
-from clot_ros.ros import qos, topics
+from clot_ros.ros import qos, rclpy_internals, topics
 from clot_ros.ros.messages import diagnostic_array, diagnostic_status
 from clot_ros.ros.parameters import NodeParameters, param_specs, use_sim_time_by_default
 from clot_ros.ros.runner import StartupError, run_nodes
@@ -78,7 +78,11 @@ class ProtocolNode(Node):
 
     def __init__(self, in_rig: bool = False, **kwargs: Any) -> None:
         super().__init__(NODE_NAME, **kwargs)
-        use_sim_time_by_default(self)
+        # use_sim_time is settled before the parameters are declared (NodeParameters), and
+        # only with a protocol: idle in sim_node, its clock drives nothing (as foxglove_bridge).
+        given = rclpy_internals.parameter_overrides(self).get('protocol')
+        if not in_rig or (given is not None and given.value):
+            use_sim_time_by_default(self)
         self.params = NodeParameters(self, param_specs(ProtocolParameters))
         self.path: str = self.params.build(ProtocolParameters).protocol
         self.finished_future = Future()  # completes with the outcome (FINISHED or FAILED)

@@ -26,10 +26,11 @@ from ros_domains import reserve_domain
 from rosgraph_msgs.msg import Clock
 import yaml
 
+from clot_ros.nodes import sim_node
 from clot_ros.nodes.magnet_driver_node import MagnetDriverNode
 from clot_ros.nodes.protocol_node import ProtocolNode
 from clot_ros.protocol.sequencer import FAILED, FINISHED
-from clot_ros.ros import qos, topics
+from clot_ros.ros import qos, runner, topics
 from clot_ros.ros.messages import diagnostic_array, diagnostic_status
 from clot_ros.ros.runner import make_executor
 from clot_ros.schema import ConfigError
@@ -256,3 +257,35 @@ def test_the_running_node_s_declarations_are_checked_before_anything_runs(
         _protocol(rig, tmp_path, text)
     assert str(info.value) == f'{tmp_path / "loop.yaml"}: step 1 (bounds): {expected}'
     assert controller.get_parameter('min_frequency_hz').value == 30.0
+
+
+def test_in_sim_node_the_protocol_shares_the_one_clock_subscription(tmp_path):
+    """Inside sim_node the protocol node's clock follows the shared /clock (no copy of its own)."""
+    path = tmp_path / 'p.yaml'
+    path.write_text('steps:\n  - kind: set_magnets\n    frequency_hz: 30.0\n'
+                    '  - kind: wait\n    duration_s: 0.2\n')
+    context = Context()
+    rclpy.init(args=['--ros-args', '-p', f'protocol:={path}', '-p', 'real_time_factor:=0.0',
+                     '-p', f'output_dir:={tmp_path}'], context=context, domain_id=DOMAIN)
+    nodes = []
+    try:
+        nodes = sim_node.build(context)
+        executor = make_executor(context)
+        for node in nodes:
+            executor.add_node(node)
+        clock_subs = [s for n in nodes for s in n.subscriptions
+                      if s.topic_name == topics.CLOCK and not s.raw]
+        assert len(clock_subs) == 1
+        protocol = sim_node.protocol_of(nodes)
+        assert protocol.get_parameter('use_sim_time').value
+        runner.spin_until(executor, context, sim_node.run_end(nodes))
+        assert protocol.finished_future.result() == FINISHED
+        robot = sim_node.robot_of(nodes)
+        assert protocol.get_clock().now().nanoseconds == robot.tick * TICK_NS
+        for node in nodes:
+            if hasattr(node, 'close'):
+                node.close()
+    finally:
+        for node in reversed(nodes):
+            node.destroy_node()
+        rclpy.try_shutdown(context=context)
