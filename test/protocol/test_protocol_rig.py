@@ -132,6 +132,31 @@ def test_sim_node_runs_a_protocol_at_its_simulated_times_and_ends_with_it(tmp_pa
     assert parameters['/protocol']['protocol'] == str(path)
 
 
+def test_a_volume_ratio_wait_ends_when_the_camera_sees_the_clot_shrink(tmp_path):
+    procs.require_built_package()
+    path = _protocol_file(tmp_path, [
+        {'kind': 'set_magnets', 'frequency_hz': 35.0},
+        {'kind': 'wait_volume_ratio', 'name': 'one percent', 'volume_ratio': 0.99,
+         'timeout_s': 600.0}])
+    runs = tmp_path / 'runs'
+    result = procs.run(_ros2_run('sim_node', f'protocol:={path}', 'real_time_factor:=0.0',
+                                 f'output_dir:={runs}'), DOMAIN, timeout_s=400.0)
+    assert result.returncode == 0, result.stderr[-3000:]
+    messages, _parameters = _read(_single_log(runs))
+    done = next(t for t, index, event, _v in _steps(messages) if (index, event) == ('2', 'done'))
+    camera = messages['/camera/volume_mm3']
+    v0 = camera[0][1].data
+    # The first estimate at or below 0.99 v0 ended the wait (the same tick, or the next: an
+    # unstamped message is logged at the /clock before it reached the recorder).
+    first_t = next(t for t, m in camera if m.data / v0 <= 0.99)
+    assert abs(first_t - done) <= 2 * TICK_NS, (first_t, done)
+    true = [m.data for t, m in messages['/clot/volume_mm3'] if t <= done]
+    # The protocol waits on what the camera sees, as a lab would: the true ratio then is
+    # within the camera's error (its volume estimates are good to ~1 %, README).
+    assert 0.98 < true[-1] / true[0] < 0.999
+    assert 5 * S < done < 300 * S  # well before the timeout: the clot shrank
+
+
 def test_a_failed_protocol_ends_sim_node_with_exit_1_and_says_why(tmp_path):
     procs.require_built_package()
     path = _protocol_file(tmp_path, [
