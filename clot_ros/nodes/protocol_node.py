@@ -91,6 +91,7 @@ class ProtocolNode(Node):
         self._in_rig = in_rig
         self._param_clients: dict[str, AsyncParameterClient] = {}
         self._deadline_timer: Timer | None = None
+        self._armed_ns: int | None = None  # the deadline _deadline_timer is set for
         self._begin_timer: Timer | None = None
         self._checked = False  # checked against the running nodes (check_peers, wait_until_ready)
         if not self.path:
@@ -221,6 +222,7 @@ class ProtocolNode(Node):
         if self._deadline_timer is not None:
             self.destroy_timer(self._deadline_timer)
             self._deadline_timer = None
+            self._armed_ns = None
         if self.sequencer is not None:
             self._handle(self.sequencer.on_time(self._now_ns()))
 
@@ -255,10 +257,14 @@ class ProtocolNode(Node):
             self.finished_future.set_result(sequencer.outcome)
 
     def _arm_deadline(self) -> None:
+        """Keep one one-shot timer at the sequencer's deadline (re-made only when it moves)."""
         deadline = self.sequencer.deadline_ns if self.sequencer is not None else None
+        if deadline == self._armed_ns and (deadline is None) == (self._deadline_timer is None):
+            return
         if self._deadline_timer is not None:
             self.destroy_timer(self._deadline_timer)
             self._deadline_timer = None
+        self._armed_ns = deadline
         if deadline is not None:
             period_s = max((deadline - self._now_ns()) * 1e-9, 1e-9)
             self._deadline_timer = self.create_timer(period_s, self._on_deadline)
