@@ -25,8 +25,22 @@ $(STAMP): requirements.txt
 	chmod +x $(VENV)/bin/clot-ros
 	rm -f $(VENV)/.requirements-* && touch $@
 
+# tf2_msgs (for /tf, /tf_static) has no PyPI wheel: where no tf2_msgs is importable from outside
+# install/ (a pip-only machine), build interfaces/tf2_msgs (geometry2's TFMessage definition) with
+# colcon-cmake against the venv's ROS wheels, after pointing the wheels' CMake exports at the
+# venv's Python headers (interfaces/fix_wheel_cmake_exports.py: idempotent, nothing else touched).
+# On a full ROS install the system's tf2_msgs is found and nothing is built (interfaces/ holds a
+# COLCON_IGNORE, so a workspace build never finds this copy either).
+TF2_MSGS_INSTALLED := python -c "import sys, tf2_msgs; sys.exit('$(CURDIR)/install/' in tf2_msgs.__file__)"
+
 build: venv
 	mkdir -p log && source $(VENV)/bin/activate && export AMENT_PREFIX_PATH="$(CURDIR)/$(VENV)" && \
+	  if ! $(TF2_MSGS_INSTALLED) 2>/dev/null; then \
+	    python interfaces/fix_wheel_cmake_exports.py $(VENV) && \
+	    colcon --log-base log build --paths interfaces/tf2_msgs --build-base build \
+	      --install-base install --cmake-args -DBUILD_TESTING=OFF > log/colcon-build-tf2_msgs.out 2>&1 \
+	      || { cat log/colcon-build-tf2_msgs.out >&2; exit 1; }; \
+	  fi && \
 	  colcon --log-base log build --base-paths . --build-base build --install-base install \
 	    --symlink-install > log/colcon-build.out 2>&1 || { cat log/colcon-build.out >&2; exit 1; }
 	@echo "clot_ros: built into install/ (colcon)" >&2
