@@ -26,7 +26,7 @@ EXPORT_GLOB = 'share/*/cmake/*Export*.cmake'
 
 
 def replacements() -> list[tuple[re.Pattern[str], str]]:
-    """Build-machine paths -> this interpreter's (include dir, site-packages)."""
+    """Return (build-machine path, this interpreter's) pairs: include dir, site-packages."""
     paths = sysconfig.get_paths()
     prefix = BUILD_MACHINE_PREFIX.pattern
     return [
@@ -36,7 +36,7 @@ def replacements() -> list[tuple[re.Pattern[str], str]]:
 
 
 def rewrite(text: str) -> str:
-    """The text with every known build-machine path replaced by this interpreter's."""
+    """Return the text with every known build-machine path replaced by this interpreter's."""
     for pattern, local in replacements():
         text = pattern.sub(lambda _match, local=local: local, text)
     return text

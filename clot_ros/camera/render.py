@@ -31,11 +31,13 @@ import numpy.typing as npt
 from clot_ros.camera.config import CameraConfig
 from clot_ros.camera.raster import expose, normal_inverse_cdf, rasterise
 from clot_ros.physics.clot_geometry import ClotShape
+from clot_ros.rig.frames import view_image_axes
 
 FloatArray = npt.NDArray[np.float64]
 VIEWS = ('side', 'top')
-# Catheter-frame axes (x, y, z = 0, 1, 2) along each view's image columns and rows.
-_VIEW_AXES = {'side': (0, 2), 'top': (0, 1)}
+# Catheter-frame axes (x, y, z = 0, 1, 2) along each view's image columns and rows: the
+# optical frames' x and y (clot_ros.rig.frames).
+_VIEW_AXES = {name: view_image_axes(name) for name in VIEWS}
 _INVERSE_CDF = normal_inverse_cdf()
 # The robot's segments when there is none: no ends, no radii.
 _NO_ROBOT = (np.zeros((0, 2, 3)), np.zeros(0))
@@ -75,6 +77,11 @@ class ViewGeometry:
     pixel_m: float
     width_px: int
     height_px: int
+
+    @property
+    def centre_x_m(self) -> float:
+        """Catheter x of the ROI's centre (where its optical frame looks from)."""
+        return self.x_left_m + 0.5 * self.width_px * self.pixel_m
 
     def column_centres_m(self) -> FloatArray:
         return self.x_left_m + (np.arange(self.width_px, dtype=np.float64) + 0.5) * self.pixel_m

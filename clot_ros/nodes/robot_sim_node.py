@@ -13,13 +13,19 @@ Published (rates in simulated time; QoS profiles from :mod:`clot_ros.ros.qos`):
 | ``/clock`` | rosgraph_msgs/Clock | 50 Hz (every tick) | RELIABLE (volatile, depth 10) |
 | ``/robot/pose`` | geometry_msgs/PoseStamped | 50 Hz | STATE (reliable, volatile, depth 50) |
 | ``/robot/twist`` | geometry_msgs/TwistStamped | 50 Hz | STATE |
-| ``/robot/magnetic_wrench`` | geometry_msgs/WrenchStamped | 50 Hz | STATE |
-| ``/robot/contact_wrench`` | geometry_msgs/WrenchStamped | 50 Hz | STATE |
+| ``/robot/magnetic_wrench`` | geometry_msgs/WrenchStamped (frame ``robot``) | 50 Hz | STATE |
+| ``/robot/contact_wrench`` | geometry_msgs/WrenchStamped (frame ``robot``) | 50 Hz | STATE |
+| ``/tf`` | tf2_msgs/TFMessage: catheter → robot (as ``/robot/pose``) | 50 Hz | TF (depth 100) |
+| ``/tf_static`` | tf2_msgs/TFMessage: catheter → magnet_{1,2}_base | once | LATCHED |
+| ``/robot_description`` | std_msgs/String: the URDF (clot_ros.rig.urdf) | once | LATCHED |
 | ``/clot/volume_mm3`` | std_msgs/Float64 | 10 Hz | STATE |
 | ``/clot/removal_rate_mm3_per_min`` | std_msgs/Float64 | 10 Hz | STATE |
 | ``/clot/shape`` | sensor_msgs/PointCloud2 | 2 Hz | LATCHED (reliable, transient local, depth 1) |
 | ``/rig/markers`` | visualization_msgs/MarkerArray | 2 Hz | LATCHED |
 | ``/diagnostics`` | diagnostic_msgs/DiagnosticArray | 1 Hz | RELIABLE |
+
+The wrenches act on the robot: force and torque (about the head's centre, the ``robot``
+frame's origin) in the axes of the ``robot`` frame (:mod:`clot_ros.rig.frames`).
 
 Subscribed: ``/magnets/joint_states`` (sensor_msgs/JointState; φ and ω of ``magnet_1``),
 ``/pump/flow_rate_ml_per_h`` and ``/pump/lytic_concentration_iu_per_ml`` (std_msgs/Float64),
@@ -54,6 +60,7 @@ from visualization_msgs.msg import MarkerArray
 
 from clot_ros.physics.config import load_rig_config
 from clot_ros.physics.simulation import RigInputs, RigSimulation, RigState
+from clot_ros.rig import frames
 from clot_ros.rig.lockstep import (
     TICK_HZ,
     TICK_NS,
@@ -64,7 +71,8 @@ from clot_ros.rig.lockstep import (
 )
 from clot_ros.rig.parameters import RobotSimParameters, rig_defaults
 from clot_ros.rig.scene import rig_scene
-from clot_ros.ros import qos, topics
+from clot_ros.rig.urdf import rig_urdf
+from clot_ros.ros import qos, tf, topics
 from clot_ros.ros.cdr import clock_template, pose_template, twist_template, wrench_template
 from clot_ros.ros.messages import (
     diagnostic_array,
@@ -144,6 +152,16 @@ class RobotSimNode(Node):
                                                   qos.LATCHED_QOS)
         self._pub_diagnostics = self.create_publisher(DiagnosticArray, topics.DIAGNOSTICS,
                                                       qos.RELIABLE_QOS)
+        # TF: catheter -> robot every tick (serialised like the pose), the magnets' bases
+        # once (latched), and the URDF (robot_state_publisher turns the magnets from it).
+        self._cdr_tf = tf.robot_tf_template()
+        tf_class = tf.tf_message_class()
+        self._pub_tf = (None if tf_class is None else
+                        self.create_publisher(tf_class, topics.TF, tf.TF_QOS))
+        self.static_frames = tf.StaticFrames(self)
+        self.static_frames.send(frames.magnet_base_transforms(settings.magnet_distance_m), 0)
+        self._pub_description = tf.create_robot_description_publisher(
+            self, rig_urdf(config, settings.magnet_distance_m))
         self._subs = {
             topics.MAGNETS_JOINT_STATES: self.create_subscription(
                 JointState, topics.MAGNETS_JOINT_STATES, self._on_joints, qos.INPUT_QOS),
@@ -173,7 +191,7 @@ class RobotSimNode(Node):
         self._cdr_clock = clock_template()
         self._cdr_pose = pose_template()
         self._cdr_twist = twist_template()
-        self._cdr_wrench = wrench_template()
+        self._cdr_wrench = wrench_template(frames.ROBOT_FRAME)
         if autostart:
             self.start()
 
@@ -305,15 +323,19 @@ class RobotSimNode(Node):
         t_ns = tick * TICK_NS
         self._pub_clock.publish(self._cdr_clock.pack(t_ns))
         s = self.state
-        self._pub_pose.publish(self._cdr_pose.pack(
-            t_ns, s.position_m.tolist() + s.orientation_xyzw.tolist()))
+        pose = s.position_m.tolist() + s.orientation_xyzw.tolist()
+        self._pub_pose.publish(self._cdr_pose.pack(t_ns, pose))
+        if self._pub_tf is not None and self._cdr_tf is not None:
+            self._pub_tf.publish(self._cdr_tf.pack(t_ns, pose))
         self._pub_twist.publish(self._cdr_twist.pack(
             t_ns, s.linear_velocity_m_per_s.tolist() + s.angular_velocity_rad_per_s.tolist()))
+        # The wrenches in the robot's axes (the physics gives them in the catheter's).
+        q, into = pose[3:], frames.rotate_into
         wrench = self._cdr_wrench
         self._pub_magnetic.publish(wrench.pack(
-            t_ns, s.magnetic_force_n.tolist() + s.magnetic_torque_nm.tolist()))
+            t_ns, into(q, s.magnetic_force_n.tolist()) + into(q, s.magnetic_torque_nm.tolist())))
         self._pub_contact.publish(wrench.pack(
-            t_ns, s.contact_force_n.tolist() + s.contact_torque_nm.tolist()))
+            t_ns, into(q, s.contact_force_n.tolist()) + into(q, s.contact_torque_nm.tolist())))
         if tick % VOLUME_EVERY_TICKS == 0:
             self._publish_volume()
         if tick % SHAPE_EVERY_TICKS == 0:

@@ -12,6 +12,9 @@ defaults to true)
     ``/diagnostics``: one status per second of simulated time, and at once for bad input
     (empty or malformed shape, unusable image settings, no clot in view), which skips
     the frame.
+    ``/tf_static`` (tf2_msgs/TFMessage, latched): catheter → ``camera_side_optical`` and
+    ``camera_top_optical`` (:func:`clot_ros.rig.frames.camera_optical_transform`), sent with
+    the first frame and again whenever the ROI or the settings change the CameraInfo.
 Parameters: the fields of :class:`~clot_ros.camera.config.CameraConfig` and
 :class:`~clot_ros.camera.config.EstimatorConfig` (same names, units and ranges; defaults from
 ``config/camera.yaml``), all can be changed at run time; ``frame_processing`` (read-only,
@@ -52,6 +55,7 @@ from clot_ros.camera.worker import (
     WorkerProcessFrames,
 )
 from clot_ros.physics.clot_geometry import ClotShape
+from clot_ros.rig.frames import camera_optical_transform
 from clot_ros.rig.parameters import VirtualCameraParameters
 from clot_ros.ros import qos, topics
 from clot_ros.ros.cdr import StampedCdr, pose_from_cdr
@@ -64,6 +68,7 @@ from clot_ros.ros.messages import (
 )
 from clot_ros.ros.parameters import NodeParameters, param_specs, use_sim_time_by_default
 from clot_ros.ros.runner import run_single
+from clot_ros.ros.tf import StaticFrames
 from clot_ros.schema import as_mapping, from_values
 
 NODE_NAME = 'virtual_camera'
@@ -119,6 +124,9 @@ class VirtualCameraNode(Node):
                                                qos.STATE_QOS)
         self._pub_diag = self.create_publisher(DiagnosticArray, topics.DIAGNOSTICS,
                                                qos.RELIABLE_QOS)
+        # catheter -> camera_<view>_optical on /tf_static, sent again when the ROI or the
+        # camera settings (and so the CameraInfo) change.
+        self.static_frames = StaticFrames(self)
         # Both inputs arrive serialised and are decoded only when a frame is taken: the pose
         # comes at 50 Hz, the shape at 2 Hz, frames at 10 Hz (raw=True skips rclpy's
         # per-message conversion to Python objects).
@@ -344,7 +352,7 @@ class VirtualCameraNode(Node):
         if cached is None or cached[0] != key:
             msg = encoded_image_message(image, Header(frame_id=OPTICAL_FRAMES[name]))
             cached = self._images[name] = (key, StampedCdr(msg, len(image.data)))
-        info = self._camera_info(name)
+        info = self._camera_info(name, sec * 1_000_000_000 + nanosec)
         for publisher, template, data in ((self._pub_images[name], cached[1], image.data),
                                           (self._pub_infos[name], info, b'')):
             if template.ok:
@@ -356,8 +364,11 @@ class VirtualCameraNode(Node):
                     msg.data = data
                 publisher.publish(msg)
 
-    def _camera_info(self, name: str) -> StampedCdr:
-        """Return the view's CameraInfo, rebuilt only when the camera or its ROI changes."""
+    def _camera_info(self, name: str, stamp_ns: int) -> StampedCdr:
+        """Return the view's CameraInfo, rebuilt only when the camera or its ROI changes.
+
+        Its optical frame is (re)sent on ``/tf_static`` at the same time.
+        """
         view, cfg = self._frame_views[name], self._frame_cfg
         cached = self._infos.get(name)
         if cached is None or not (cached[0][0] is view and cached[0][1] is cfg
@@ -365,6 +376,8 @@ class VirtualCameraNode(Node):
             msg = camera_info(view, cfg, Header(frame_id=OPTICAL_FRAMES[name]))
             cached = ((view, cfg), StampedCdr(msg))
             self._infos[name] = cached
+            self.static_frames.send([camera_optical_transform(
+                name, view.centre_x_m, cfg.working_distance_m)], stamp_ns)
         return cached[1]
 
     @property

@@ -3,7 +3,8 @@
 Plain geometry (no rclpy): :func:`rig_scene` returns :class:`SceneItem`s, which
 :func:`clot_ros.ros.messages.rig_markers` turns into a visualization_msgs/MarkerArray.
 The clot is drawn as the cylinder of its current volume against its rear face; cylinders
-(whose axis is a marker's z) are turned onto the catheter's x axis.
+(whose axis is a marker's z) are turned onto the catheter's x axis (frame geometry:
+:mod:`clot_ros.rig.frames`).
 """
 
 from collections.abc import Sequence
@@ -14,11 +15,11 @@ import numpy as np
 import numpy.typing as npt
 
 from clot_ros.physics.clot_geometry import ClotShape
+from clot_ros.rig.frames import IDENTITY, Z_TO_X, Quaternion, quaternion_multiply
 
 Vector3 = tuple[float, float, float]
 # A vector given as numbers: a tuple, or a numpy array (the simulation's state).
 Floats = Sequence[float] | npt.NDArray[np.float64]
-Quaternion = tuple[float, float, float, float]  # x, y, z, w
 
 CATHETER_LENGTH_M = 0.03  # drawn length of the catheter segment
 CATHETER_OVERHANG_M = 0.005  # drawn beyond the clot's rear face
@@ -26,9 +27,6 @@ CLOT_RADIUS_FRACTION = 0.98  # the clot drawn just inside the catheter wall
 FIELD_ARROW_M_PER_T = 0.3  # 5.5 mT -> a 1.65 mm arrow
 FIELD_ARROW_SCALE_M = (1e-4, 2e-4, 3e-4)  # shaft diameter, head diameter, head length
 MIN_CLOT_LENGTH_M = 1e-6
-# Rotation taking a cylinder's z axis onto the catheter's x axis.
-Z_TO_X: Quaternion = (0.0, math.sqrt(0.5), 0.0, math.sqrt(0.5))
-IDENTITY: Quaternion = (0.0, 0.0, 0.0, 1.0)
 CATHETER_RGBA = (0.7, 0.8, 0.9, 0.25)
 CLOT_RGBA = (0.6, 0.05, 0.05, 0.9)
 ROBOT_RGBA = (0.3, 0.3, 0.35, 1.0)
@@ -50,16 +48,6 @@ class SceneItem:
     scale_m: Vector3
     rgba: tuple[float, float, float, float]
     points_m: tuple[Vector3, ...] = ()
-
-
-def quaternion_multiply(a: Sequence[float], b: Sequence[float]) -> Quaternion:
-    """Hamilton product ``a b`` of two quaternions (x, y, z, w)."""
-    ax, ay, az, aw = a
-    bx, by, bz, bw = b
-    return (aw * bx + ax * bw + ay * bz - az * by,
-            aw * by - ax * bz + ay * bw + az * bx,
-            aw * bz + ax * by - ay * bx + az * bw,
-            aw * bw - ax * bx - ay * by - az * bz)
 
 
 def rig_scene(shape: ClotShape, clot_volume_mm3: float, robot_position_m: Floats,

@@ -44,11 +44,13 @@ class CdrTemplate:
     :param stamped: whether the message starts with a ``std_msgs/Header`` (or is a
         ``builtin_interfaces/Time`` first field, like ``rosgraph_msgs/Clock``) whose stamp
         :meth:`pack` sets.
+    :param stamp_offset: where that stamp lies in the serialised bytes (4: right after the
+        encapsulation; 8 for a first header inside a sequence, as in tf2_msgs/TFMessage).
     """
 
     def __init__(self, message: Any,
                  set_values: Callable[[Any, Sequence[float]], None] | None,
-                 count: int, stamped: bool = True) -> None:
+                 count: int, stamped: bool = True, stamp_offset: int = 4) -> None:
         sentinels = [_SENTINEL_BASE * (i + 2) for i in range(count)]
         if set_values is not None:
             set_values(message, sentinels)
@@ -76,6 +78,7 @@ class CdrTemplate:
             template[i] = 0
         self._template = bytes(template)
         self._stamp = struct.Struct(endian + 'iI') if stamped else None
+        self._stamp_offset = stamp_offset
         self._single = (len(self._runs) == 1 and self._runs[0][1] == 0
                         and self._runs[0][2] == count)
 
@@ -84,7 +87,7 @@ class CdrTemplate:
         buffer = bytearray(self._template)
         if self._stamp is not None:
             sec, nanosec = divmod(stamp_ns, 1_000_000_000)
-            self._stamp.pack_into(buffer, 4, sec, nanosec)
+            self._stamp.pack_into(buffer, self._stamp_offset, sec, nanosec)
         if self._single:
             offset, _, _, packer = self._runs[0]
             packer.pack_into(buffer, offset, *values)
@@ -252,9 +255,11 @@ def _set_wrench(msg: WrenchStamped, v: Sequence[float]) -> None:
     a.x, a.y, a.z, b.x, b.y, b.z = v
 
 
-def wrench_template() -> CdrTemplate:
+def wrench_template(frame_id: str = FRAME_ID) -> CdrTemplate:
     """Return the ``/robot/*_wrench`` template: force x, y, z, torque x, y, z."""
-    return CdrTemplate(_stamped(WrenchStamped), _set_wrench, 6)
+    msg = WrenchStamped()
+    msg.header.frame_id = frame_id
+    return CdrTemplate(msg, _set_wrench, 6)
 
 
 def _set_joints(msg: JointState, v: Sequence[float]) -> None:

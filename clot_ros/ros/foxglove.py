@@ -33,7 +33,7 @@ MESSAGE_ENCODING = 'cdr'
 CLIENT_ENCODINGS = ('cdr', 'json')
 
 _LATCHED = frozenset((topics.CLOT_SHAPE, topics.RIG_MARKERS, topics.CAMERA_INFO,
-                      topics.CAMERA_TOP_INFO))
+                      topics.CAMERA_TOP_INFO, topics.TF_STATIC, topics.ROBOT_DESCRIPTION))
 _RELIABLE = frozenset((topics.CLOCK, topics.DIAGNOSTICS, topics.PUMP_CMD_FLOW_RATE,
                        topics.CAMERA_IMAGE, topics.CAMERA_TOP_IMAGE))
 # The Python logger of the SDK's WebSocket server (its Rust log, through pyo3-log).

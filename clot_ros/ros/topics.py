@@ -5,6 +5,8 @@ One table shared by the publishers, the recorder's default topic list and the re
 :mod:`clot_ros.ros.messages`). Plain names: offline tools import this without rclpy.
 """
 
+from clot_ros.rig import frames
+
 CLOCK = '/clock'
 MAGNETS_FREQUENCY = '/magnets/frequency_hz'
 MAGNETS_JOINT_STATES = '/magnets/joint_states'
@@ -27,6 +29,10 @@ CAMERA_TOP_INFO = '/camera/top/camera_info'
 CAMERA_VOLUME = '/camera/volume_mm3'
 CAMERA_REMOVAL_RATE = '/camera/removal_rate_mm3_per_min'
 DIAGNOSTICS = '/diagnostics'
+# TF (tf2_ros's topic names) and the rig's URDF (clot_ros.rig.frames, clot_ros.ros.tf).
+TF = '/tf'
+TF_STATIC = '/tf_static'
+ROBOT_DESCRIPTION = '/robot_description'
 
 # topic -> ROS type name, in the order of the contract.
 RIG_TOPIC_TYPES: dict[str, str] = {
@@ -50,6 +56,9 @@ RIG_TOPIC_TYPES: dict[str, str] = {
     CAMERA_VOLUME: 'std_msgs/msg/Float64',
     CAMERA_REMOVAL_RATE: 'std_msgs/msg/Float64',
     DIAGNOSTICS: 'diagnostic_msgs/msg/DiagnosticArray',
+    TF: 'tf2_msgs/msg/TFMessage',
+    TF_STATIC: 'tf2_msgs/msg/TFMessage',
+    ROBOT_DESCRIPTION: 'std_msgs/msg/String',
 }
 
 # The inputs of a run: replaying only these into a fresh robot_sim re-simulates the run.
@@ -57,8 +66,8 @@ INPUT_TOPICS = (MAGNETS_FREQUENCY, MAGNETS_JOINT_STATES, PUMP_FLOW_RATE,
                 PUMP_LYTIC_CONCENTRATION)
 # The frame of every stamped rig message (x along the catheter axis, origin between the
 # magnets), and the cameras' optical frames.
-FRAME_ID = 'catheter'
+FRAME_ID = frames.CATHETER_FRAME
 # The joints of /magnets/joint_states: the two magnets, turning in sync.
-MAGNET_JOINT_NAMES = ('magnet_1', 'magnet_2')
-CAMERA_SIDE_OPTICAL_FRAME = 'camera_side_optical'
-CAMERA_TOP_OPTICAL_FRAME = 'camera_top_optical'
+MAGNET_JOINT_NAMES = frames.MAGNET_NAMES
+CAMERA_SIDE_OPTICAL_FRAME = frames.CAMERA_OPTICAL_FRAMES['side']
+CAMERA_TOP_OPTICAL_FRAME = frames.CAMERA_OPTICAL_FRAMES['top']

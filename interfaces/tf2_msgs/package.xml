@@ -8,7 +8,7 @@
        system's tf2_msgs is used instead and this package is never built
        (../COLCON_IGNORE keeps colcon from finding it). -->
   <name>tf2_msgs</name>
-  <version>0.36.4</version>
+  <version>0.36.22</version>
   <description>tf2_msgs/msg/TFMessage (the interface of geometry2's tf2_msgs, jazzy), built for clot_ros on machines without a ROS install.</description>
   <maintainer email="maintainers@clot-ros.org">clot_ros maintainers</maintainer>
   <license>BSD-3-Clause</license>
