@@ -16,6 +16,9 @@
   <exec_depend>sensor_msgs</exec_depend>
   <exec_depend>visualization_msgs</exec_depend>
   <exec_depend>diagnostic_msgs</exec_depend>
+  <!-- /tf, /tf_static (clot_ros/ros/tf.py). On a pip-only machine `make build` builds the
+       project's copy of its interface (interfaces/tf2_msgs, never found by a workspace build) -->
+  <exec_depend>tf2_msgs</exec_depend>
   <exec_depend>ament_index_python</exec_depend>
   <!-- launch/rig.launch.py -->
   <exec_depend>launch</exec_depend>
@@ -41,6 +44,8 @@
   <test_depend>domain_coordinator</test_depend>
   <!-- test/log: other readers of the logs -->
   <test_depend>python3-rosbags-pip</test_depend>
+  <!-- test/rig/test_urdf.py: the URDF read by ROS's Python URDF parser (urdf_parser_py) -->
+  <test_depend>urdfdom_py</test_depend>
   <!-- test/nodes/test_foxglove_bridge.py: a real Foxglove WebSocket client -->
   <test_depend>python3-websockets</test_depend>
   <!-- test/test_lint.py: ruff (ament_flake8 + ament_pep257 rules) and mypy -->

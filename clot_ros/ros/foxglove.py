@@ -20,6 +20,7 @@ from rclpy.qos import QoSProfile
 
 from clot_ros.rig.parameters import SyringePumpParameters
 from clot_ros.ros import qos, topics
+from clot_ros.ros.tf import TF_STATIC_LISTENER_QOS
 from clot_ros.schema import check_value, settings_of
 
 if TYPE_CHECKING:  # foxglove-sdk is imported only when the bridge serves (foxglove_port >= 0)
@@ -33,7 +34,7 @@ MESSAGE_ENCODING = 'cdr'
 CLIENT_ENCODINGS = ('cdr', 'json')
 
 _LATCHED = frozenset((topics.CLOT_SHAPE, topics.RIG_MARKERS, topics.CAMERA_INFO,
-                      topics.CAMERA_TOP_INFO, topics.TF_STATIC, topics.ROBOT_DESCRIPTION))
+                      topics.CAMERA_TOP_INFO, topics.ROBOT_DESCRIPTION))
 _RELIABLE = frozenset((topics.CLOCK, topics.DIAGNOSTICS, topics.PUMP_CMD_FLOW_RATE,
                        topics.CAMERA_IMAGE, topics.CAMERA_TOP_IMAGE))
 # The Python logger of the SDK's WebSocket server (its Rust log, through pyo3-log).
@@ -52,6 +53,8 @@ def bridge_topics() -> dict[str, str]:
 
 def topic_qos(topic: str) -> QoSProfile:
     """Return the QoS of ``topic``'s publishers (a latched subscription for latched topics)."""
+    if topic == topics.TF_STATIC:  # one latched message per publisher, kept like tf2 does
+        return TF_STATIC_LISTENER_QOS
     if topic in _LATCHED:
         return qos.LATCHED_QOS
     if topic in _RELIABLE:

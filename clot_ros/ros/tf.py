@@ -34,6 +34,11 @@ TF_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=100,
                     durability=DurabilityPolicy.VOLATILE)
 # tf2_ros.StaticTransformBroadcaster's default (depth 1, transient local, reliable).
 TF_STATIC_QOS = LATCHED_QOS
+# tf2_ros.StaticListenerQoS: a subscriber keeps up to 100 latched messages, one per publisher
+# of /tf_static (here robot_sim's and virtual_camera's), where depth 1 would keep only one.
+TF_STATIC_LISTENER_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=100,
+                                    reliability=ReliabilityPolicy.RELIABLE,
+                                    durability=DurabilityPolicy.TRANSIENT_LOCAL)
 MISSING_TF2_MSGS = ('tf2_msgs is not installed: no /tf and /tf_static (on a pip-only machine '
                     '`make build` builds it; then source install/setup.bash)')
 
