@@ -8,11 +8,16 @@ tf2_msgs comes from `make build` on a pip-only machine (interfaces/tf2_msgs); th
 where it is missing, since the rig then publishes no TF.
 """
 
+import asyncio
+import json
 from pathlib import Path
 import re
+import struct
+import time
 
 from geometry_msgs.msg import PoseStamped, WrenchStamped
 from mcap.reader import make_reader
+from mcap_ros2._dynamic import generate_dynamic
 from mcap_ros2.decoder import DecoderFactory
 import node_procs as procs
 import numpy as np
@@ -24,10 +29,12 @@ from rosbags.highlevel import AnyReader
 from sensor_msgs.msg import CameraInfo, PointCloud2
 from std_msgs.msg import String
 from urdf_parser_py.urdf import URDF
+import websockets
 
 from clot_ros.camera.config import default_camera_config
 from clot_ros.camera.render import roi_left_for_clot, view_geometries
 from clot_ros.log import msgdefs
+from clot_ros.nodes.foxglove_bridge_node import FoxgloveBridgeNode
 from clot_ros.nodes.robot_sim_node import RobotSimNode
 from clot_ros.nodes.virtual_camera_node import VirtualCameraNode
 from clot_ros.physics.config import load_rig_config
@@ -48,6 +55,7 @@ pytestmark = pytest.mark.ros
 DOMAIN_TF = reserve_domain()
 DOMAIN_CAMERA = reserve_domain()
 DOMAIN_LOG = reserve_domain()
+DOMAIN_FOXGLOVE = reserve_domain()
 # tf2_msgs/msg/TFMessage's RIHS01 hash in ROS 2 Jazzy: rosidl's golden hash of geometry2's
 # definition, also what rosbags' own ROS2_JAZZY type store computes (checked below).
 UPSTREAM_TF_HASH = 'RIHS01_e369d0f05a23ae52508854b66f6aa0437f3449d652e8cbf22d5abe85d020f087'
@@ -224,3 +232,45 @@ def test_a_recorded_log_holds_tf_that_rosbags_and_mcap_ros2_decode(tmp_path):
                 topics=['/tf'])]
     assert len(decoded) == 101
     assert [m.transforms[0].child_frame_id for m in decoded] == ['robot'] * 101
+
+
+async def _foxglove_tf(port: int) -> dict[str, list]:
+    """Subscribe a Foxglove WebSocket client to /tf and /tf_static; decode what comes."""
+    wanted = (topics.TF, topics.TF_STATIC)
+    async with websockets.connect(f'ws://127.0.0.1:{port}', subprotocols=['foxglove.sdk.v1'],
+                                  max_size=None) as ws:
+        channels: dict[str, dict] = {}
+        end = time.monotonic() + 30.0
+        while set(wanted) - set(channels) and time.monotonic() < end:
+            frame = await asyncio.wait_for(ws.recv(), 30.0)
+            if isinstance(frame, str) and json.loads(frame).get('op') == 'advertise':
+                channels.update({c['topic']: c for c in json.loads(frame)['channels']})
+        subs = {i: channels[name] for i, name in enumerate(wanted, start=1)}
+        decoders = {i: generate_dynamic(c['schemaName'], c['schema'])[c['schemaName']]
+                    for i, c in subs.items()}
+        await ws.send(json.dumps({'op': 'subscribe', 'subscriptions': [
+            {'id': i, 'channelId': c['id']} for i, c in subs.items()]}))
+        got: dict[str, list] = {name: [] for name in wanted}
+        while (len(got[topics.TF]) < 5 or len(got[topics.TF_STATIC]) < 1) \
+                and time.monotonic() < end:
+            frame = await asyncio.wait_for(ws.recv(), 30.0)
+            if isinstance(frame, bytes) and frame[0] == 0x01:
+                sub_id = struct.unpack_from('<I', frame, 1)[0]
+                got[subs[sub_id]['topic']].append(decoders[sub_id](frame[13:]))
+        return got
+
+
+def test_foxglove_gets_tf_and_tf_static_with_the_tf2_msgs_schema(rig_factory):
+    rig = rig_factory(DOMAIN_FOXGLOVE)
+    bridge = rig.add(FoxgloveBridgeNode(context=rig.context, parameter_overrides=[
+        Parameter('foxglove_port', value=0)]))
+    rig.add(RobotSimNode(context=rig.context, parameter_overrides=[
+        Parameter('real_time_factor', value=5.0), Parameter('duration_s', value=20.0)]))
+    rig.spin_in_background()
+    assert bridge.port and bridge.port > 0
+    got = asyncio.run(_foxglove_tf(bridge.port))
+    assert {t.child_frame_id for m in got[topics.TF_STATIC] for t in m.transforms} == \
+        {'magnet_1_base', 'magnet_2_base'}
+    assert len(got[topics.TF]) >= 5
+    assert all([(t.header.frame_id, t.child_frame_id) for t in m.transforms]
+               == [('catheter', 'robot')] for m in got[topics.TF])
