@@ -330,12 +330,12 @@ class RobotSimNode(Node):
         self._pub_twist.publish(self._cdr_twist.pack(
             t_ns, s.linear_velocity_m_per_s.tolist() + s.angular_velocity_rad_per_s.tolist()))
         # The wrenches in the robot's axes (the physics gives them in the catheter's).
-        q, into = pose[3:], frames.rotate_into
+        magnetic_and_contact = frames.all_into(
+            pose[3:], s.magnetic_force_n.tolist(), s.magnetic_torque_nm.tolist(),
+            s.contact_force_n.tolist(), s.contact_torque_nm.tolist())
         wrench = self._cdr_wrench
-        self._pub_magnetic.publish(wrench.pack(
-            t_ns, into(q, s.magnetic_force_n.tolist()) + into(q, s.magnetic_torque_nm.tolist())))
-        self._pub_contact.publish(wrench.pack(
-            t_ns, into(q, s.contact_force_n.tolist()) + into(q, s.contact_torque_nm.tolist())))
+        self._pub_magnetic.publish(wrench.pack(t_ns, magnetic_and_contact[:6]))
+        self._pub_contact.publish(wrench.pack(t_ns, magnetic_and_contact[6:]))
         if tick % VOLUME_EVERY_TICKS == 0:
             self._publish_volume()
         if tick % SHAPE_EVERY_TICKS == 0:

@@ -97,6 +97,24 @@ def rotate_into(q: Sequence[float], v: Sequence[float]) -> Vector3:
     return rotate((-float(q[0]), -float(q[1]), -float(q[2]), float(q[3])), v)
 
 
+def all_into(q: Sequence[float], *vectors: Sequence[float]) -> list[float]:
+    """Express each vector in the axes of a frame rotated by ``q``; all components, flat.
+
+    Same as :func:`rotate_into` per vector, with the rotation matrix built once (robot_sim's
+    two wrenches every tick).
+    """
+    x, y, z, w = (float(c) for c in q)
+    # Rows of R(q)^T = columns of R(q).
+    r00, r01, r02 = 1.0 - 2.0 * (y * y + z * z), 2.0 * (x * y + w * z), 2.0 * (x * z - w * y)
+    r10, r11, r12 = 2.0 * (x * y - w * z), 1.0 - 2.0 * (x * x + z * z), 2.0 * (y * z + w * x)
+    r20, r21, r22 = 2.0 * (x * z + w * y), 2.0 * (y * z - w * x), 1.0 - 2.0 * (x * x + y * y)
+    out: list[float] = []
+    for vx, vy, vz in vectors:
+        out += (r00 * vx + r01 * vy + r02 * vz, r10 * vx + r11 * vy + r12 * vz,
+                r20 * vx + r21 * vy + r22 * vz)
+    return out
+
+
 def quaternion_from_axes(x_axis: Sequence[float], y_axis: Sequence[float],
                          z_axis: Sequence[float]) -> Quaternion:
     """Return the unit quaternion of the rotation whose matrix columns are the axes."""

@@ -85,6 +85,9 @@ def test_rotate_into_undoes_rotate_and_robot_frame_expresses_vectors_in_body_axe
         assert np.allclose(frames.rotate_into(q, frames.rotate(q, v)), v)
         t = frames.robot_transform((0.001, 0.0, 0.0), q)
         assert np.allclose(t.apply(t.inverse_apply(v)), v)
+        w = [tuple(rng.normal(size=3)) for _ in range(4)]
+        assert np.allclose(frames.all_into(q, *w),
+                           [c for vec in w for c in frames.rotate_into(q, vec)])
     # A robot turned 90 degrees about z: its body x is the catheter's y.
     q = frames.axis_angle((0.0, 0.0, 1.0), 0.5 * math.pi)
     assert np.allclose(frames.rotate_into(q, (0.0, 2.0, 0.0)), (2.0, 0.0, 0.0))
