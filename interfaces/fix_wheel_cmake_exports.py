@@ -38,7 +38,7 @@ def replacements() -> list[tuple[re.Pattern[str], str]]:
 def rewrite(text: str) -> str:
     """Return the text with every known build-machine path replaced by this interpreter's."""
     for pattern, local in replacements():
-        text = pattern.sub(lambda _match, local=local: local, text)
+        text = pattern.sub(local.replace('\\', '\\\\'), text)  # a literal replacement
     return text
 
 
