@@ -105,7 +105,9 @@ def replay_qos(profiles: list[dict[str, Any]], min_depth: int = 100) -> Any:
     """Return the QoS a player offers for a topic recorded with ``profiles`` (rosbag2's rule).
 
     Reliable / transient-local only if every recorded publisher offered it; history keep-last
-    with at least ``min_depth`` so that replaying fast does not overwrite unsent samples.
+    with at least ``min_depth`` so that replaying fast does not overwrite unsent samples. A
+    latched topic keeps the samples of all its recorded publishers together (``/tf_static``:
+    robot_sim's and the camera's), so that a late subscriber still gets every one.
     """
     from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
 
@@ -113,7 +115,8 @@ def replay_qos(profiles: list[dict[str, Any]], min_depth: int = 100) -> Any:
     latched = bool(profiles) and all(p['durability'] == 'transient_local' for p in profiles)
     depth = max([min_depth] + [p['depth'] for p in profiles])
     if latched:
-        depth = max([1] + [p['depth'] for p in profiles])
+        # Discovery reports depth 0 ("unknown"): each publisher keeps at least its last one.
+        depth = sum(max(1, p['depth']) for p in profiles)
     return QoSProfile(
         history=HistoryPolicy.KEEP_LAST, depth=depth,
         reliability=ReliabilityPolicy.RELIABLE if reliable or not profiles

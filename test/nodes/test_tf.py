@@ -24,6 +24,7 @@ import numpy as np
 import pytest
 from rclpy.node import Node
 from rclpy.parameter import Parameter
+from rclpy.qos import DurabilityPolicy
 from ros_domains import reserve_domain
 from rosbags.highlevel import AnyReader
 from sensor_msgs.msg import CameraInfo, PointCloud2
@@ -34,6 +35,8 @@ import websockets
 from clot_ros.camera.config import default_camera_config
 from clot_ros.camera.render import roi_left_for_clot, view_geometries
 from clot_ros.log import msgdefs
+from clot_ros.log.qos_yaml import replay_qos
+from clot_ros.log.reader import LogReader
 from clot_ros.nodes.foxglove_bridge_node import FoxgloveBridgeNode
 from clot_ros.nodes.robot_sim_node import RobotSimNode
 from clot_ros.nodes.virtual_camera_node import VirtualCameraNode
@@ -226,6 +229,12 @@ def test_a_recorded_log_holds_tf_that_rosbags_and_mcap_ros2_decode(tmp_path):
     children = {t.child_frame_id for m in static for t in m.transforms}
     assert children == {'magnet_1_base', 'magnet_2_base', 'camera_side_optical',
                         'camera_top_optical'}
+    # Replayed, both latched /tf_static samples stay for a late subscriber (one per publisher).
+    log = LogReader(path)
+    log.scan()
+    channel = next(c for c in log.channels.values() if c.topic == topics.TF_STATIC)
+    replayed = replay_qos(channel.qos_profiles())
+    assert (replayed.depth, replayed.durability) == (2, DurabilityPolicy.TRANSIENT_LOCAL)
     with open(path, 'rb') as stream:
         decoded = [msg for _, channel, _, msg in make_reader(
             stream, decoder_factories=[DecoderFactory()]).iter_decoded_messages(
