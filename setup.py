@@ -31,6 +31,7 @@ setup(
         ('share/' + PACKAGE_NAME + '/config', glob('config/*.yaml') + glob('config/*.json')),
         ('share/' + PACKAGE_NAME + '/launch', glob('launch/*.launch.py')),
         ('share/' + PACKAGE_NAME + '/config/protocols', glob('config/protocols/*.yaml')),
+        ('share/' + PACKAGE_NAME + '/urdf', glob('urdf/*.urdf')),
     ],
     install_requires=['setuptools'],
     zip_safe=True,
