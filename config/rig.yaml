@@ -69,6 +69,8 @@ lysis:                            # Group 1 of paper III
   reference_flow_rate_ml_per_h: 10.0
   half_saturation_concentration_iu_per_ml: 1.5e5  # assumption: half rate at 1/2 ... see docs
   half_saturation_flow_rate_ml_per_h: 1.0         # assumption
+  rubbing_synergy: 0.0            # combined therapy: rubbed front lyses (1 + this) x faster;
+                                  # 0 = additive (no data: paper's future work, docs/model.md)
 
 variability:                      # clot-to-clot, lognormal multipliers (mean 1)
   stiffness_cv: 0.1
@@ -87,6 +89,14 @@ simulation:
   removal_rate_time_constant_s: 5.0
   step_out_time_constant_s: 0.2
   step_out_tolerance: 0.05
+
+averaging:                        # two-timescale integrator of long trials (docs/model.md)
+  settle_turns: 4                 # full turns after each jump before measuring
+  measure_turns: 8                # full turns of each orbit average
+  max_front_step_m: 40.0e-6       # no front cell moves more in one jump (cut depth ~25 um)
+  max_drift_m: 40.0e-6            # the robot follows the front by at most this per jump
+  max_jump_s: 60.0                # re-solve the orbit at least every minute
+  still_period_s: 0.05            # magnets at rest: the "turn" of the averaging (lysis only)
 
 validation:
   duration_s: 8.0

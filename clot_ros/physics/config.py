@@ -143,6 +143,10 @@ class LysisConfig:
     reference_flow_rate_ml_per_h: float = _positive()
     half_saturation_concentration_iu_per_ml: float = _positive()
     half_saturation_flow_rate_ml_per_h: float = _positive()
+    # combined therapy: lysis of a front cell that is being rubbed is (1 + γ) times faster
+    # (0: rubbing and lysis add, no synergy; > 0 synergy, < 0 antagonism). No data in the
+    # paper; a lab fits it with `clot-ros calibrate --targets` (docs/model.md).
+    rubbing_synergy: float = _within(-1.0, 100.0)
 
     @property
     def reference_concentration_iu_per_ml(self) -> float:
@@ -169,6 +173,18 @@ class SimulationConfig:
     removal_rate_time_constant_s: float = _positive()
     step_out_time_constant_s: float = _positive()
     step_out_tolerance: float = _within(0.0, 1.0)
+
+
+@dataclass(frozen=True)
+class AveragingConfig:
+    """The two-timescale integrator of long trials (clot_ros.physics.averaging)."""
+
+    settle_turns: int = _at_least(1)        # full turns to reach the orbit after a jump
+    measure_turns: int = _at_least(1)       # full turns the orbit average is taken over
+    max_front_step_m: float = _positive()   # largest move of any front cell in one jump
+    max_drift_m: float = _positive()        # largest axial move of the robot in one jump
+    max_jump_s: float = _positive()         # longest jump
+    still_period_s: float = _positive()     # the "turn" of magnets at rest (lysis alone)
 
 
 @dataclass(frozen=True)
@@ -219,6 +235,7 @@ class RigConfig:
     lysis: LysisConfig
     variability: VariabilityConfig
     simulation: SimulationConfig
+    averaging: AveragingConfig
     validation: ValidationConfig
     calibration: CalibrationConfig
 

@@ -12,7 +12,7 @@ import math
 import numpy as np
 
 from clot_ros.physics import kernels as kn
-from clot_ros.physics import magnets, model
+from clot_ros.physics import averaging, magnets, model
 from clot_ros.physics.config import RigConfig
 from clot_ros.physics.simulation import RigInputs, RigSimulation
 from clot_ros.units import SECONDS_PER_MINUTE
@@ -41,15 +41,76 @@ class SweepPoint:
                 'removal_rate_sd': self.removal_rate_sd}
 
 
-def trial_removal_rate(config: RigConfig, frequency_hz: float, duration_s: float, seed: int,
-                       flow_rate_ml_per_h: float, concentration_iu_per_ml: float = 0.0,
-                       clot_sample: model.ClotSample | None = None) -> float:
-    """Mean removal rate (mm³/min, negative = shrinking) of one trial from t = 0."""
+@dataclass(frozen=True)
+class TrialResult:
+    """What one trial measures: mean removal rate, final volume and final robot state."""
+
+    removal_rate_mm3_per_min: float   # mean over the trial, negative = shrinking
+    volume_ratio: float               # v(t_f) / v0
+    stepped_out: bool                 # at t_f
+    in_contact: bool                  # at t_f: the tail tip on the clot
+
+
+def run_trial(config: RigConfig, frequency_hz: float, duration_s: float, seed: int,
+              flow_rate_ml_per_h: float, concentration_iu_per_ml: float = 0.0,
+              clot_sample: model.ClotSample | None = None,
+              integration: averaging.Integration = 'full') -> TrialResult:
+    """One trial from t = 0 under constant inputs (clot of ``seed``, or ``clot_sample``)."""
     sim = RigSimulation(config, seed=seed, clot_sample=clot_sample)
     start = sim.state.clot_volume_mm3
-    sim.advance(duration_s, RigInputs.constant(frequency_hz, flow_rate_ml_per_h,
-                                               concentration_iu_per_ml))
-    return (sim.state.clot_volume_mm3 - start) / duration_s * SECONDS_PER_MINUTE
+    state = averaging.advance(sim, duration_s, RigInputs.constant(
+        frequency_hz, flow_rate_ml_per_h, concentration_iu_per_ml), integration)
+    return TrialResult(
+        removal_rate_mm3_per_min=(state.clot_volume_mm3 - start) / duration_s
+        * SECONDS_PER_MINUTE,
+        volume_ratio=state.clot_volume_mm3 / start, stepped_out=state.stepped_out,
+        in_contact=state.in_contact)
+
+
+def trial_removal_rate(config: RigConfig, frequency_hz: float, duration_s: float, seed: int,
+                       flow_rate_ml_per_h: float, concentration_iu_per_ml: float = 0.0,
+                       clot_sample: model.ClotSample | None = None,
+                       integration: averaging.Integration = 'full') -> float:
+    """Mean removal rate (mm³/min, negative = shrinking) of one trial from t = 0."""
+    return run_trial(config, frequency_hz, duration_s, seed, flow_rate_ml_per_h,
+                     concentration_iu_per_ml, clot_sample,
+                     integration).removal_rate_mm3_per_min
+
+
+@dataclass(frozen=True)
+class Trial:
+    """One trial's inputs: a pure function of these and the config (its clot: ``seed``)."""
+
+    frequency_hz: float
+    duration_s: float
+    seed: int
+    flow_rate_ml_per_h: float
+    concentration_iu_per_ml: float = 0.0
+    nominal_clot: bool = False        # the clot without variability (seed unused)
+    integration: averaging.Integration = 'full'
+
+
+def run_trial_of(config: RigConfig, trial: Trial) -> TrialResult:
+    """Run one :class:`Trial` (what a Dask worker calls)."""
+    return run_trial(config, trial.frequency_hz, trial.duration_s, trial.seed,
+                     trial.flow_rate_ml_per_h, trial.concentration_iu_per_ml,
+                     model.ClotSample() if trial.nominal_clot else None, trial.integration)
+
+
+# Runs trials and returns their results in order: serially here, on Dask in the commands.
+TrialRunner = Callable[[RigConfig, Sequence[Trial]], list[TrialResult]]
+
+
+def serial_runner(progress: Progress | None = None) -> TrialRunner:
+    """Return a runner of trials one after another in this process."""
+    def run(config: RigConfig, trials: Sequence[Trial]) -> list[TrialResult]:
+        results = []
+        for trial in trials:
+            results.append(run_trial_of(config, trial))
+            if progress is not None:
+                progress(len(results), len(trials))
+        return results
+    return run
 
 
 def _mean_sd(values: Sequence[float]) -> tuple[float, float]:
@@ -58,32 +119,48 @@ def _mean_sd(values: Sequence[float]) -> tuple[float, float]:
     return float(np.mean(arr)), sd
 
 
-def sweep(config: RigConfig, frequencies_hz: Sequence[float], duration_s: float, trials: int,
-          seed: int, flow_rate_ml_per_h: float, concentration_iu_per_ml: float = 0.0,
-          progress: Progress | None = None) -> list[SweepPoint]:
-    """Sweep the removal rate over frequency; trial k of each frequency uses seed + k."""
+def sweep_trials(frequencies_hz: Sequence[float], duration_s: float, trials: int, seed: int,
+                 flow_rate_ml_per_h: float, concentration_iu_per_ml: float = 0.0,
+                 integration: averaging.Integration = 'full') -> list[Trial]:
+    """The trials of a sweep, frequency-major: trial k of each frequency uses seed + k."""
+    return [Trial(float(f), duration_s, seed + k, flow_rate_ml_per_h, concentration_iu_per_ml,
+                  integration=integration)
+            for f in frequencies_hz for k in range(trials)]
+
+
+def sweep_points(frequencies_hz: Sequence[float], trials: int,
+                 results: Sequence[TrialResult]) -> list[SweepPoint]:
+    """Group the results of :func:`sweep_trials` (same order) into one point per frequency."""
     points = []
-    total = len(frequencies_hz) * trials
-    done = 0
-    for frequency in frequencies_hz:
-        rates = []
-        for trial in range(trials):
-            rates.append(trial_removal_rate(config, float(frequency), duration_s, seed + trial,
-                                            flow_rate_ml_per_h, concentration_iu_per_ml))
-            done += 1
-            if progress is not None:
-                progress(done, total)
+    for i, frequency in enumerate(frequencies_hz):
+        rates = [r.removal_rate_mm3_per_min for r in results[i * trials:(i + 1) * trials]]
         mean, sd = _mean_sd(rates)
         points.append(SweepPoint(float(frequency), mean, sd, tuple(rates)))
     return points
 
 
+def sweep(config: RigConfig, frequencies_hz: Sequence[float], duration_s: float, trials: int,
+          seed: int, flow_rate_ml_per_h: float, concentration_iu_per_ml: float = 0.0,
+          progress: Progress | None = None, integration: averaging.Integration = 'full',
+          runner: TrialRunner | None = None) -> list[SweepPoint]:
+    """Sweep the removal rate over frequency; trial k of each frequency uses seed + k."""
+    run = serial_runner(progress) if runner is None else runner
+    results = run(config, sweep_trials(frequencies_hz, duration_s, trials, seed,
+                                       flow_rate_ml_per_h, concentration_iu_per_ml,
+                                       integration))
+    return sweep_points(frequencies_hz, trials, results)
+
+
 def nominal_removal_rates(config: RigConfig, frequencies_hz: Sequence[float],
-                          duration_s: float, flow_rate_ml_per_h: float) -> np.ndarray:
+                          duration_s: float, flow_rate_ml_per_h: float,
+                          integration: averaging.Integration = 'full',
+                          runner: TrialRunner | None = None) -> np.ndarray:
     """Return the removal rates (mm³/min) of the nominal clot (no variability)."""
-    return np.array([trial_removal_rate(config, float(f), duration_s, 0, flow_rate_ml_per_h,
-                                        clot_sample=model.ClotSample())
-                     for f in frequencies_hz])
+    run = serial_runner() if runner is None else runner
+    results = run(config, [Trial(float(f), duration_s, 0, flow_rate_ml_per_h,
+                                 nominal_clot=True, integration=integration)
+                           for f in frequencies_hz])
+    return np.array([r.removal_rate_mm3_per_min for r in results])
 
 
 def mean_field_at_origin_t(config: RigConfig) -> float:
@@ -148,13 +225,16 @@ def step_out_frequency_hz(config: RigConfig) -> float:
     return 0.5 * (low + high)
 
 
-def lysis_rates(config: RigConfig, trials: int, seed: int,
-                duration_s: float) -> list[float]:
+def lysis_rates(config: RigConfig, trials: int, seed: int, duration_s: float,
+                integration: averaging.Integration = 'full',
+                runner: TrialRunner | None = None) -> list[float]:
     """Group 1: full-dose streptokinase at the reference flow, magnets still (mm³/min)."""
     lys = config.lysis
-    return [trial_removal_rate(config, 0.0, duration_s, seed + k,
-                               lys.reference_flow_rate_ml_per_h,
-                               lys.reference_concentration_iu_per_ml) for k in range(trials)]
+    run = serial_runner() if runner is None else runner
+    results = run(config, [Trial(0.0, duration_s, seed + k, lys.reference_flow_rate_ml_per_h,
+                                 lys.reference_concentration_iu_per_ml,
+                                 integration=integration) for k in range(trials)])
+    return [r.removal_rate_mm3_per_min for r in results]
 
 
 def frequency_grid(start_hz: float, stop_hz: float, step_hz: float) -> list[float]:

@@ -103,7 +103,9 @@ P_CACHE_TOL = 51             # field-cache radius (m)
 P_RATE_TAU = 52              # time constant of the removal-rate EMA (s)
 P_STEPOUT_TAU = 53           # time constant of the |Ω_x| EMA (s)
 P_HARMONICS = 54             # harmonics K of the field cache
-N_PARAMS = 55
+# combined therapy
+P_LYSIS_SYNERGY = 55         # γ: lysis of a front cell that is being rubbed is (1 + γ) x
+N_PARAMS = 56
 
 # ---- auxiliary state vector (float64, N_AUX) --------------------------------------------
 # (S) state the kernel reads back, (B) bookkeeping that only RigState reads, (L) the last
@@ -131,7 +133,9 @@ A_VELOCITY = 37              # B  .. 39, step-averaged velocity (m/s)
 A_OMEGA = 40                 # B  .. 42, step-averaged angular velocity (rad/s)
 A_PREV_OMEGA_X = 43          # S  step-averaged body Ω_x (rad/s), read by the fretting
 A_CUT_DEPTH = 44             # B  cut depth of the last step (m)
-N_AUX = 45
+A_ORBIT_INTEGRAL = 45        # B  .. 48, per quadrant: eq. 17's integral since t = 0 (never
+#                                  reset; the averaged integrator differences it over an orbit)
+N_AUX = 49
 
 N_WALL_POINTS = 4
 FIELD_VALUES = 12  # B (3) and G (9)
@@ -669,8 +673,9 @@ def update_front(front: np.ndarray, back_x: float, areas: np.ndarray, radii: np.
 
     Cell (i, j) in quadrant q advances by ``4 κ w_q ψ(r_i) I_q / D²`` (eq. 17, I_q the
     integral of r_h δ² |Ω_x| dt while the tip was in quadrant q; the weights w_q sum to 4) and
-    by the lysis recession ``u_lys Δt`` if it still holds clot; the front never passes the
-    rear face.
+    by the lysis recession ``u_lys Δt`` if it still holds clot, ``(1 + γ) u_lys Δt`` while it
+    is being rubbed (γ = P_LYSIS_SYNERGY, 0: rubbing and lysis add); the front never passes
+    the rear face.
     """
     n_rings, n_sectors = front.shape
     sigma = params[P_SIGMA]
@@ -686,6 +691,8 @@ def update_front(front: np.ndarray, back_x: float, areas: np.ndarray, radii: np.
             quadrant = (4 * j) // n_sectors
             rub = 4.0 * params[P_QUAD_W0 + quadrant] * psi * aux[A_REMOVAL_INTEGRAL + quadrant]
             lys = lysis_speed_m_per_s * elapsed_s
+            if rub > 0.0:
+                lys *= 1.0 + params[P_LYSIS_SYNERGY]
             new = min(front[i, j] + rub + lys, back_x)
             moved = new - front[i, j]
             removed = moved * areas[i]
@@ -776,6 +783,7 @@ def run_steps(n_steps: int, dt: float, phi_in: float, omega_in: float, t_in: flo
         # eq. 17 integrand r_h δ² |Ω_x|, trapezoidal in time, booked to the tip's quadrant
         integrand = 0.5 * (cut1 ** 2 * abs(omega_x1) + cut2 ** 2 * abs(omega_x2))
         aux[A_REMOVAL_INTEGRAL + quadrant1] += params[P_HELIX_RADIUS] * integrand * dt
+        aux[A_ORBIT_INTEGRAL + quadrant1] += params[P_HELIX_RADIUS] * integrand * dt
         for i in range(N_WALL_POINTS):
             aux[A_PREV_WALL_DELTA + i] = wall1[i]
             wall_prev[i] = wall1[i]

@@ -215,6 +215,8 @@ def kernel_parameter_values(config: RigConfig, sample: ClotSample | None = None,
         'rate_tau': s.removal_rate_time_constant_s,
         'stepout_tau': s.step_out_time_constant_s,
         'harmonics': s.field_harmonics,
+        # combined therapy
+        'lysis_synergy': config.lysis.rubbing_synergy,
     }
 
 

@@ -219,6 +219,44 @@ class RigSimulation:
         """
         return self._aux[kn.A_PREV_WALL_DELTA:kn.A_PREV_WALL_DELTA + kn.N_WALL_POINTS].copy()
 
+    def orbit_totals(self) -> tuple[float, float, FloatArray]:
+        """Return (time (s), robot x (m), eq. 17's integral per quadrant since t = 0 (4,)).
+
+        The averaged integrator (:mod:`clot_ros.physics.averaging`) differences two of these
+        over an orbit.
+        """
+        a = self._aux
+        return (float(a[kn.A_TIME]), float(self._pose[0]),
+                a[kn.A_ORBIT_INTEGRAL:kn.A_ORBIT_INTEGRAL + 4].copy())
+
+    def jump(self, duration_s: float, quadrant_integrals: npt.ArrayLike, drift_m: float,
+             inputs: RigInputs) -> None:
+        """Advance the clot by ``duration_s`` with a measured orbit average (no dynamics).
+
+        ``quadrant_integrals`` (4,) is eq. 17's integral over the jump, applied to the front
+        in one update with the lysis of ``inputs`` (as the kernel's own front updates do);
+        the robot moves ``drift_m`` along x (it follows the front) and time advances. Only
+        :mod:`clot_ros.physics.averaging` calls it, with whole turns of the magnets, so that
+        the field's phase at the robot is the orbit's again.
+        """
+        if not (math.isfinite(duration_s) and duration_s >= 0.0 and math.isfinite(drift_m)):
+            raise ValueError(f'jump of {duration_s!r} s, drift {drift_m!r} m: must be finite')
+        integrals = np.asarray(quadrant_integrals, dtype=np.float64).reshape(4)
+        a = self._aux
+        lysis = model.lysis_speed_m_per_s(self._config, inputs.flow_rate_ml_per_h,
+                                          inputs.lytic_concentration_iu_per_ml,
+                                          self._sample.lysis)
+        a[kn.A_REMOVAL_INTEGRAL:kn.A_REMOVAL_INTEGRAL + 4] = integrals
+        a[kn.A_ORBIT_INTEGRAL:kn.A_ORBIT_INTEGRAL + 4] += integrals
+        kn.update_front(self._front, self._back_x, self._areas, self._radii, self._params, a,
+                        lysis, duration_s, self._diameter)
+        in_contact = self.state.in_contact
+        a[kn.A_TIME] += duration_s
+        if in_contact:
+            a[kn.A_LAST_CONTACT_TIME] += duration_s
+        self._pose[0] += drift_m
+        self._last_inputs = inputs
+
     @property
     def rubbed_volume_mm3(self) -> float:
         """Volume removed by rubbing so far (mm³)."""

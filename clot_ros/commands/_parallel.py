@@ -1,0 +1,175 @@
+"""Independent trials of the offline commands, in process or on a Dask cluster.
+
+``sweep``, ``calibrate``, ``validate`` and ``study`` hand their trials (each a pure function
+of its arguments: trial k is seeded by its own clot seed) to :class:`TrialPool`:
+
+- ``--workers 1``: in this process, one after another (dask is not even imported);
+- ``--workers N`` (default: the machine's cores): an embedded ``distributed.LocalCluster`` of
+  N single-threaded worker processes (the numba kernels hold the GIL);
+- ``--scheduler tcp://HOST:PORT`` or ``DASK_SCHEDULER_ADDRESS``: an existing cluster
+  (``dask scheduler`` / ``dask worker``, dask-jobqueue, dask-kubernetes; README.md).
+
+Results are handed back with their index, so a command's output does not depend on the order
+in which workers finish: it is bit for bit the same for any number of workers. Progress over
+completed trials goes to stderr. A lost cluster (scheduler gone, a worker killed
+repeatedly) becomes :class:`ClusterLost`: one line, after the results that did arrive were
+handed back (the commands keep them).
+"""
+
+import argparse
+from collections.abc import Callable, Iterator, Sequence
+import logging
+import os
+from types import TracebackType
+from typing import Any
+
+from clot_ros.cli import UserError
+from clot_ros.commands._progress import ProgressBar
+
+SCHEDULER_VARIABLE = 'DASK_SCHEDULER_ADDRESS'
+# Seconds to reach an existing scheduler before giving up with one line.
+CONNECT_TIMEOUT_S = 20.0
+# Most workers of an embedded cluster (each is a process of ~150 MB).
+MAX_WORKERS = 256
+
+
+class ClusterLost(UserError):
+    """The Dask cluster went away while trials were running."""
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument('--workers', type=int, default=None, metavar='N',
+                        help='worker processes of the embedded Dask cluster (default: the '
+                             "machine's cores; 1 = in this process, no cluster)")
+    parser.add_argument('--scheduler', default=None, metavar='tcp://HOST:PORT',
+                        help='use this running Dask scheduler instead (default: '
+                             f'${SCHEDULER_VARIABLE} if set)')
+
+
+def default_workers() -> int:
+    return max(1, len(os.sched_getaffinity(0)) if hasattr(os, 'sched_getaffinity')
+               else os.cpu_count() or 1)
+
+
+class TrialPool:
+    """Runs ``fn(*call)`` for each call; see the module docstring. Use as a context manager."""
+
+    def __init__(self, workers: int | None, scheduler: str | None, label: str,
+                 quiet: bool = False) -> None:
+        if scheduler is None:
+            scheduler = os.environ.get(SCHEDULER_VARIABLE) or None
+        if workers is not None and not 1 <= workers <= MAX_WORKERS:
+            raise UserError(f'--workers {workers}: must be between 1 and {MAX_WORKERS}')
+        if scheduler is not None and workers is not None:
+            raise UserError(f'--workers {workers} and a scheduler ({scheduler}) exclude each '
+                            'other: the cluster has its own workers')
+        self._scheduler = scheduler
+        self._workers = default_workers() if workers is None else workers
+        self._label = label
+        self._quiet = quiet
+        self._client: Any = None
+        self._cluster: Any = None
+
+    @property
+    def description(self) -> str:
+        if self._scheduler is not None:
+            return f'Dask scheduler {self._scheduler}'
+        if self._workers == 1:
+            return 'in process'
+        return f'embedded Dask cluster of {self._workers} workers'
+
+    def __enter__(self) -> 'TrialPool':
+        if self._scheduler is None and self._workers == 1:
+            return self
+        from distributed import Client, LocalCluster
+
+        logging.getLogger('distributed').setLevel(logging.ERROR)
+        if self._scheduler is not None:
+            try:
+                self._client = Client(self._scheduler, timeout=CONNECT_TIMEOUT_S)
+            except (OSError, TimeoutError, ValueError) as exc:
+                raise UserError(f'cannot reach the Dask scheduler at {self._scheduler}: '
+                                f'{_one_line(exc)}') from None
+        else:
+            self._cluster = LocalCluster(n_workers=self._workers, threads_per_worker=1,
+                                         processes=True, dashboard_address=None,
+                                         silence_logs=logging.ERROR)
+            self._client = Client(self._cluster)
+        return self
+
+    def __exit__(self, kind: type[BaseException] | None, value: BaseException | None,
+                 traceback: TracebackType | None) -> None:
+        client, cluster = self._client, self._cluster
+        self._client = self._cluster = None
+        for closable in (client, cluster):
+            if closable is not None:
+                try:
+                    closable.close()
+                except Exception:  # noqa: BLE001 - a lost cluster may fail to close; nothing to keep
+                    pass
+
+    @property
+    def client(self) -> Any:
+        """The dask.distributed Client (None when running in process)."""
+        return self._client
+
+    def run(self, fn: Callable[..., Any], calls: Sequence[tuple[Any, ...]]) -> Iterator[
+            tuple[int, Any]]:
+        """Yield ``(index, fn(*calls[index]))`` as each finishes, drawing the progress bar."""
+        bar = ProgressBar(self._label, enabled=not self._quiet)
+        total = len(calls)
+        try:
+            if self._client is None:
+                for index, call in enumerate(calls):
+                    result = fn(*call)
+                    bar(index + 1, total)
+                    yield index, result
+                return
+            yield from self._run_on_cluster(fn, calls, bar)
+        finally:
+            bar.close()
+
+    def _run_on_cluster(self, fn: Callable[..., Any], calls: Sequence[tuple[Any, ...]],
+                        bar: ProgressBar) -> Iterator[tuple[int, Any]]:
+        from distributed import as_completed
+
+        futures = [self._client.submit(fn, *call, pure=False) for call in calls]
+        index_of = {future.key: index for index, future in enumerate(futures)}
+        done = 0
+        try:
+            for future in as_completed(futures):
+                try:
+                    result = future.result()
+                except Exception as exc:
+                    if _is_cluster_failure(exc):
+                        raise ClusterLost(
+                            f'lost the Dask cluster ({self.description}): '
+                            f'{_one_line(exc)}; {done} of {len(calls)} trials finished and '
+                            'kept') from None
+                    raise
+                done += 1
+                bar(done, len(calls))
+                yield index_of[future.key], result
+        finally:
+            for future in futures:
+                if not future.done():
+                    future.cancel()
+
+
+def _is_cluster_failure(exc: BaseException) -> bool:
+    from asyncio import CancelledError
+
+    from distributed.comm.core import CommClosedError
+    from distributed.scheduler import KilledWorker
+
+    return isinstance(exc, (KilledWorker, CommClosedError, CancelledError, OSError,
+                            TimeoutError))
+
+
+def _one_line(exc: BaseException) -> str:
+    text = ' '.join(str(exc).split()) or type(exc).__name__
+    return text if len(text) <= 200 else text[:197] + '...'
+
+
+def pool_from_args(args: argparse.Namespace, label: str) -> TrialPool:
+    return TrialPool(args.workers, args.scheduler, label, quiet=getattr(args, 'quiet', False))

@@ -1,0 +1,101 @@
+"""Two-timescale integration of long trials: the robot's orbit, then large steps of the clot.
+
+The robot locks onto a periodic orbit within a few turns of the magnets, while the clot
+changes over minutes. :func:`advance_averaged` alternates
+
+1. full integration (:meth:`RigSimulation.advance`, the reference dynamics) over
+   ``averaging.settle_turns`` turns, to reach the orbit of the current clot, and then over
+   ``averaging.measure_turns`` turns, over which it measures the orbit averages: eq. 17's
+   removal integral per quadrant of the tip (which sets where on the front the rubbing
+   acts), the robot's axial drift (it follows the receding front) and the fastest move of a
+   front cell;
+2. a jump (:meth:`RigSimulation.jump`) of a whole number of turns that applies those
+   averages (and the lysis of the inputs) to the clot in one front update, as long as no
+   front cell moves more than ``averaging.max_front_step_m``, the robot drifts less than
+   ``averaging.max_drift_m`` and the jump lasts at most ``averaging.max_jump_s``;
+
+and integrates the last stretch (shorter than one settle and measure) in full, so that the
+final state is a real orbit. Every call re-solves the orbit first, so a change of the inputs
+(frequency, flow, agent) between calls is always followed by full integration. The fully
+integrated turns are simulated time like any other (the clot changes during them as usual).
+With the magnets at rest there is no orbit: ``averaging.still_period_s`` stands in for the
+turn (the lysis front recedes at a constant speed, so the jumps are exact there).
+
+Results depend only on (config, seed, inputs, duration), as with full integration; the
+benchmark (bench/bench_physics.py) and test/physics/test_averaging.py compare the two.
+"""
+
+from typing import Literal
+
+import numpy as np
+
+from clot_ros.physics.simulation import RigInputs, RigSimulation, RigState
+
+Integration = Literal['full', 'averaged']
+INTEGRATIONS: tuple[Integration, ...] = ('full', 'averaged')
+# Full integration of a long trial runs in calls of at most this many simulated seconds, so
+# that Ctrl-C (which takes effect between compiled calls) is never more than ~1 s away.
+FULL_CHUNK_S = 30.0
+
+
+def period_s(sim: RigSimulation, inputs: RigInputs) -> float:
+    """One turn of the magnets (s); ``averaging.still_period_s`` when they are at rest."""
+    omega = abs(inputs.magnet_angular_velocity_rad_per_s)
+    if omega > 0.0:
+        return 2.0 * np.pi / omega
+    return sim.config.averaging.still_period_s
+
+
+def advance_full(sim: RigSimulation, duration_s: float, inputs: RigInputs) -> RigState:
+    """:meth:`RigSimulation.advance` in calls of at most FULL_CHUNK_S (one call up to it)."""
+    remaining = duration_s
+    while remaining > FULL_CHUNK_S:
+        sim.advance(FULL_CHUNK_S, inputs)
+        remaining -= FULL_CHUNK_S
+    return sim.advance(remaining, inputs)
+
+
+def advance_averaged(sim: RigSimulation, duration_s: float, inputs: RigInputs) -> RigState:
+    """Advance ``duration_s`` seconds with the two-timescale scheme (module docstring)."""
+    if not (np.isfinite(duration_s) and duration_s >= 0.0):
+        raise ValueError(f'duration_s must be finite and >= 0, got {duration_s!r}')
+    a = sim.config.averaging
+    turn = period_s(sim, inputs)
+    solve_s = (a.settle_turns + a.measure_turns) * turn
+    end_s = sim.state.time_s + duration_s
+    while end_s - sim.state.time_s > 2.0 * solve_s:
+        sim.advance(a.settle_turns * turn, inputs)
+        t0, x0, integral0 = sim.orbit_totals()
+        front0 = sim.clot_shape().x_front_m
+        sim.advance(a.measure_turns * turn, inputs)
+        t1, x1, integral1 = sim.orbit_totals()
+        measured_s = t1 - t0
+        shape = sim.clot_shape()
+        speeds = (shape.x_front_m - front0) / measured_s
+        front_speed = float(np.max(speeds))
+        drift_speed = abs(x1 - x0) / measured_s
+        longest = a.max_jump_s
+        if front_speed > 0.0:
+            longest = min(longest, a.max_front_step_m / front_speed)
+        if drift_speed > 0.0:
+            longest = min(longest, a.max_drift_m / drift_speed)
+        # leave room for one more solve and the final full stretch
+        longest = min(longest, end_s - sim.state.time_s - 2.0 * solve_s)
+        turns = int(longest / turn)
+        if turns < 1:
+            continue
+        jump_s = turns * turn
+        sim.jump(jump_s, (integral1 - integral0) * (jump_s / measured_s),
+                 (x1 - x0) * (jump_s / measured_s), inputs)
+    return advance_full(sim, max(end_s - sim.state.time_s, 0.0), inputs)
+
+
+def advance(sim: RigSimulation, duration_s: float, inputs: RigInputs,
+            integration: Integration) -> RigState:
+    """Advance with full integration (the reference) or the averaged scheme."""
+    if integration == 'averaged':
+        return advance_averaged(sim, duration_s, inputs)
+    if integration == 'full':
+        return advance_full(sim, duration_s, inputs)
+    raise ValueError(f'integration must be one of {", ".join(INTEGRATIONS)}, got '
+                     f'{integration!r}')
