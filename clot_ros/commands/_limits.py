@@ -17,13 +17,16 @@ from clot_ros.cli import UserError
 MAX_FREQUENCY_POINTS = 1000
 # |actuation frequency| in Hz. The robot steps out of the field at 67.3 Hz (removal stops);
 # the integration step shrinks as 1/f above 31 Hz (64 steps per turn), so the work per
-# simulated second grows with f: MAX_DURATION_S at this frequency is about one second of
-# computing.
+# simulated second grows with f: one 30-s compiled call at this frequency is about one
+# second of computing.
 MAX_FREQUENCY_HZ = 100.0
-# Simulated seconds per trial (per point). One trial is one numba call that Ctrl-C cannot
-# interrupt: at the paper's 20-45 Hz a 30-s trial takes 0.3-0.5 s, at 100 Hz about 1 s, so
-# this bounds how long a Ctrl-C waits. The paper's trials are 8 s (config validation).
-MAX_DURATION_S = 30.0
+# Simulated seconds per trial (per point): 4 hours, six times the paper's 40-minute Table I
+# trials. Ctrl-C takes effect between compiled calls, which last at most 30 simulated seconds
+# (physics.averaging.FULL_CHUNK_S: about a second of computing at 100 Hz); the averaged
+# integrator (the commands' default) runs a 40-minute trial in about a second, full
+# integration in about 25 s (bench/bench_physics.py). The paper's removal trials are 8 s
+# (config validation).
+MAX_DURATION_S = 4 * 3600.0
 # Trials (clots) per frequency. The paper uses 6; the sample mean's error falls as 1/sqrt(N),
 # so 100 is already 4x tighter than 6 and more is not worth the time.
 MAX_TRIALS = 100

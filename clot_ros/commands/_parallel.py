@@ -6,8 +6,9 @@ of its arguments: trial k is seeded by its own clot seed) to :class:`TrialPool`:
 - ``--workers 1``: in this process, one after another (dask is not even imported);
 - ``--workers N`` (default: the machine's cores): an embedded ``distributed.LocalCluster`` of
   N single-threaded worker processes (the numba kernels hold the GIL);
-- ``--scheduler tcp://HOST:PORT`` or ``DASK_SCHEDULER_ADDRESS``: an existing cluster
-  (``dask scheduler`` / ``dask worker``, dask-jobqueue, dask-kubernetes; README.md).
+- ``--scheduler tcp://HOST:PORT``, or ``DASK_SCHEDULER_ADDRESS`` when neither option is
+  given: an existing cluster (``dask scheduler`` / ``dask worker``, dask-jobqueue,
+  dask-kubernetes; README.md).
 
 Results are handed back with their index, so a command's output does not depend on the order
 in which workers finish: it is bit for bit the same for any number of workers. Progress over
@@ -21,10 +22,14 @@ from collections.abc import Callable, Iterator, Sequence
 import logging
 import os
 from types import TracebackType
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from clot_ros.cli import UserError
 from clot_ros.commands._progress import ProgressBar
+
+if TYPE_CHECKING:
+    from clot_ros.physics.config import RigConfig
+    from clot_ros.physics.experiments import Trial, TrialResult, TrialRunner
 
 SCHEDULER_VARIABLE = 'DASK_SCHEDULER_ADDRESS'
 # Seconds to reach an existing scheduler before giving up with one line.
@@ -56,7 +61,7 @@ class TrialPool:
 
     def __init__(self, workers: int | None, scheduler: str | None, label: str,
                  quiet: bool = False) -> None:
-        if scheduler is None:
+        if scheduler is None and workers is None:
             scheduler = os.environ.get(SCHEDULER_VARIABLE) or None
         if workers is not None and not 1 <= workers <= MAX_WORKERS:
             raise UserError(f'--workers {workers}: must be between 1 and {MAX_WORKERS}')
@@ -79,8 +84,13 @@ class TrialPool:
         return f'embedded Dask cluster of {self._workers} workers'
 
     def __enter__(self) -> 'TrialPool':
-        if self._scheduler is None and self._workers == 1:
-            return self
+        return self
+
+    def _connect(self, calls: int) -> None:
+        """Reach the cluster, or start the embedded one (at most one worker per trial)."""
+        workers = min(self._workers, calls)
+        if self._client is not None or (self._scheduler is None and workers <= 1):
+            return
         from distributed import Client, LocalCluster
 
         logging.getLogger('distributed').setLevel(logging.ERROR)
@@ -91,11 +101,10 @@ class TrialPool:
                 raise UserError(f'cannot reach the Dask scheduler at {self._scheduler}: '
                                 f'{_one_line(exc)}') from None
         else:
-            self._cluster = LocalCluster(n_workers=self._workers, threads_per_worker=1,
+            self._cluster = LocalCluster(n_workers=workers, threads_per_worker=1,
                                          processes=True, dashboard_address=None,
                                          silence_logs=logging.ERROR)
             self._client = Client(self._cluster)
-        return self
 
     def __exit__(self, kind: type[BaseException] | None, value: BaseException | None,
                  traceback: TracebackType | None) -> None:
@@ -113,9 +122,25 @@ class TrialPool:
         """The dask.distributed Client (None when running in process)."""
         return self._client
 
+    def trial_runner(self, progress: bool = True) -> 'TrialRunner':
+        """An ``experiments.TrialRunner`` on this pool (results in the trials' order)."""
+        from clot_ros.physics.experiments import run_trial_of
+
+        def run(config: 'RigConfig', trials: Sequence['Trial']) -> list['TrialResult']:
+            results: list[Any] = [None] * len(trials)
+            quiet, self._quiet = self._quiet, self._quiet or not progress
+            try:
+                for index, result in self.run(run_trial_of, [(config, t) for t in trials]):
+                    results[index] = result
+            finally:
+                self._quiet = quiet
+            return results
+        return run
+
     def run(self, fn: Callable[..., Any], calls: Sequence[tuple[Any, ...]]) -> Iterator[
             tuple[int, Any]]:
         """Yield ``(index, fn(*calls[index]))`` as each finishes, drawing the progress bar."""
+        self._connect(len(calls))
         bar = ProgressBar(self._label, enabled=not self._quiet)
         total = len(calls)
         try:

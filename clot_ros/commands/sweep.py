@@ -7,7 +7,9 @@ frequency uses the clot drawn from seed S + k. ``--plot PNG`` draws the curve wi
 (``--force`` to replace an existing file). Inputs are bounded (clot_ros.commands._limits) and
 outputs checked (clot_ros.commands._outputs) before the first simulation; Ctrl-C prints the
 finished frequencies and exits 130; a plot that cannot be written still prints the sweep, then
-exits 2.
+exits 2. ``--integration averaged`` (default) or ``full`` (clot_ros.physics.averaging);
+trials run in this process or on Dask (``--workers``, ``--scheduler``:
+clot_ros.commands._parallel), with the same results whatever the number of workers.
 """
 
 import argparse
@@ -19,6 +21,7 @@ from typing import TYPE_CHECKING, Any
 from clot_ros.cli import UserError
 from clot_ros.commands import _limits as limits
 from clot_ros.commands import _outputs as outputs
+from clot_ros.commands import _parallel as parallel
 
 if TYPE_CHECKING:  # imported when the command runs (the CLI starts without them)
     from pathlib import Path
@@ -82,10 +85,17 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                              'svg, ...)')
     parser.add_argument('--force', action='store_true', help='replace an existing --plot file')
     parser.add_argument('--quiet', action='store_true', help='no progress bar')
+    add_integration_argument(parser)
+    parallel.add_arguments(parser)
+
+
+def add_integration_argument(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument('--integration', choices=('averaged', 'full'), default='averaged',
+                        help='averaged: orbit averages advance the clot in large steps '
+                             '(default, docs/model.md); full: every step integrated')
 
 
 def run(args: argparse.Namespace) -> int:
-    from clot_ros.commands._progress import ProgressBar
     from clot_ros.physics import experiments
     from clot_ros.physics.config import load_rig_config
     from clot_ros.schema import ConfigError
@@ -113,26 +123,35 @@ def run(args: argparse.Namespace) -> int:
     if not (math.isfinite(args.lytic_concentration_iu_per_ml)
             and args.lytic_concentration_iu_per_ml >= 0):
         raise UserError('--lytic-concentration-iu-per-ml must be >= 0')
-    bar = ProgressBar('sweep', enabled=not args.quiet)
+    trials = experiments.sweep_trials(frequencies, args.duration_s, args.trials, args.seed,
+                                      flow, args.lytic_concentration_iu_per_ml,
+                                      args.integration)
+    results: list[Any] = [None] * len(trials)
     points: list[SweepPoint] = []
 
-    def progress(count: int, _total: int) -> None:
-        bar(len(points) * args.trials + count, simulations)
+    def finished() -> list['SweepPoint']:
+        """The frequencies whose trials have all finished (in sweep order)."""
+        n = args.trials
+        done = [f for i, f in enumerate(frequencies)
+                if all(r is not None for r in results[i * n:(i + 1) * n])]
+        return experiments.sweep_points(
+            done, n, [results[frequencies.index(f) * n + k] for f in done for k in range(n)])
 
-    # One frequency at a time (each is independent: trial k uses seed + k), so that a Ctrl-C
-    # keeps the finished points; it takes effect when the trial under way returns (a trial
-    # is one numba call, at most about a second: limits.MAX_DURATION_S).
+    # Trials are independent (trial k uses seed + k): a Ctrl-C or a lost cluster keeps and
+    # prints the finished frequencies; a Ctrl-C takes effect between compiled calls.
     try:
-        for frequency in frequencies:
-            points += experiments.sweep(config, [frequency], args.duration_s, args.trials,
-                                        args.seed, flow, args.lytic_concentration_iu_per_ml,
-                                        progress=progress)
-    except KeyboardInterrupt:
-        bar.close()
+        with parallel.pool_from_args(args, 'sweep') as pool:
+            for index, trial_result in pool.run(experiments.run_trial_of,
+                                                [(config, t) for t in trials]):
+                results[index] = trial_result
+    except (KeyboardInterrupt, parallel.ClusterLost) as exc:
+        points = finished()
         _print(_result(points, args, flow, interrupted=True), points, args)
+        if isinstance(exc, parallel.ClusterLost):
+            raise
         raise KeyboardInterrupt(f'{len(points)} of {len(frequencies)} frequencies done'
                                 + (', their results printed' if points else '')) from None
-    bar.close()
+    points = experiments.sweep_points(frequencies, args.trials, results)
     result = _result(points, args, flow)
     error = None
     if plot is not None:
@@ -155,7 +174,8 @@ def _result(points: list['SweepPoint'], args: argparse.Namespace, flow: float,
     result: dict[str, Any] = {
         'points': [p.as_json() for p in points], 'duration_s': args.duration_s,
         'trials': args.trials, 'seed': args.seed, 'flow_rate_ml_per_h': flow,
-        'lytic_concentration_iu_per_ml': args.lytic_concentration_iu_per_ml}
+        'lytic_concentration_iu_per_ml': args.lytic_concentration_iu_per_ml,
+        'integration': args.integration}
     if interrupted:
         result['interrupted'] = True
     return result
