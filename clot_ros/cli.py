@@ -1,4 +1,4 @@
-"""The `clot-ros` command line: offline work (sweep, validate, calibrate, info, report).
+"""The `clot-ros` command line: offline work (sweep, validate, calibrate, study, info, report).
 
 Each subcommand lives in its own module under :mod:`clot_ros.commands` and exposes
 ``add_arguments(parser)`` and ``run(args) -> int``. The modules import their heavy
@@ -17,6 +17,7 @@ SUBCOMMANDS = {
     'sweep': ('clot_ros.commands.sweep', 'removal rate vs actuation frequency (Fig. 9)'),
     'validate': ('clot_ros.commands.validate', 'compare the default model with the paper'),
     'calibrate': ('clot_ros.commands.calibrate', 'fit the free model coefficients to data'),
+    'study': ('clot_ros.commands.study', 'design study over model values (resumable, Dask)'),
     'info': ('clot_ros.commands.info', 'summarise an MCAP run log'),
     'report': ('clot_ros.commands.report', 'plots and a summary of an MCAP run log'),
 }
