@@ -93,7 +93,7 @@ class TrialPool:
             return
         from distributed import Client, LocalCluster
 
-        logging.getLogger('distributed').setLevel(logging.ERROR)
+        _quiet_logs()
         if self._scheduler is not None:
             try:
                 self._client = Client(self._scheduler, timeout=CONNECT_TIMEOUT_S)
@@ -165,7 +165,7 @@ class TrialPool:
             for future in as_completed(futures):
                 try:
                     result = future.result()
-                except Exception as exc:
+                except BaseException as exc:  # asyncio's CancelledError is a BaseException
                     if _is_cluster_failure(exc):
                         raise ClusterLost(
                             f'lost the Dask cluster ({self.description}): '
@@ -181,14 +181,25 @@ class TrialPool:
                     future.cancel()
 
 
+def _quiet_logs() -> None:
+    """Silence distributed's loggers (each has its own level, set when it is imported).
+
+    It logs a lost connection with tracebacks; :class:`ClusterLost` says it in one line.
+    """
+    for name in list(logging.root.manager.loggerDict):
+        if name == 'distributed' or name.startswith('distributed.'):
+            logging.getLogger(name).setLevel(logging.CRITICAL)
+
+
 def _is_cluster_failure(exc: BaseException) -> bool:
-    from asyncio import CancelledError
+    from asyncio import CancelledError as AsyncioCancelledError
+    from concurrent.futures import CancelledError
 
     from distributed.comm.core import CommClosedError
     from distributed.scheduler import KilledWorker
 
-    return isinstance(exc, (KilledWorker, CommClosedError, CancelledError, OSError,
-                            TimeoutError))
+    return isinstance(exc, (KilledWorker, CommClosedError, CancelledError,
+                            AsyncioCancelledError, OSError, TimeoutError))
 
 
 def _one_line(exc: BaseException) -> str:
