@@ -123,7 +123,7 @@ class TrialPool:
         return self._client
 
     def trial_runner(self, progress: bool = True) -> 'TrialRunner':
-        """An ``experiments.TrialRunner`` on this pool (results in the trials' order)."""
+        """Return an ``experiments.TrialRunner`` on this pool (results in the trials' order)."""
         from clot_ros.physics.experiments import run_trial_of
 
         def run(config: 'RigConfig', trials: Sequence['Trial']) -> list['TrialResult']:

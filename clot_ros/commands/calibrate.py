@@ -8,6 +8,11 @@ the paper's (config ``calibration``); ``--targets FILE`` (YAML or JSON) gives a 
     removal_rate_mm3_per_min: [0, 0, -0.23, -0.834, -0.315, 0]
     weights: [1, 1, 1, 1, 1, 1]        # optional
     step_out_hz: 67.3                  # optional (omit to keep zeta_x)
+    combined:                          # optional: rubbing + lytic (combined therapy)
+      - {frequency_hz: 35, lytic_concentration_iu_per_ml: 15000, removal_rate_mm3_per_min: -1.1}
+
+With ``combined`` targets the synergy γ (``lysis.rubbing_synergy``, docs/model.md) is fitted
+after the other coefficients; a file with only ``combined`` fits γ alone.
 
 Prints the fitted values (JSON with ``--json``); ``--output RIG_YAML`` writes a copy of the
 input configuration with them (comments kept; an existing file only with ``--force``). The
@@ -26,9 +31,10 @@ from typing import TYPE_CHECKING, Any
 from clot_ros.cli import UserError
 from clot_ros.commands import _limits as limits
 from clot_ros.commands import _outputs as outputs
+from clot_ros.commands import _parallel as parallel
 
 if TYPE_CHECKING:  # imported when the command runs (the CLI starts without them)
-    from clot_ros.physics.calibration import CalibrationTargets
+    from clot_ros.physics.calibration import CalibrationTargets, CombinedTarget
     from clot_ros.physics.config import RigConfig
 
 
@@ -57,23 +63,35 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help='replace an existing --output file (e.g. the --config itself)')
     parser.add_argument('--json', action='store_true', help='print one JSON object')
     parser.add_argument('--quiet', action='store_true', help='no progress output')
+    from clot_ros.commands.sweep import add_integration_argument
+    add_integration_argument(parser)
+    parallel.add_arguments(parser)
 
 
-def _load_targets(path: str | None, config: 'RigConfig') -> tuple['CalibrationTargets', bool]:
+def _load_targets(path: str | None, config: 'RigConfig'
+                  ) -> tuple['CalibrationTargets | None', bool, list['CombinedTarget']]:
+    """Return (removal targets or None, fit the step-out?, combined-therapy targets)."""
     from clot_ros.physics.calibration import CalibrationTargets
     from clot_ros.schema import ConfigError, read_yaml_mapping
 
     base = CalibrationTargets.from_config(config)
     if path is None:
-        return base, True
+        return base, True, []
     try:
         raw = read_yaml_mapping(Path(path))
     except ConfigError as exc:
         raise UserError(str(exc)) from exc
-    known = {'frequencies_hz', 'removal_rate_mm3_per_min', 'weights', 'step_out_hz'}
+    known = {'frequencies_hz', 'removal_rate_mm3_per_min', 'weights', 'step_out_hz',
+             'combined'}
     unknown = set(raw) - known
     if unknown:
         raise UserError(f'{path}: unknown key {sorted(unknown)[0]}')
+    combined = _combined_targets(path, raw.get('combined', []))
+    if 'combined' in raw and not set(raw) & (known - {'combined'}):
+        if not combined:
+            raise UserError(f'{path}: combined is empty and nothing else is given: nothing '
+                            'to fit')
+        return None, False, combined
     try:
         freqs = tuple(float(v) for v in raw['frequencies_hz'])
         rates = tuple(float(v) for v in raw['removal_rate_mm3_per_min'])
@@ -86,7 +104,33 @@ def _load_targets(path: str | None, config: 'RigConfig') -> tuple['CalibrationTa
                                      base.peak_margin)
     except (KeyError, TypeError, ValueError) as exc:
         raise UserError(f'{path}: {exc}') from exc
-    return targets, step_out is not None
+    return targets, step_out is not None, combined
+
+
+def _combined_targets(path: str, raw: object) -> list['CombinedTarget']:
+    from clot_ros.physics.calibration import CombinedTarget
+
+    if not isinstance(raw, list):
+        raise UserError(f'{path}: combined must be a list of targets')
+    known = {'frequency_hz', 'lytic_concentration_iu_per_ml', 'removal_rate_mm3_per_min',
+             'weight'}
+    targets = []
+    for i, entry in enumerate(raw):
+        where = f'{path}: combined[{i}]'
+        if not isinstance(entry, dict):
+            raise UserError(f'{where}: expected a mapping of {", ".join(sorted(known))}')
+        unknown = set(entry) - known
+        if unknown:
+            raise UserError(f'{where}: unknown key {sorted(unknown)[0]}')
+        try:
+            targets.append(CombinedTarget(
+                float(entry['frequency_hz']), float(entry['lytic_concentration_iu_per_ml']),
+                float(entry['removal_rate_mm3_per_min']), float(entry.get('weight', 1.0))))
+        except KeyError as exc:
+            raise UserError(f'{where}: missing {exc.args[0]}') from None
+        except (TypeError, ValueError) as exc:
+            raise UserError(f'{where}: {exc}') from None
+    return targets
 
 
 def run(args: argparse.Namespace) -> int:
@@ -101,10 +145,12 @@ def run(args: argparse.Namespace) -> int:
         config = load_rig_config(args.config)
     except ConfigError as exc:
         raise UserError(str(exc)) from exc
-    targets, fit_step_out = _load_targets(args.targets, config)
+    targets, fit_step_out, combined = _load_targets(args.targets, config)
     where = args.targets or 'the targets'
+    frequencies = [*(targets.frequencies_hz if targets else ()),
+                   *(c.frequency_hz for c in combined)]
     limits.check_frequencies(f'{where}: frequencies_hz', ','.join(
-        f'{f:g}' for f in targets.frequencies_hz), list(targets.frequencies_hz))
+        f'{f:g}' for f in frequencies), frequencies)
     duration = config.calibration.duration_s if args.duration_s is None else args.duration_s
     limits.check_duration('--duration-s' if args.duration_s is not None
                           else 'calibration.duration_s (config)', duration)
@@ -125,7 +171,9 @@ def run(args: argparse.Namespace) -> int:
         source = Path(args.config) if args.config else default_config_path()
         source_text = source.read_text()
         keys = [k for k in calibration.fitted_keys()
-                if fit_step_out or k != 'hydrodynamics.zeta_x']
+                if (fit_step_out or k != 'hydrodynamics.zeta_x')
+                and (targets is not None or k == calibration.SYNERGY_KEY)
+                and (combined or k != calibration.SYNERGY_KEY)]
         try:  # the copy must hold every fitted key: find out now, not after the fit
             calibration.write_values(source_text, dict.fromkeys(keys, 0.0))
         except KeyError as exc:
@@ -143,9 +191,12 @@ def run(args: argparse.Namespace) -> int:
     # Ctrl-C takes effect when the simulation under way returns (at most about a second:
     # limits.MAX_DURATION_S); the fit is then lost, but not silently.
     try:
-        result = calibration.calibrate(config, targets, duration, evaluations,
-                                       fit_step_out=fit_step_out, progress=progress,
-                                       trials=args.trials, search_points=search)
+        with parallel.pool_from_args(args, 'calibrate') as pool:
+            result = calibration.calibrate(
+                config, targets, duration, evaluations, fit_step_out=fit_step_out,
+                progress=progress, trials=args.trials, search_points=search,
+                runner=pool.trial_runner(progress=False), integration=args.integration,
+                combined=combined)
     except KeyboardInterrupt:
         if not args.quiet:
             sys.stderr.write('\n')
@@ -158,8 +209,15 @@ def run(args: argparse.Namespace) -> int:
         'values': result.values,
         'step_out_hz': result.step_out_hz,
         'rates': [{'frequency_hz': f, 'target_mm3_per_min': t, 'model_mm3_per_min': m}
-                  for f, t, m in zip(targets.frequencies_hz, targets.removal_rate_mm3_per_min,
+                  for f, t, m in zip(targets.frequencies_hz if targets else (),
+                                     targets.removal_rate_mm3_per_min if targets else (),
                                      result.rates_mm3_per_min)],
+        'combined': [{'frequency_hz': c.frequency_hz,
+                      'lytic_concentration_iu_per_ml': c.lytic_concentration_iu_per_ml,
+                      'target_mm3_per_min': c.removal_rate_mm3_per_min,
+                      'model_mm3_per_min': m}
+                     for c, m in zip(combined, result.combined_rates_mm3_per_min)],
+        'integration': args.integration,
         'residual': result.residual,
         'evaluations': result.evaluations,
         'duration_s': duration,
@@ -186,6 +244,10 @@ def run(args: argparse.Namespace) -> int:
         print(f'step-out: {result.step_out_hz:.2f} Hz')
         for row in report['rates']:
             print(f'{row["frequency_hz"]:6.1f} Hz  target {row["target_mm3_per_min"]:8.3f}  '
+                  f'model {row["model_mm3_per_min"]:8.3f} mm3/min')
+        for row in report['combined']:
+            print(f'{row["frequency_hz"]:6.1f} Hz + {row["lytic_concentration_iu_per_ml"]:g} '
+                  f'IU/ml  target {row["target_mm3_per_min"]:8.3f}  '
                   f'model {row["model_mm3_per_min"]:8.3f} mm3/min')
     if error is not None:
         sys.stdout.flush()

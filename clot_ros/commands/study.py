@@ -284,7 +284,7 @@ def run(args: argparse.Namespace) -> int:
     directory = Path(args.output)
     done = open_store(directory, definition)
     todo = [values for values in grid if point_key(values) not in done]
-    calls: list[tuple['RigConfig', 'Trial']] = []
+    calls: list[tuple[RigConfig, Trial]] = []
     owner: list[tuple[str, int]] = []
     for values in todo:
         point = dict(zip(names, values))
@@ -383,7 +383,7 @@ def _numeric(values: list[Any]) -> bool:
 
 def write_plots(directory: Path, names: list[str], grid: list[tuple[Any, ...]],
                 done: dict[str, list[dict[str, Any]]]) -> list[Path]:
-    """Removal rate vs each varied value (one line per value of the next NAME), heat maps."""
+    """Plot removal rate vs each varied value (a line per other values), heat maps."""
     import matplotlib
     matplotlib.use('Agg')
     import matplotlib.pyplot as plt

@@ -130,7 +130,7 @@ def run(args: argparse.Namespace) -> int:
     points: list[SweepPoint] = []
 
     def finished() -> list['SweepPoint']:
-        """The frequencies whose trials have all finished (in sweep order)."""
+        """Return the points whose trials have all finished (in sweep order)."""
         n = args.trials
         done = [f for i, f in enumerate(frequencies)
                 if all(r is not None for r in results[i * n:(i + 1) * n])]

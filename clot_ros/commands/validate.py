@@ -14,10 +14,12 @@ from typing import TYPE_CHECKING, Any
 
 from clot_ros.cli import UserError
 from clot_ros.commands import _limits as limits
+from clot_ros.commands import _parallel as parallel
 
 if TYPE_CHECKING:  # imported when the command runs (the CLI starts without them)
+    from clot_ros.physics.averaging import Integration
     from clot_ros.physics.config import RigConfig
-    from clot_ros.physics.experiments import Progress
+    from clot_ros.physics.experiments import Progress, TrialRunner
 
 PAPER_MEAN_FIELD_T = 5.5e-3
 PAPER_STEP_OUT_HZ = 67.3
@@ -43,6 +45,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help='trials per removal point (default: config validation.trials; at '
                              f'most {limits.MAX_TRIALS})')
     parser.add_argument('--quiet', action='store_true', help='no progress bar')
+    from clot_ros.commands.sweep import add_integration_argument
+    add_integration_argument(parser)
+    parallel.add_arguments(parser)
 
 
 def _check(name: str, paper: float, model: float, tolerance: float) -> dict[str, Any]:
@@ -50,9 +55,14 @@ def _check(name: str, paper: float, model: float, tolerance: float) -> dict[str,
             'ok': bool(abs(model - paper) <= tolerance)}
 
 
-def run_checks(config: 'RigConfig', trials: int,
-               progress: 'Progress | None' = None) -> list[dict[str, Any]]:
-    """All checks of the default model (list of JSON-ready dicts)."""
+def run_checks(config: 'RigConfig', trials: int, progress: 'Progress | None' = None,
+               runner: 'TrialRunner | None' = None,
+               integration: 'Integration' = 'full') -> list[dict[str, Any]]:
+    """All checks of the default model (list of JSON-ready dicts).
+
+    The removal and lysis trials go through ``runner`` (default: in process, reporting to
+    ``progress``); the field, step-out and swimming checks run here.
+    """
     from clot_ros.physics import experiments
     from clot_ros.physics.simulation import RigInputs, RigSimulation
 
@@ -63,7 +73,7 @@ def run_checks(config: 'RigConfig', trials: int,
              if f not in grid]
     frequencies = sorted(set(grid) | set(extra))
     points = experiments.sweep(config, frequencies, v.duration_s, trials, v.seed, flow,
-                               progress=progress)
+                               progress=progress, integration=integration, runner=runner)
     by_frequency = {p.frequency_hz: p.removal_rate_mm3_per_min for p in points}
     checks = [
         _check('mean_field_at_robot_t', PAPER_MEAN_FIELD_T,
@@ -86,7 +96,8 @@ def run_checks(config: 'RigConfig', trials: int,
                          v.negligible_removal_mm3_per_min))
     checks.append(_check('removal_at_or_above_45hz_mm3_per_min', 0.0, high,
                          v.negligible_removal_mm3_per_min))
-    lysis = experiments.lysis_rates(config, trials, v.seed, v.lysis_duration_s)
+    lysis = experiments.lysis_rates(config, trials, v.seed, v.lysis_duration_s, integration,
+                                    runner)
     lysis_mean = sum(lysis) / len(lysis)
     checks.append(_check('lysis_rate_mm3_per_min', PAPER_LYSIS_MM3_PER_MIN, lysis_mean,
                          v.lysis_tolerance_mm3_per_min))
@@ -106,7 +117,6 @@ def _config_error(path: object, exc: Exception) -> UserError:
 
 def run(args: argparse.Namespace) -> int:
     from clot_ros.camera.config import default_camera_config_path, load_camera_config
-    from clot_ros.commands._progress import ProgressBar
     from clot_ros.physics.config import default_config_path, load_rig_config
     from clot_ros.schema import ConfigError
 
@@ -124,11 +134,10 @@ def run(args: argparse.Namespace) -> int:
     trials = config.validation.trials if args.trials is None else args.trials
     limits.check_trials('--trials' if args.trials is not None else 'validation.trials (config)',
                         trials)
-    bar = ProgressBar('validate', enabled=not args.quiet)
-    try:  # Ctrl-C takes effect when the simulation under way returns (about a second at most)
-        checks = run_checks(config, trials, progress=bar)
-    finally:
-        bar.close()
+    # Ctrl-C takes effect when the simulation under way returns (about a second at most)
+    with parallel.pool_from_args(args, 'validate') as pool:
+        checks = run_checks(config, trials, runner=pool.trial_runner(),
+                            integration=args.integration)
     if args.json:
         print(json.dumps({'checks': checks}))
     else:

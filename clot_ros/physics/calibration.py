@@ -29,6 +29,7 @@ import numpy as np
 from scipy import optimize
 
 from clot_ros.physics import experiments
+from clot_ros.physics.averaging import Integration
 from clot_ros.physics.config import RigConfig
 
 # Bracket of ζ_x searched for the step-out fit.
@@ -50,6 +51,11 @@ SEARCH_BOX = ((-1.5e-3, 1.5e-3), (math.log(4.0), None), (math.log(4e-3), math.lo
 SEARCH_SEED = 0
 KAPPA_ITERATIONS = 3
 SHAPE_STEP_HZ = 1.0
+# Combined therapy: the synergy coefficient γ of lysis on rubbed front and its search range
+# (the schema allows [-1, 100]; a γ of 20 already makes rubbed clot lyse 21x faster).
+SYNERGY_KEY = 'lysis.rubbing_synergy'
+SYNERGY_BOUNDS = (-1.0, 20.0)
+SYNERGY_XATOL = 1e-3
 KEYS = ('clot.front_x_m', 'clot.contact_stiffness_n_per_m', 'clot.damping_chi0',
         'clot.damping_chi1_s')
 
@@ -86,12 +92,31 @@ class CalibrationTargets:
 
 
 @dataclass(frozen=True)
+class CombinedTarget:
+    """A measured removal rate of rubbing combined with a lytic (combined therapy)."""
+
+    frequency_hz: float
+    lytic_concentration_iu_per_ml: float
+    removal_rate_mm3_per_min: float
+    weight: float = 1.0
+
+    def __post_init__(self) -> None:
+        values = (self.frequency_hz, self.lytic_concentration_iu_per_ml,
+                  self.removal_rate_mm3_per_min, self.weight)
+        if not all(math.isfinite(v) for v in values):
+            raise ValueError('combined targets must be finite')
+        if self.lytic_concentration_iu_per_ml < 0.0 or self.weight < 0.0:
+            raise ValueError('combined targets need a concentration and weight >= 0')
+
+
+@dataclass(frozen=True)
 class CalibrationResult:
     values: dict[str, float]
     step_out_hz: float
     rates_mm3_per_min: tuple[float, ...]
     residual: float
     evaluations: int
+    combined_rates_mm3_per_min: tuple[float, ...] = ()
 
 
 def fit_zeta_x(config: RigConfig, step_out_hz: float) -> float:
@@ -105,22 +130,27 @@ def fit_zeta_x(config: RigConfig, step_out_hz: float) -> float:
 
 
 def model_rates(config: RigConfig, frequencies_hz: Sequence[float], duration_s: float,
-                trials: int) -> np.ndarray:
+                trials: int, runner: experiments.TrialRunner | None = None,
+                integration: Integration = 'full') -> np.ndarray:
     """Return removal rates (mm³/min): nominal clot (trials = 0) or mean of ``trials``.
 
     Trials use the clots of seeds ``validation.seed`` + k, as ``clot-ros validate`` does.
     """
     flow = config.validation.flow_rate_ml_per_h
     if trials <= 0:
-        return experiments.nominal_removal_rates(config, frequencies_hz, duration_s, flow)
+        return experiments.nominal_removal_rates(config, frequencies_hz, duration_s, flow,
+                                                 integration, runner)
     points = experiments.sweep(config, frequencies_hz, duration_s, trials,
-                               config.validation.seed, flow)
+                               config.validation.seed, flow, integration=integration,
+                               runner=runner)
     return np.array([p.removal_rate_mm3_per_min for p in points])
 
 
 def _scaled_rates(config: RigConfig, targets: CalibrationTargets, duration_s: float,
-                  trials: int = 0) -> tuple[np.ndarray, float]:
-    rates = model_rates(config, targets.frequencies_hz, duration_s, trials)
+                  trials: int = 0, runner: experiments.TrialRunner | None = None,
+                  integration: Integration = 'full') -> tuple[np.ndarray, float]:
+    rates = model_rates(config, targets.frequencies_hz, duration_s, trials, runner,
+                        integration)
     w = np.asarray(targets.weights)
     t = np.asarray(targets.removal_rate_mm3_per_min)
     denominator = float(np.sum(w * rates * rates))
@@ -142,7 +172,9 @@ def shape_frequencies(targets: CalibrationTargets) -> list[float]:
 
 def shape_penalty(config: RigConfig, targets: CalibrationTargets, frequencies: Sequence[float],
                   scale: float, duration_s: float, trials: int = 0,
-                  peak_rate: float | None = None) -> float:
+                  peak_rate: float | None = None,
+                  runner: experiments.TrialRunner | None = None,
+                  integration: Integration = 'full') -> float:
     """Penalty for removal faster than at the peak between the peak's neighbours.
 
     The paper states that removal is largest at the peak frequency (Fig. 9); this keeps the
@@ -156,7 +188,7 @@ def shape_penalty(config: RigConfig, targets: CalibrationTargets, frequencies: S
     if not frequencies:
         return 0.0
     freqs = np.asarray(frequencies, dtype=np.float64)
-    rates = scale * model_rates(config, frequencies, duration_s, trials)
+    rates = scale * model_rates(config, frequencies, duration_s, trials, runner, integration)
     t = np.asarray(targets.removal_rate_mm3_per_min)
     peak_hz = targets.frequencies_hz[int(np.argmin(t))]
     inside = np.abs(freqs - peak_hz) <= targets.peak_window_hz + 1e-9
@@ -229,7 +261,8 @@ def search_starts(coords: _Coordinates, count: int, max_stiffness: float) -> lis
 def fit_removal(config: RigConfig, targets: CalibrationTargets, duration_s: float,
                 max_evaluations: int,
                 progress: Callable[[int, float], None] | None = None, trials: int = 0,
-                search_points: int = 0
+                search_points: int = 0, runner: experiments.TrialRunner | None = None,
+                integration: Integration = 'full'
                 ) -> tuple[dict[str, float], np.ndarray, float, int]:
     """Fit KEYS (and κ) to the target removal rates; returns values, rates, residual, nfev.
 
@@ -254,12 +287,13 @@ def fit_removal(config: RigConfig, targets: CalibrationTargets, duration_s: floa
             trial = config.replace_values(values)
         except ValueError:
             return math.inf
-        rates, scale = _scaled_rates(trial, targets, duration_s, trials)
+        rates, scale = _scaled_rates(trial, targets, duration_s, trials, runner, integration)
         scaled = scale * rates
         value = float(np.sum(w * (scaled - t) ** 2))
         value += negligible_penalty(targets, scaled)
         value += shape_penalty(trial, targets, shape, scale, duration_s, trials,
-                               peak_rate=float(scaled[peak_index]))
+                               peak_rate=float(scaled[peak_index]), runner=runner,
+                               integration=integration)
         count[0] += 1
         if progress is not None:
             progress(count[0], value)
@@ -282,31 +316,96 @@ def fit_removal(config: RigConfig, targets: CalibrationTargets, duration_s: floa
     # fixed-point rescalings make the final, unscaled rates the least-squares fit.
     for _ in range(KAPPA_ITERATIONS):
         rates, scale = _scaled_rates(config.replace_values(values), targets, duration_s,
-                                     trials)
+                                     trials, runner, integration)
         values['clot.removal_kappa'] *= scale
     final = config.replace_values(values)
-    final_rates = model_rates(final, targets.frequencies_hz, duration_s, trials)
+    final_rates = model_rates(final, targets.frequencies_hz, duration_s, trials, runner,
+                              integration)
     residual = float(np.sum(w * (final_rates - t) ** 2))
     return values, final_rates, residual, count[0]
 
 
-def calibrate(config: RigConfig, targets: CalibrationTargets, duration_s: float,
+def calibrate(config: RigConfig, targets: CalibrationTargets | None, duration_s: float,
               max_evaluations: int, fit_step_out: bool = True,
               progress: Callable[[int, float], None] | None = None,
-              trials: int = 0, search_points: int = 0) -> CalibrationResult:
+              trials: int = 0, search_points: int = 0,
+              runner: experiments.TrialRunner | None = None,
+              integration: Integration = 'full',
+              combined: Sequence[CombinedTarget] = ()) -> CalibrationResult:
+    """Fit ζ_x, the removal coefficients and the combined-therapy synergy γ.
+
+    ζ_x with ``fit_step_out``, the removal coefficients unless ``targets`` is None (then they
+    are kept), and γ after the others when ``combined`` targets are given.
+    """
     values: dict[str, float] = {}
-    if fit_step_out:
+    if fit_step_out and targets is not None:
         values['hydrodynamics.zeta_x'] = fit_zeta_x(config, targets.step_out_hz)
         config = config.replace_values(values)
-    removal, rates, residual, nfev = fit_removal(config, targets, duration_s,
-                                                 max_evaluations, progress, trials,
-                                                 search_points)
-    values.update(removal)
+    rates: np.ndarray = np.zeros(0)
+    residual, nfev = 0.0, 0
+    if targets is not None:
+        removal, rates, residual, nfev = fit_removal(config, targets, duration_s,
+                                                     max_evaluations, progress, trials,
+                                                     search_points, runner, integration)
+        values.update(removal)
     final = config.replace_values(values)
+    combined_rates: tuple[float, ...] = ()
+    if combined:
+        gamma, fitted, combined_residual = fit_synergy(final, combined, duration_s, trials,
+                                                       runner, integration)
+        values[SYNERGY_KEY] = gamma
+        combined_rates = tuple(float(r) for r in fitted)
+        residual += combined_residual
+        final = config.replace_values(values)
     return CalibrationResult(values=values,
                              step_out_hz=experiments.step_out_frequency_hz(final),
                              rates_mm3_per_min=tuple(float(r) for r in rates),
-                             residual=residual, evaluations=nfev)
+                             residual=residual, evaluations=nfev,
+                             combined_rates_mm3_per_min=combined_rates)
+
+
+def combined_rates(config: RigConfig, combined: Sequence[CombinedTarget], duration_s: float,
+                   trials: int = 0, runner: experiments.TrialRunner | None = None,
+                   integration: Integration = 'full') -> np.ndarray:
+    """Return removal rates (mm³/min) at the combined targets' frequency and concentration.
+
+    Nominal clot (trials = 0) or the mean of the validation trials, at the validation flow.
+    """
+    flow = config.validation.flow_rate_ml_per_h
+    n = max(trials, 1)
+    run = experiments.serial_runner() if runner is None else runner
+    results = run(config, [experiments.Trial(
+        t.frequency_hz, duration_s, config.validation.seed + k, flow,
+        t.lytic_concentration_iu_per_ml, nominal_clot=trials <= 0, integration=integration)
+        for t in combined for k in range(n)])
+    rates = np.array([r.removal_rate_mm3_per_min for r in results])
+    return rates.reshape(len(combined), n).mean(axis=1)
+
+
+def fit_synergy(config: RigConfig, combined: Sequence[CombinedTarget], duration_s: float,
+                trials: int = 0, runner: experiments.TrialRunner | None = None,
+                integration: Integration = 'full') -> tuple[float, np.ndarray, float]:
+    """γ (``lysis.rubbing_synergy``) that fits the combined targets; (γ, rates, residual).
+
+    A bounded 1-D least-squares search (scipy ``minimize_scalar``) over SYNERGY_BOUNDS; the
+    other coefficients stay as ``config`` has them (fit them first, on rubbing alone and
+    lysis alone: γ only acts where both act).
+    """
+    t = np.array([c.removal_rate_mm3_per_min for c in combined])
+    w = np.array([c.weight for c in combined])
+
+    def rates(gamma: float) -> np.ndarray:
+        return combined_rates(config.replace_values({SYNERGY_KEY: gamma}), combined,
+                              duration_s, trials, runner, integration)
+
+    def objective(gamma: float) -> float:
+        return float(np.sum(w * (rates(gamma) - t) ** 2))
+
+    result = optimize.minimize_scalar(objective, bounds=SYNERGY_BOUNDS, method='bounded',
+                                      options={'xatol': SYNERGY_XATOL})
+    gamma = float(result.x)
+    fitted = rates(gamma)
+    return gamma, fitted, float(np.sum(w * (fitted - t) ** 2))
 
 
 def write_values(text: str, values: dict[str, float]) -> str:
@@ -333,4 +432,4 @@ def write_values(text: str, values: dict[str, float]) -> str:
 
 
 def fitted_keys() -> Sequence[str]:
-    return ('hydrodynamics.zeta_x', *KEYS, 'clot.removal_kappa')
+    return ('hydrodynamics.zeta_x', *KEYS, 'clot.removal_kappa', SYNERGY_KEY)

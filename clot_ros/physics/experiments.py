@@ -11,8 +11,8 @@ import math
 
 import numpy as np
 
-from clot_ros.physics import kernels as kn
 from clot_ros.physics import averaging, magnets, model
+from clot_ros.physics import kernels as kn
 from clot_ros.physics.config import RigConfig
 from clot_ros.physics.simulation import RigInputs, RigSimulation
 from clot_ros.units import SECONDS_PER_MINUTE
@@ -122,7 +122,7 @@ def _mean_sd(values: Sequence[float]) -> tuple[float, float]:
 def sweep_trials(frequencies_hz: Sequence[float], duration_s: float, trials: int, seed: int,
                  flow_rate_ml_per_h: float, concentration_iu_per_ml: float = 0.0,
                  integration: averaging.Integration = 'full') -> list[Trial]:
-    """The trials of a sweep, frequency-major: trial k of each frequency uses seed + k."""
+    """Return the trials of a sweep, frequency-major: trial k of each frequency uses seed + k."""
     return [Trial(float(f), duration_s, seed + k, flow_rate_ml_per_h, concentration_iu_per_ml,
                   integration=integration)
             for f in frequencies_hz for k in range(trials)]

@@ -41,7 +41,7 @@ def test_sweep_command_gives_the_library_sweep(capsys, config):
 @pytest.mark.parametrize('args', [
     ['sweep', '--freqs', '40:30:5', '--duration-s', '1'],
     ['sweep', '--freqs', '30', '--duration-s', '1', '--seed', '-1'],
-    ['sweep', '--freqs', '30', '--duration-s', '31'],
+    ['sweep', '--freqs', '30', '--duration-s', '1e5'],
     ['sweep', '--freqs', '20:45:1e-9', '--duration-s', '1'],
     ['sweep', '--freqs', '30', '--duration-s', '1', '--plot', 'fig9.mcap'],
     ['sweep', '--freqs', 'abc', '--duration-s', '1'],

@@ -1,5 +1,7 @@
-"""The offline commands on a real Dask cluster: a ``dask scheduler`` and two ``dask worker``
-processes started outside the command on the loopback, as a user starts them (README).
+"""The offline commands on a real Dask cluster started outside the command.
+
+A ``dask scheduler`` and two ``dask worker`` processes on the loopback, as a user starts
+them (README).
 
 Results are bit for bit those of the in-process run, both workers do work, a lost cluster is
 one line with the finished points kept, and the study resumes from them.
