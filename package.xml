@@ -28,6 +28,12 @@
   <exec_depend>python3-yaml</exec_depend>
   <exec_depend>python3-matplotlib</exec_depend>
   <exec_depend>python3-skimage</exec_depend>
+  <!-- clot-ros sweep/validate/calibrate/study run their trials on Dask (dask==2026.8.0,
+       distributed==2026.8.0, requirements.txt). rosdistro's rosdep/python.yaml has no key
+       python3-dask nor python3-distributed (checked: no "dask" anywhere in rosdep/, rosdistro
+       master of 22 Aug 2026), so they cannot be declared here yet: on a ROS install,
+       `pip install dask==2026.8.0 distributed==2026.8.0` (Debian/Ubuntu: python3-dask,
+       python3-distributed, once rosdistro maps them). -->
   <!-- pip keys of rosdistro: mcap-ros2-support brings mcap -->
   <exec_depend>mcap-ros2-support</exec_depend>
   <!-- foxglove_bridge needs the PyPI package foxglove-sdk (==0.30.3, requirements.txt). rosdistro

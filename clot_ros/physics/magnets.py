@@ -26,7 +26,6 @@ from numba import njit
 import numpy as np
 import numpy.typing as npt
 from scipy import constants
-from scipy.optimize import brentq
 
 FloatArray = npt.NDArray[np.float64]
 
@@ -332,4 +331,6 @@ def magnet_distance_for_mean_field(config: MagnetPairConfig, target_field_t: flo
     if residual(farthest_m) > 0.0 or residual(nearest_m * 1.0001) < 0.0:
         raise ValueError(f'no magnet distance in ({nearest_m}, {farthest_m}] m gives a mean '
                          f'field of {target_field_t} T')
+    from scipy.optimize import brentq  # here: scipy.optimize costs ~0.2 s of every start-up
+
     return float(brentq(residual, nearest_m * 1.0001, farthest_m, xtol=1e-9, rtol=1e-12))
