@@ -85,6 +85,12 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 # -- the study's definition ----------------------------------------------------------------
 
 def _scalar(text: str) -> Any:
+    """Read a list item as a number (``300e-6`` too, a string to YAML), else as YAML."""
+    for kind in (int, float):
+        try:
+            return kind(text)
+        except ValueError:
+            pass
     try:
         return yaml.safe_load(text)
     except yaml.YAMLError:
@@ -95,7 +101,7 @@ def parse_values(name: str, spec: Any) -> list[Any]:
     """Values of one ``--vary``: START:STOP:STEP, a comma list, or a YAML list."""
     shown = f'--vary {name}={spec}'
     if isinstance(spec, list):
-        values = list(spec)
+        values = [_scalar(v) if isinstance(v, str) else v for v in spec]
     elif isinstance(spec, str) and ':' in spec:
         try:
             start, stop, step = (float(p) for p in spec.split(':'))
@@ -169,7 +175,9 @@ def check_varied(config: 'RigConfig', varied: dict[str, list[Any]]) -> dict[str,
             checked[name] = [_check_input(name, v) for v in values]
             continue
         if name not in keys:
-            close = difflib.get_close_matches(name, [*INPUTS, *keys], n=1)
+            leaf = name.rsplit('.', 1)[-1]
+            close = (difflib.get_close_matches(name, [*INPUTS, *keys], n=1)
+                     or [k for k in keys if k.rsplit('.', 1)[-1].endswith(leaf)][:1])
             hint = f' (did you mean {close[0]}?)' if close else ''
             raise UserError(f'--vary {name}: not an input ({", ".join(INPUTS)}) nor a key of '
                             f'rig.yaml{hint}')

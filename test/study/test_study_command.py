@@ -93,3 +93,13 @@ def test_calibrate_fits_the_synergy_to_combined_therapy_targets(capsys, tmp_path
     assert report['values']['lysis.rubbing_synergy'] == pytest.approx(3.0, abs=0.05)
     assert report['combined'][0]['model_mm3_per_min'] == pytest.approx(
         measured.removal_rate_mm3_per_min, rel=1e-3)
+
+
+def test_vary_values_are_numbers_as_typed():
+    from clot_ros.commands.study import parse_values
+
+    # YAML would read 300e-6 as a string; a comma list and a YAML list both give numbers
+    assert parse_values('robot.tail_pitch_m', '300e-6,428e-6') == [300e-6, 428e-6]
+    assert parse_values('robot.tail_pitch_m', ['300e-6', 6e-4]) == [300e-6, 6e-4]
+    assert parse_values('magnets.model', 'cylinder,dipole') == ['cylinder', 'dipole']
+    assert parse_values('frequency_hz', '20:30:5') == [20.0, 25.0, 30.0]
