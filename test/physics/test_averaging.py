@@ -1,8 +1,8 @@
 """The two-timescale (averaged) integrator against full integration, and combined therapy.
 
 The benchmark (bench/bench_physics.py) compares the two at 25, 30, 35, 40 and 45 Hz and with
-lysis; this test takes the cheapest of those 40-minute trials (30 Hz, lysis alone, 30 Hz with
-lysis: about 20 s of full integration) so that it stays under ~2 minutes on a loaded machine.
+lysis; this test takes the cheapest of them (30 Hz and 30 Hz with lysis for 40 minutes, lysis alone
+for 10: about 15 s of full integration) so that it stays under ~2 minutes on a loaded machine.
 """
 
 import math
@@ -17,19 +17,21 @@ AGREEMENT = 0.02  # the issue's 2 %
 FULL_DOSE_IU_PER_ML = 1.5e5
 
 
-def _trial(config, frequency_hz, concentration, integration):
-    return experiments.run_trial(config, frequency_hz, FORTY_MINUTES_S, 0,
+def _trial(config, frequency_hz, concentration, integration, duration_s=FORTY_MINUTES_S):
+    return experiments.run_trial(config, frequency_hz, duration_s, 0,
                                  config.validation.flow_rate_ml_per_h, concentration,
                                  integration=integration)
 
 
 @pytest.mark.slow
-@pytest.mark.parametrize('frequency_hz, concentration', [
-    (30.0, 0.0), (0.0, FULL_DOSE_IU_PER_ML), (30.0, FULL_DOSE_IU_PER_ML)])
-def test_averaged_forty_minute_trial_agrees_with_full_integration(config, frequency_hz,
-                                                                  concentration):
-    full = _trial(config, frequency_hz, concentration, 'full')
-    averaged = _trial(config, frequency_hz, concentration, 'averaged')
+@pytest.mark.parametrize('frequency_hz, concentration, duration_s', [
+    (30.0, 0.0, FORTY_MINUTES_S), (30.0, FULL_DOSE_IU_PER_ML, FORTY_MINUTES_S),
+    # lysis alone recedes at a constant speed (the jumps are exact): 10 minutes suffice
+    (0.0, FULL_DOSE_IU_PER_ML, FORTY_MINUTES_S / 4)])
+def test_averaged_long_trial_agrees_with_full_integration(config, frequency_hz, concentration,
+                                                          duration_s):
+    full = _trial(config, frequency_hz, concentration, 'full', duration_s)
+    averaged = _trial(config, frequency_hz, concentration, 'averaged', duration_s)
     assert full.removal_rate_mm3_per_min < -0.1  # a trial that removes clot
     assert averaged.removal_rate_mm3_per_min == pytest.approx(full.removal_rate_mm3_per_min,
                                                              rel=AGREEMENT)
