@@ -19,7 +19,7 @@ import sys
 import tempfile
 import time
 
-SCALING_STUDY = ['--vary', 'frequency_hz=28:42:2', '--trials', '2', '--duration-s', '600']
+SCALING_STUDY = ['--vary', 'frequency_hz=28:42:2', '--trials', '3', '--duration-s', '2400']
 PAPER_STUDY = ['--vary', 'frequency_hz=20:45:1', '--trials', '6', '--duration-s', '2400']
 PAPER_TRIALS = 26 * 6
 PAPER_TARGET_S = 300.0
@@ -43,7 +43,7 @@ def main() -> None:
         two = study_wall_s(SCALING_STUDY, root / 'two', 2)
         same = (root / 'one' / 'results.csv').read_bytes() == (root / 'two' /
                                                                'results.csv').read_bytes()
-        print(f'scaling, 8 points x 2 clots x 600 s (averaged): 1 worker {one:.1f} s, '
+        print(f'scaling, 8 points x 3 clots x 40 min (averaged): 1 worker {one:.1f} s, '
               f'2 workers {two:.1f} s: speed-up {one / two:.2f}x, efficiency '
               f'{one / (2 * two):.0%}; results identical: {same}', flush=True)
         if args.quick:
