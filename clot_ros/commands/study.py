@@ -403,8 +403,8 @@ def write_plots(directory: Path, names: list[str], grid: list[tuple[Any, ...]],
         axis_values = sorted({v[i] for v in grid}, key=repr) if not _numeric(
             [v[i] for v in grid]) else sorted({v[i] for v in grid})
         others = [j for j in range(len(names)) if j != i]
-        fig, ax = plt.subplots(figsize=(6.4, 4.0))
         series = sorted({tuple(v[j] for j in others) for v in grid}, key=repr)
+        fig, ax = plt.subplots(figsize=(9.6 if len(series) > 1 else 6.4, 4.0))
         for rest in series[:12]:  # more lines than that are unreadable: the heat maps show all
             xs, ys, es = [], [], []
             for x in axis_values:
@@ -414,7 +414,7 @@ def write_plots(directory: Path, names: list[str], grid: list[tuple[Any, ...]],
                 xs.append(x)
                 ys.append(mean)
                 es.append(sd)
-            label = ', '.join(f'{names[j]}={r}' for j, r in zip(others, rest)) or None
+            label = ', '.join(f'{names[j]}={_text(r)}' for j, r in zip(others, rest)) or None
             positions = xs if _numeric(xs) else list(range(len(xs)))
             ax.errorbar(positions, ys, yerr=es, fmt='o-', capsize=3, label=label)
         if not _numeric(axis_values):
@@ -422,8 +422,8 @@ def write_plots(directory: Path, names: list[str], grid: list[tuple[Any, ...]],
         ax.axhline(0.0, color='0.6', linewidth=0.8)
         ax.set_xlabel(name)
         ax.set_ylabel('removal rate (mm³/min, mean ± SD)')
-        if len(series) > 1:
-            ax.legend(fontsize=7)
+        if len(series) > 1:  # beside the axes, where it hides no point
+            ax.legend(fontsize=7, loc='upper left', bbox_to_anchor=(1.01, 1.0))
         fig.tight_layout()
         written.append(_save(fig, directory / f'removal_rate_vs_{_file_name(name)}.png', plt))
     for i, j in itertools.combinations(range(len(names)), 2):
@@ -439,8 +439,8 @@ def write_plots(directory: Path, names: list[str], grid: list[tuple[Any, ...]],
         table /= np.maximum(counts, 1)
         fig, ax = plt.subplots(figsize=(6.4, 4.8))
         image = ax.imshow(table, origin='lower', aspect='auto', cmap='viridis_r')
-        ax.set_xticks(range(len(xs)), [f'{x:g}' if _numeric([x]) else str(x) for x in xs])
-        ax.set_yticks(range(len(ys)), [f'{y:g}' if _numeric([y]) else str(y) for y in ys])
+        ax.set_xticks(range(len(xs)), [_text(x) for x in xs])
+        ax.set_yticks(range(len(ys)), [_text(y) for y in ys])
         ax.set_xlabel(names[i])
         ax.set_ylabel(names[j])
         fig.colorbar(image, ax=ax, label='removal rate (mm³/min)')
@@ -448,6 +448,10 @@ def write_plots(directory: Path, names: list[str], grid: list[tuple[Any, ...]],
         written.append(_save(fig, directory / f'heatmap_{_file_name(names[i])}_'
                              f'{_file_name(names[j])}.png', plt))
     return written
+
+
+def _text(value: Any) -> str:
+    return f'{value:g}' if _numeric([value]) else str(value)
 
 
 def _file_name(name: str) -> str:
