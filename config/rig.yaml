@@ -92,11 +92,13 @@ simulation:
 
 averaging:                        # two-timescale integrator of long trials (docs/model.md)
   settle_turns: 4                 # full turns after each jump before measuring
-  measure_turns: 8                # full turns of each orbit average
+  measure_turns: 12               # full turns of each orbit average
   max_front_step_m: 80.0e-6       # no front cell moves more in one jump (bench: 2 % agreement)
   max_drift_m: 80.0e-6            # the robot follows the front by at most this per jump
   max_jump_s: 60.0                # re-solve the orbit at least every minute
   still_period_s: 0.05            # magnets at rest: the "turn" of the averaging (lysis only)
+  full_start_s: 8.0               # approach and first impact (no orbit yet) in full; = the
+                                  # validation/calibration trials, identical under both schemes
 
 validation:
   duration_s: 8.0

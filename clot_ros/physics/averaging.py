@@ -14,8 +14,11 @@ changes over minutes. :func:`advance_averaged` alternates
    front cell moves more than ``averaging.max_front_step_m``, the robot drifts less than
    ``averaging.max_drift_m`` and the jump lasts at most ``averaging.max_jump_s``;
 
-and integrates the last stretch (shorter than one settle and measure) in full, so that the
-final state is a real orbit. Every call re-solves the orbit first, so a change of the inputs
+and integrates the last stretch (shorter than two solves) in full, so that the final state
+is a real orbit. The first ``averaging.full_start_s`` seconds of a trial (the approach and
+the first impact on the clot, a transient with no orbit to average; 8 s, the length of the
+validation and calibration trials, which are therefore the same under both schemes) are
+integrated in full too. Every call re-solves the orbit first, so a change of the inputs
 (frequency, flow, agent) between calls is always followed by full integration. The fully
 integrated turns are simulated time like any other (the clot changes during them as usual).
 With the magnets at rest there is no orbit: ``averaging.still_period_s`` stands in for the
@@ -63,6 +66,9 @@ def advance_averaged(sim: RigSimulation, duration_s: float, inputs: RigInputs) -
     turn = period_s(sim, inputs)
     solve_s = (a.settle_turns + a.measure_turns) * turn
     end_s = sim.state.time_s + duration_s
+    start_s = min(max(a.full_start_s - sim.state.time_s, 0.0), duration_s)
+    if start_s > 0.0:  # the approach and the first impact: no orbit to average yet
+        advance_full(sim, start_s, inputs)
     while end_s - sim.state.time_s > 2.0 * solve_s:
         sim.advance(a.settle_turns * turn, inputs)
         t0, x0, integral0 = sim.orbit_totals()

@@ -185,6 +185,7 @@ class AveragingConfig:
     max_drift_m: float = _positive()        # largest axial move of the robot in one jump
     max_jump_s: float = _positive()         # longest jump
     still_period_s: float = _positive()     # the "turn" of magnets at rest (lysis alone)
+    full_start_s: float = _non_negative()   # a trial's first seconds: always full integration
 
 
 @dataclass(frozen=True)
