@@ -65,16 +65,19 @@ def advance_averaged(sim: RigSimulation, duration_s: float, inputs: RigInputs) -
     a = sim.config.averaging
     turn = period_s(sim, inputs)
     solve_s = (a.settle_turns + a.measure_turns) * turn
-    end_s = sim.state.time_s + duration_s
+    # the time left is counted down by the durations advanced (not read back from the
+    # simulation's clock, whose sum of steps differs in the last digits)
     start_s = min(max(a.full_start_s - sim.state.time_s, 0.0), duration_s)
     if start_s > 0.0:  # the approach and the first impact: no orbit to average yet
         advance_full(sim, start_s, inputs)
-    while end_s - sim.state.time_s > 2.0 * solve_s:
+    remaining_s = duration_s - start_s
+    while remaining_s > 2.0 * solve_s:
         sim.advance(a.settle_turns * turn, inputs)
         t0, x0, integral0 = sim.orbit_totals()
         front0 = sim.clot_shape().x_front_m
         sim.advance(a.measure_turns * turn, inputs)
         t1, x1, integral1 = sim.orbit_totals()
+        remaining_s -= solve_s
         measured_s = t1 - t0
         shape = sim.clot_shape()
         speeds = (shape.x_front_m - front0) / measured_s
@@ -86,14 +89,15 @@ def advance_averaged(sim: RigSimulation, duration_s: float, inputs: RigInputs) -
         if drift_speed > 0.0:
             longest = min(longest, a.max_drift_m / drift_speed)
         # leave room for one more solve and the final full stretch
-        longest = min(longest, end_s - sim.state.time_s - 2.0 * solve_s)
+        longest = min(longest, remaining_s - 2.0 * solve_s)
         turns = int(longest / turn)
         if turns < 1:
             continue
         jump_s = turns * turn
         sim.jump(jump_s, (integral1 - integral0) * (jump_s / measured_s),
                  (x1 - x0) * (jump_s / measured_s), inputs)
-    return advance_full(sim, max(end_s - sim.state.time_s, 0.0), inputs)
+        remaining_s -= jump_s
+    return advance_full(sim, max(remaining_s, 0.0), inputs)
 
 
 def advance(sim: RigSimulation, duration_s: float, inputs: RigInputs,

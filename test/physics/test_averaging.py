@@ -39,15 +39,20 @@ def test_averaged_long_trial_agrees_with_full_integration(config, frequency_hz, 
     assert (averaged.stepped_out, averaged.in_contact) == (full.stepped_out, full.in_contact)
 
 
-def test_short_advances_are_full_integration_bit_for_bit(config):
-    # shorter than two orbit solves: nothing to average, the reference dynamics run
+@pytest.mark.parametrize('extra_turns', [0.0, 1.99])
+def test_trial_starts_are_full_integration_bit_for_bit(config, extra_turns):
+    # the approach and first impact (averaging.full_start_s, the 8-s validation and
+    # calibration trials) and then less than two orbit solves: nothing is averaged
     inputs = RigInputs.constant(35.0, 10.0)
     full, averaged = RigSimulation(config, seed=2), RigSimulation(config, seed=2)
-    turns = 2 * (config.averaging.settle_turns + config.averaging.measure_turns)
-    duration = 0.99 * turns / 35.0
-    a = averaging.advance(full, duration, inputs, 'full')
+    turns = extra_turns * (config.averaging.settle_turns + config.averaging.measure_turns)
+    start = config.averaging.full_start_s
+    duration = start + turns / 35.0
+    a = averaging.advance(full, start, inputs, 'full')
+    if turns:  # the averaged advance integrates the start and the rest in two calls
+        a = averaging.advance(full, duration - start, inputs, 'full')
     b = averaging.advance(averaged, duration, inputs, 'averaged')
-    assert a.clot_volume_mm3 == b.clot_volume_mm3
+    assert a.clot_volume_mm3 == b.clot_volume_mm3 < full.clot_shape().volume_mm3() + 1.0
     assert list(a.position_m) == list(b.position_m)
 
 
