@@ -389,8 +389,10 @@ def test_ctrl_c_stops_a_sweep_and_prints_the_finished_points():
     result = json.loads(out)  # the finished frequencies are kept
     assert result['interrupted'] is True
     assert 0 < len(result['points']) < 51
-    assert [p['frequency_hz'] for p in result['points']] == \
-        [20.0 + 0.5 * k for k in range(len(result['points']))]
+    # the finished frequencies, in sweep order (trials run in parallel: not always a prefix)
+    finished = [p['frequency_hz'] for p in result['points']]
+    assert finished == sorted(finished)
+    assert set(finished) <= {20.0 + 0.5 * k for k in range(51)}
 
 
 @pytest.mark.parametrize('command', ['calibrate', 'validate'])

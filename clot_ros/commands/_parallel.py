@@ -36,6 +36,8 @@ SCHEDULER_VARIABLE = 'DASK_SCHEDULER_ADDRESS'
 CONNECT_TIMEOUT_S = 20.0
 # Most workers of an embedded cluster (each is a process of ~150 MB).
 MAX_WORKERS = 256
+# Seconds a client or the embedded cluster gets to close when the work is done.
+CLOSE_TIMEOUT_S = 10.0
 
 
 class ClusterLost(UserError):
@@ -110,10 +112,16 @@ class TrialPool:
                  traceback: TracebackType | None) -> None:
         client, cluster = self._client, self._cluster
         self._client = self._cluster = None
-        for closable in (client, cluster):
+        # After a Ctrl-C or a failure the command exits next: the embedded cluster's workers
+        # are killed (0.2 s) rather than closed (a LocalCluster waits seconds for running
+        # tasks); whatever finished was handed back already.
+        stopping = kind is not None
+        if cluster is not None and stopping:
+            _kill_workers(cluster)
+        for closable in (client, None if stopping else cluster):
             if closable is not None:
                 try:
-                    closable.close()
+                    closable.close(timeout=CLOSE_TIMEOUT_S)
                 except Exception:  # noqa: BLE001 - a lost cluster may fail to close; nothing to keep
                     pass
 
@@ -179,6 +187,20 @@ class TrialPool:
             for future in futures:
                 if not future.done():
                     future.cancel()
+
+
+def _kill_workers(cluster: Any) -> None:
+    """Kill the worker processes of a LocalCluster (its nannies' processes).
+
+    ``Nanny.process.process`` (distributed 2026.8, pinned) is the worker's AsyncProcess.
+    """
+    for nanny in list(getattr(cluster, 'workers', {}).values()):
+        process = getattr(getattr(nanny, 'process', None), 'process', None)
+        if process is not None:
+            try:
+                process.kill()
+            except Exception:  # noqa: BLE001 - already gone
+                pass
 
 
 def _quiet_logs() -> None:
