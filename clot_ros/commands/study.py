@@ -250,8 +250,10 @@ def read_points(path: Path) -> dict[str, list[dict[str, Any]]]:
 
 
 def append_point(path: Path, key: str, rows: list[dict[str, Any]]) -> None:
+    """Append one finished point and flush it to disk (after a torn line: on a new line)."""
+    torn = path.exists() and path.stat().st_size > 0 and not path.read_bytes().endswith(b'\n')
     with path.open('a') as stream:
-        stream.write(json.dumps({'key': key, 'trials': rows}) + '\n')
+        stream.write(('\n' if torn else '') + json.dumps({'key': key, 'trials': rows}) + '\n')
         stream.flush()
         os.fsync(stream.fileno())
 

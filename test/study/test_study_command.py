@@ -103,3 +103,17 @@ def test_vary_values_are_numbers_as_typed():
     assert parse_values('robot.tail_pitch_m', ['300e-6', 6e-4]) == [300e-6, 6e-4]
     assert parse_values('magnets.model', 'cylinder,dipole') == ['cylinder', 'dipole']
     assert parse_values('frequency_hz', '20:30:5') == [20.0, 25.0, 30.0]
+
+
+def test_a_torn_last_line_is_recomputed_and_nothing_else(capsys, tmp_path):
+    out = tmp_path / 'out'
+    args = ['study', '--vary', 'frequency_hz=30,35,40', '--duration-s', '0.2', '-o', str(out),
+            '--workers', '1', '--quiet']
+    assert main(args) == 0
+    points = out / 'points.jsonl'
+    lines = points.read_text().splitlines()
+    points.write_text('\n'.join(lines[:2]) + '\n' + lines[2][:25])  # killed while writing
+    assert main([*args[:-1]]) == 0
+    assert '2 points already' in capsys.readouterr().err
+    assert points.read_text().splitlines()[:2] == lines[:2]
+    assert (out / 'results.csv').read_text().count('\n') == 1 + 3
