@@ -11,8 +11,11 @@ simulated time (``use_sim_time`` defaults to true; robot_sim owns ``/clock``):
 - ``/diagnostics`` (diagnostic_msgs/DiagnosticArray): 1 Hz, RELIABLE (depth 10).
 
 JointState: names ``magnet_1``, ``magnet_2`` (both the same φ, in [0, 2π)), velocity ω = 2πf
-(rad/s), frame ``catheter``, stamped at the tick. The field is the magnet pair's field at the
-frame origin for that φ (:func:`clot_ros.physics.magnets.field_at`).
+(rad/s), effort = each motor's load torque (N·m) against the robot's magnetic reaction
+(:mod:`clot_ros.physics.reaction`, from the latest ``/robot/pose``, which robot_sim publishes
+before the clock of the next tick; 0 before any pose), empty frame id, stamped at the tick.
+The field is the magnet pair's field at the frame origin for that φ
+(:func:`clot_ros.physics.magnets.field_at`).
 
 Parameters: :class:`clot_ros.rig.parameters.MagnetDriverParameters` (``frequency_hz``,
 ``ramp_hz_per_s``, ``enabled``, read-only ``magnet_distance_m``); runtime changes apply at
@@ -24,7 +27,7 @@ import sys
 from typing import Any
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
-from geometry_msgs.msg import Vector3Stamped
+from geometry_msgs.msg import PoseStamped, Vector3Stamped
 import numpy as np
 from rclpy.node import Node
 from sensor_msgs.msg import JointState
@@ -32,12 +35,13 @@ from std_msgs.msg import Float64
 
 from clot_ros.physics.config import load_rig_config
 from clot_ros.physics.magnets import MagnetPairConfig, field_at
-from clot_ros.physics.model import magnet_pair
+from clot_ros.physics.model import magnet_pair, robot_properties
+from clot_ros.physics.reaction import motor_load_torques_nm, robot_moment_a_m2
 from clot_ros.rig.devices import MagnetDrive
 from clot_ros.rig.lockstep import TICK_HZ, TICK_PERIOD_S
 from clot_ros.rig.parameters import MagnetDriverParameters, rig_defaults
 from clot_ros.ros import qos, topics
-from clot_ros.ros.cdr import joint_state_template
+from clot_ros.ros.cdr import joint_state_template, pose_from_cdr
 from clot_ros.ros.messages import diagnostic_array, diagnostic_status
 from clot_ros.ros.parameters import NodeParameters, param_specs, use_sim_time_by_default
 from clot_ros.ros.runner import run_single
@@ -66,6 +70,8 @@ class MagnetDriverNode(Node):
         except ValueError as exc:
             raise ConfigError(f'rig configuration: {exc}') from exc
         self.drive = MagnetDrive()
+        self._robot_moment_a_m2 = robot_properties(rig).moment_a_m2
+        self._robot_pose: tuple[float, ...] | None = None  # the latest /robot/pose
         self._last_ns: int | None = None
         self._ticks = 0
         self._frequency_changed = True
@@ -81,7 +87,20 @@ class MagnetDriverNode(Node):
         self._cdr_joints = joint_state_template()  # published serialised, 50 Hz
         self._field_msg = Vector3Stamped()
         self._field_msg.header.frame_id = topics.FRAME_ID
+        self.create_subscription(PoseStamped, topics.ROBOT_POSE, self._on_pose, qos.STATE_QOS,
+                                 raw=True)
         self._timer = self.create_timer(TICK_PERIOD_S, self._on_tick)
+
+    def _on_pose(self, data: bytes) -> None:
+        self._robot_pose = pose_from_cdr(data)
+
+    def load_torques_nm(self, angle_rad: float) -> tuple[float, float]:
+        """Each motor's load torque (N·m) from the robot's reaction; 0 before any pose."""
+        pose = self._robot_pose
+        if pose is None:
+            return 0.0, 0.0
+        moment = robot_moment_a_m2(np.asarray(pose[3:]), self._robot_moment_a_m2)
+        return motor_load_torques_nm(angle_rad, self._pair, np.asarray(pose[:3]), moment)
 
     def _on_params_changed(self, names: set[str]) -> None:
         self.settings = self.params.build(MagnetDriverParameters)
@@ -98,7 +117,9 @@ class MagnetDriverNode(Node):
         self._last_ns = now_ns
         angle = self.drive.angle_rad
         omega = self.drive.angular_velocity_rad_per_s
-        self._pub_joints.publish(self._cdr_joints.pack(now_ns, (angle, angle, omega, omega)))
+        effort_1, effort_2 = self.load_torques_nm(angle)
+        self._pub_joints.publish(self._cdr_joints.pack(
+            now_ns, (angle, angle, omega, omega, effort_1, effort_2)))
         if self._ticks % FIELD_EVERY_TICKS == 0:
             field = self._field_msg
             field.header.stamp = now.to_msg()

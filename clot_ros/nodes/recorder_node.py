@@ -84,6 +84,8 @@ from clot_ros.ros.rclpy_internals import ExecutorAwareNode, delivers_message_inf
 from clot_ros.ros.runner import StartupError, run_nodes
 from clot_ros.ros.topics import CLOCK, DIAGNOSTICS, RIG_TOPIC_TYPES
 
+NODE_NAME = 'recorder'
+STATUS_NAME = f'{NODE_NAME}: log'  # diagnostics names are `node: task`
 DRAIN_LIMIT = 10000
 HOUSEKEEPING_PERIOD_S = 0.05
 DIAGNOSTICS_PERIOD_S = 1.0
@@ -134,7 +136,7 @@ class RecorderNode(ExecutorAwareNode):
     """
 
     def __init__(self, open_log: OpenLog = create_log_file, **kwargs: Any) -> None:
-        super().__init__('recorder', **kwargs)
+        super().__init__(NODE_NAME, **kwargs)
         self._open_log = open_log
         use_sim_time_by_default(self)  # the rig owns /clock; an explicit override wins
         self.params = NodeParameters(self, param_specs(
@@ -632,8 +634,7 @@ class RecorderNode(ExecutorAwareNode):
             values['error'] = self.failure
             values['written_until_s'] = '' if self.written_until_ns is None \
                 else f'{self.written_until_ns / 1e9:.3f}'
-        status = diagnostic_status('recorder', 'clot_ros', level, message,
-                                   {k: str(v) for k, v in values.items()})
+        status = diagnostic_status(STATUS_NAME, 'clot_ros', level, message, values)
         self._diag_pub.publish(diagnostic_array(self.get_clock().now().nanoseconds, [status]))
         self.diagnostics_published += 1
 
@@ -665,7 +666,7 @@ def main(args: list[str] | None = None) -> int:
     def exit_code(nodes: Sequence[Node]) -> int:
         return 1 if cast(RecorderNode, nodes[0]).failure is not None else 0
 
-    return run_nodes('recorder', lambda context: [RecorderNode(context=context)], args,
+    return run_nodes(NODE_NAME, lambda context: [RecorderNode(context=context)], args,
                      done=stopped, finish=report_log, exit_code=exit_code)
 
 

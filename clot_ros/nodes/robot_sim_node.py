@@ -43,6 +43,7 @@ from typing import Any, cast
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from geometry_msgs.msg import PoseStamped, TwistStamped, WrenchStamped
+import numpy as np
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
 from rclpy.parameter import Parameter
@@ -53,6 +54,7 @@ from std_msgs.msg import Float64, Header
 from visualization_msgs.msg import MarkerArray
 
 from clot_ros.physics.config import load_rig_config
+from clot_ros.physics.model import helix
 from clot_ros.physics.simulation import RigInputs, RigSimulation, RigState
 from clot_ros.rig.lockstep import (
     TICK_HZ,
@@ -84,6 +86,7 @@ SHAPE_EVERY_TICKS = TICK_HZ // 2  # 2 Hz
 MARKERS_EVERY_TICKS = TICK_HZ // 2  # 2 Hz
 DIAGNOSTICS_EVERY_TICKS = TICK_HZ  # 1 Hz
 WATCHDOG_PERIOD_S = 0.05
+HELIX_POINTS_PER_TURN = 24  # the tail's line strip in /rig/markers
 STARTUP_MATCH_TIMEOUT_S = 3.0
 # The scratch tick that loads the compiled kernels before the clock starts: 35 Hz, 10 ml/h.
 WARM_UP_INPUTS = RigInputs(0.0, 2.0 * math.pi * 35.0, 0.0, 10.0, 1.0)
@@ -121,6 +124,9 @@ class RobotSimNode(Node):
         except ValueError as exc:
             raise ConfigError(f'rig configuration: {exc}') from exc
         self.state: RigState = self.sim.state
+        tail = helix(config)  # the tail's centre line, drawn in /rig/markers
+        points = max(2, math.ceil(HELIX_POINTS_PER_TURN * tail.turns))
+        self._helix_body_m = tail.point(np.linspace(0.0, 2.0 * math.pi * tail.turns, points))
         self.initial_volume_mm3 = self.state.clot_volume_mm3
         self.finished_future = Future()  # completes when duration_s has passed
         self._joints = JointQueue(JointSample(0, 0.0, 0.0))
@@ -335,7 +341,7 @@ class RobotSimNode(Node):
         s, robot = self.state, self.sim.config.robot
         scene = rig_scene(self.sim.clot_shape(), s.clot_volume_mm3, s.position_m,
                           s.orientation_xyzw, s.field_at_robot_t, robot.head_diameter_m,
-                          robot.head_length_m)
+                          robot.head_length_m, self._helix_body_m, robot.tail_wire_diameter_m)
         self._pub_markers.publish(rig_markers(scene, time_msg(t_ns), topics.FRAME_ID))
 
     def _publish_diagnostics(self, t_ns: int) -> None:

@@ -400,10 +400,10 @@ class VirtualCameraNode(Node):
             'mean_node_thread_cpu_ms': f'{costs.mean_node_thread_cpu_ms:.3f}',
             'worker_wait_ms': f'{self.worker_wait_ms:.1f}',
             'first_frame_cost_ms': f'{1e3 * costs.first_frame_s:.1f}',
-            'calibrated': str(self.calibration is not None)})
+            'calibrated': self.calibration is not None})
 
     def _report(self, level: bytes, message: str,
-                values: dict[str, str] | None = None) -> None:
+                values: dict[str, object] | None = None) -> None:
         status = diagnostic_status(f'{NODE_NAME}: camera', NODE_NAME, level, message, values)
         self._pub_diag.publish(diagnostic_array(self.get_clock().now().nanoseconds, [status]))
         if level != DiagnosticStatus.OK:

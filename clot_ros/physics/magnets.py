@@ -198,6 +198,10 @@ def _single_magnet_field(rx: float, ry: float, rz: float, ux: float, uy: float, 
     return b_z * ux, b_z * uy, b_z * uz
 
 
+# One magnet's field at an offset from its centre (the reaction torques, physics/reaction.py).
+single_magnet_field = _single_magnet_field
+
+
 @njit(cache=True)
 def pair_field(px: float, py: float, pz: float, phi_rad: float, distance_m: float,
                radius_m: float, length_m: float, remanence_t: float,

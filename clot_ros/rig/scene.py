@@ -1,5 +1,8 @@
 """What ``/rig/markers`` draws: the catheter, the clot, the robot and the field (frame catheter).
 
+The robot is its magnetic head (a cylinder along body x) and its helical tail (a line strip
+of the helix's centre line, as wide as the wire), both posed by the robot's pose.
+
 Plain geometry (no rclpy): :func:`rig_scene` returns :class:`SceneItem`s, which
 :func:`clot_ros.ros.messages.rig_markers` turns into a visualization_msgs/MarkerArray.
 The clot is drawn as the cylinder of its current volume against its rear face; cylinders
@@ -37,10 +40,11 @@ FIELD_RGBA = (0.1, 0.4, 1.0, 1.0)
 
 @dataclass(frozen=True)
 class SceneItem:
-    """One drawn object: a cylinder or an arrow.
+    """One drawn object: a cylinder, an arrow or a line strip.
 
     A cylinder has its centre, orientation and scale (diameters x and y, length z); an arrow
-    its start and end (``points_m``).
+    its start and end (``points_m``); a line strip its points (``points_m``, frame catheter)
+    and its width (``scale_m[0]``).
     """
 
     name: str
@@ -62,10 +66,26 @@ def quaternion_multiply(a: Sequence[float], b: Sequence[float]) -> Quaternion:
             aw * bw - ax * bx - ay * by - az * bz)
 
 
+def rotate(q: Sequence[float], points: npt.NDArray[np.float64]) -> npt.NDArray[np.float64]:
+    """Rotate ``points`` (N, 3) by the unit quaternion ``q`` (x, y, z, w)."""
+    x, y, z, w = (float(v) for v in q)
+    matrix = np.array([
+        [1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
+        [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
+        [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)]])
+    return np.asarray(points, dtype=np.float64) @ matrix.T
+
+
 def rig_scene(shape: ClotShape, clot_volume_mm3: float, robot_position_m: Floats,
               robot_orientation_xyzw: Floats, field_at_robot_t: Floats,
-              head_diameter_m: float, head_length_m: float) -> list[SceneItem]:
-    """Catheter, clot (equal-volume cylinder), robot head and field arrow."""
+              head_diameter_m: float, head_length_m: float,
+              helix_body_m: npt.NDArray[np.float64] | None = None,
+              wire_diameter_m: float = 0.0) -> list[SceneItem]:
+    """Catheter, clot (equal-volume cylinder), robot head and tail, and field arrow.
+
+    ``helix_body_m`` (N, 3): the tail's centre line in the robot's body frame
+    (:meth:`clot_ros.physics.rft.HelixGeometry.point`), drawn ``wire_diameter_m`` wide.
+    """
     radius = shape.radius_m
     catheter = SceneItem(
         'catheter', 'cylinder',
@@ -84,4 +104,10 @@ def rig_scene(shape: ClotShape, clot_volume_mm3: float, robot_position_m: Floats
            p[2] + FIELD_ARROW_M_PER_T * float(field_at_robot_t[2]))
     arrow = SceneItem('field', 'arrow', (0.0, 0.0, 0.0), IDENTITY, FIELD_ARROW_SCALE_M,
                       FIELD_RGBA, (p, end))
-    return [catheter, clot, robot, arrow]
+    items = [catheter, clot, robot, arrow]
+    if helix_body_m is not None and len(helix_body_m):
+        points = rotate(q, helix_body_m) + np.asarray(p)
+        items.insert(3, SceneItem('robot_tail', 'line_strip', (0.0, 0.0, 0.0), IDENTITY,
+                                  (wire_diameter_m, 0.0, 0.0), ROBOT_RGBA,
+                                  tuple((float(a), float(b), float(c)) for a, b, c in points)))
+    return items

@@ -260,13 +260,17 @@ def wrench_template() -> CdrTemplate:
 def _set_joints(msg: JointState, v: Sequence[float]) -> None:
     msg.position = [v[0], v[1]]
     msg.velocity = [v[2], v[3]]
+    msg.effort = [v[4], v[5]]
 
 
 def joint_state_template() -> CdrTemplate:
-    """Return the ``/magnets/joint_states`` template: φ of both magnets, then ω of both."""
-    msg = _stamped(JointState)
+    """Return the ``/magnets/joint_states`` template: φ, ω, then effort, each of both magnets.
+
+    Empty frame id (joint states are not in a frame, as robot_state_publisher expects).
+    """
+    msg = JointState()
     msg.name = list(MAGNET_JOINT_NAMES)
-    return CdrTemplate(msg, _set_joints, 4)
+    return CdrTemplate(msg, _set_joints, 6)
 
 
 def _set_float64(msg: Float64, v: Sequence[float]) -> None:

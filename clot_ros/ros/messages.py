@@ -12,7 +12,7 @@ The volume is ``Σ (x_back − x) · area``; the ring edges follow from the area
 Foxglove draw the cloud as the clot's front face. The camera sees the clot only through it.
 """
 
-from collections.abc import Sequence
+from collections.abc import Mapping, Sequence
 from typing import TYPE_CHECKING
 
 from builtin_interfaces.msg import Time as TimeMsg
@@ -54,11 +54,19 @@ def diagnostic_array(t_ns: int, statuses: Sequence[DiagnosticStatus]) -> Diagnos
     return array
 
 
+def diagnostic_value(value: object) -> str:
+    """Return a diagnostic value's text: booleans ``true``/``false`` (one spelling), else str."""
+    if isinstance(value, (bool, np.bool_)):
+        return 'true' if value else 'false'
+    return str(value)
+
+
 def diagnostic_status(name: str, hardware_id: str, level: bytes, message: str,
-                      values: dict[str, str] | None = None) -> DiagnosticStatus:
-    """Return a DiagnosticStatus with ``values`` as its key/value pairs."""
+                      values: Mapping[str, object] | None = None) -> DiagnosticStatus:
+    """Return a DiagnosticStatus with ``values`` as its key/value pairs (name ``node: task``)."""
     return DiagnosticStatus(level=level, name=name, message=message, hardware_id=hardware_id,
-                            values=[KeyValue(key=k, value=v) for k, v in (values or {}).items()])
+                            values=[KeyValue(key=k, value=diagnostic_value(v))
+                                    for k, v in (values or {}).items()])
 
 
 def to_point_cloud(shape: ClotShape, header: Header) -> PointCloud2:
@@ -104,7 +112,8 @@ def from_point_cloud(msg: PointCloud2) -> ClotShape:
                      x_back_m=float(points['x_back'].astype(np.float64).max()))
 
 
-_MARKER_TYPES = {'cylinder': Marker.CYLINDER, 'arrow': Marker.ARROW}
+_MARKER_TYPES = {'cylinder': Marker.CYLINDER, 'arrow': Marker.ARROW,
+                 'line_strip': Marker.LINE_STRIP}
 
 
 def rig_markers(items: Sequence[SceneItem], stamp: TimeMsg, frame_id: str) -> MarkerArray:

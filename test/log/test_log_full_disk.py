@@ -182,7 +182,7 @@ def test_recorder_stops_on_a_full_disk_with_one_error_and_a_diagnostic(tmp_path,
         listener = rclpy.create_node('listener', context=context)
         listener.create_subscription(
             DiagnosticArray, '/diagnostics',
-            lambda msg: statuses.extend(s for s in msg.status if s.name == 'recorder'),
+            lambda msg: statuses.extend(s for s in msg.status if s.name == 'recorder: log'),
             qos.RELIABLE_QOS)
         for node in rig.nodes + [recorder, listener]:
             executor.add_node(node)

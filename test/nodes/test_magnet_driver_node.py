@@ -53,7 +53,8 @@ def test_joint_angles_advance_at_two_pi_f(rig_factory):
     rig, _driver, joints, _ = _driver_rig(rig_factory, frequency_hz=35.0, ramp_hz_per_s=0.0)
     _step(rig, joints, 12)
     assert joints[-1].name == ['magnet_1', 'magnet_2']
-    assert joints[-1].header.frame_id == 'catheter'
+    assert joints[-1].header.frame_id == ''  # joint states are in no frame
+    assert list(joints[-1].effort) == [0.0, 0.0]  # no robot pose yet: no load
     steady = joints[-10:]
     for previous, current in zip(steady, steady[1:]):
         advance = (current.position[0] - previous.position[0]) % (2.0 * math.pi)
@@ -136,3 +137,34 @@ def test_invalid_start_up_override_is_one_line_error(rig_factory):
     with pytest.raises(ParameterError, match=r'frequency_hz = 500.0 is out of range'):
         MagnetDriverNode(context=rig.context,
                          parameter_overrides=[Parameter('frequency_hz', value=500.0)])
+
+
+def test_effort_is_the_motor_load_from_the_robot_pose(rig_factory):
+    """Effort = each motor's load torque against the robot's reaction at its latest pose."""
+    import numpy as np
+    from geometry_msgs.msg import PoseStamped
+
+    from clot_ros.physics.config import load_rig_config
+    from clot_ros.physics.model import magnet_pair, robot_properties
+    from clot_ros.physics.reaction import motor_load_torques_nm, robot_moment_a_m2
+
+    rig, driver, joints, _ = _driver_rig(rig_factory, frequency_hz=35.0, ramp_hz_per_s=0.0)
+    publisher = rig.clock_publisher().create_publisher(PoseStamped, topics.ROBOT_POSE,
+                                                       qos.STATE_QOS)
+    pose = PoseStamped()
+    pose.header.frame_id = topics.FRAME_ID
+    pose.pose.position.x, pose.pose.position.y, pose.pose.position.z = 0.004, 3e-4, -2e-4
+    o = pose.pose.orientation
+    o.x, o.y, o.z, o.w = 0.0, 0.0, math.sin(0.4), math.cos(0.4)
+    assert rig.spin_until(lambda: publisher.get_subscription_count() >= 1)
+    publisher.publish(pose)
+    assert rig.spin_until(lambda: driver.load_torques_nm(0.0) != (0.0, 0.0))
+    _step(rig, joints, 3)
+    rig_config = load_rig_config()
+    last = joints[-1]
+    moment = robot_moment_a_m2(np.array([o.x, o.y, o.z, o.w]),
+                               robot_properties(rig_config).moment_a_m2)
+    expected = motor_load_torques_nm(last.position[0], magnet_pair(rig_config),
+                                     np.array([0.004, 3e-4, -2e-4]), moment)
+    assert list(last.effort) == pytest.approx(list(expected), rel=1e-12)
+    assert 1e-8 < abs(last.effort[0]) < 1e-4  # N·m: µN·m from a 1 mm head at 67 mm

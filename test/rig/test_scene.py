@@ -52,3 +52,26 @@ def test_field_arrow_starts_at_the_robot_and_scales_with_the_field():
 
 def test_empty_clot_is_still_drawn():
     assert _scene(volume_mm3=0.0)['clot'].scale_m[2] > 0.0
+
+
+def test_robot_tail_is_the_helix_posed_with_the_robot():
+    """The whole robot is drawn: the helix's centre line moves and turns with the head."""
+    from clot_ros.physics.config import load_rig_config
+    from clot_ros.physics.model import helix
+
+    tail = helix(load_rig_config())
+    body = tail.point(np.linspace(0.0, 2 * math.pi * tail.turns, 50))
+    turn = (0.0, 0.0, math.sqrt(0.5), math.sqrt(0.5))  # body x -> catheter y
+    position = (0.001, 0.0002, -0.0001)
+    items = {item.name: item for item in rig_scene(SHAPE, SHAPE_VOLUME_MM3, position, turn,
+                                                   (0.0, 5.5e-3, 0.0), 1e-3, 1e-3, body,
+                                                   2e-4)}
+    strip = items['robot_tail']
+    assert strip.kind == 'line_strip' and strip.scale_m[0] == 2e-4
+    points = np.array(strip.points_m)
+    for drawn, own in zip(points, body):
+        np.testing.assert_allclose(drawn, np.add(position, _rotate(turn, own)), atol=1e-12)
+    # The tail extends along catheter y (the turned body x), from the head's rear face.
+    assert points[:, 1].min() - position[1] == pytest.approx(tail.start_x_m, abs=1e-9)
+    assert np.ptp(points[:, 1]) == pytest.approx(tail.axial_length_m, rel=1e-6)
+    assert 'robot' in items  # and the head

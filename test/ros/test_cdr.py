@@ -76,10 +76,9 @@ def test_templates_match_rclpy_serialisation():
         a.x, a.y, a.z, b.x, b.y, b.z = v[:6]
         assert check('wrench', v[:6], wrench)
         joints = JointState(name=['magnet_1', 'magnet_2'], position=[v[0], v[0]],
-                            velocity=[v[1], v[1]])
-        joints.header.frame_id = 'catheter'
-        _stamp(t_ns, joints.header.stamp)
-        assert check('joints', (v[0], v[0], v[1], v[1]), joints)
+                            velocity=[v[1], v[1]], effort=[v[2], v[3]])
+        _stamp(t_ns, joints.header.stamp)  # empty frame id
+        assert check('joints', (v[0], v[0], v[1], v[1], v[2], v[3]), joints)
         assert check('float64', v[:1], Float64(data=v[0]), 0)
 
 
