@@ -2,31 +2,64 @@
 
     ros2 launch clot_ros rig.launch.py
     ros2 launch clot_ros rig.launch.py real_time_factor:=0.0 duration_s:=120.0 camera:=false
+    ros2 launch clot_ros rig.launch.py namespace:=rigA    # every rig topic under /rigA
 
 Starts magnet_driver, syringe_pump, robot_sim, virtual_camera and recorder — the nodes that
-sim_node runs in one process — with the default parameters of config/params.yaml (keyed by
-node name). robot_sim owns /clock; every other node runs on simulated time.
+sim_node runs in one process — with the default parameters of config/params.yaml (keys
+/**/<node>: any namespace). robot_sim owns /clock; every other node runs on simulated time.
+robot_sim waits (``wait_for``) until the other nodes run and are matched before its clock
+starts, and when it finishes (``duration_s``) or exits, the whole launch shuts down. One rig per
+ROS_DOMAIN_ID: /clock is domain-wide, and robot_sim refuses to start next to another one.
 """
 
 import os
 
 from ament_index_python.packages import get_package_share_directory
-from launch.actions import DeclareLaunchArgument
+from launch.actions import DeclareLaunchArgument, OpaqueFunction, RegisterEventHandler, Shutdown
 from launch.conditions import IfCondition
+from launch.event_handlers import OnProcessExit
+from launch.launch_context import LaunchContext
 from launch.substitutions import LaunchConfiguration
 from launch_ros.actions import Node
 
 from launch import LaunchDescription
 
+# robot_sim's peers: (node, launch argument that starts it, or None: always started).
+PEERS = (('magnet_driver', None), ('syringe_pump', None), ('virtual_camera', 'camera'),
+         ('recorder', 'record'))
+
+
+def robot_sim_and_shutdown(context: LaunchContext) -> list:
+    """robot_sim waiting for the peers this launch starts, and the launch's end with it."""
+    wait_for = [name for name, argument in PEERS
+                if argument is None or IfCondition(LaunchConfiguration(argument)).evaluate(
+                    context)]
+    robot_sim = Node(
+        package='clot_ros', executable='robot_sim', name='robot_sim', output='screen',
+        namespace=LaunchConfiguration('namespace'),
+        parameters=[LaunchConfiguration('params_file'), {
+            'real_time_factor': LaunchConfiguration('real_time_factor'),
+            'duration_s': LaunchConfiguration('duration_s'),
+            'wait_for': wait_for}])
+    # robot_sim finished (duration_s), refused to start or failed: end the whole launch.
+    shutdown = RegisterEventHandler(OnProcessExit(
+        target_action=robot_sim,
+        on_exit=[Shutdown(reason='robot_sim finished')]))
+    return [robot_sim, shutdown]
+
 
 def generate_launch_description() -> LaunchDescription:
     share = get_package_share_directory('clot_ros')
     params_file = LaunchConfiguration('params_file')
+    namespace = LaunchConfiguration('namespace')
     sim_time = {'use_sim_time': True}
     arguments = [
         DeclareLaunchArgument('params_file',
                               default_value=os.path.join(share, 'config', 'params.yaml'),
                               description='node parameters, keyed by node name'),
+        DeclareLaunchArgument('namespace', default_value='',
+                              description='namespace of every node and rig topic (one rig '
+                                          'per ROS_DOMAIN_ID all the same: /clock is global)'),
         DeclareLaunchArgument('real_time_factor', default_value='1.0',
                               description='robot_sim: 0 = as fast as possible'),
         DeclareLaunchArgument('duration_s', default_value='0.0',
@@ -40,19 +73,17 @@ def generate_launch_description() -> LaunchDescription:
     ]
     nodes = [
         Node(package='clot_ros', executable='magnet_driver', name='magnet_driver',
-             output='screen', parameters=[params_file, sim_time,
-                                          {'frequency_hz': LaunchConfiguration('frequency_hz')}]),
+             namespace=namespace, output='screen',
+             parameters=[params_file, sim_time,
+                         {'frequency_hz': LaunchConfiguration('frequency_hz')}]),
         Node(package='clot_ros', executable='syringe_pump', name='syringe_pump',
-             output='screen', parameters=[params_file, sim_time]),
-        Node(package='clot_ros', executable='robot_sim', name='robot_sim', output='screen',
-             parameters=[params_file, {
-                 'real_time_factor': LaunchConfiguration('real_time_factor'),
-                 'duration_s': LaunchConfiguration('duration_s')}]),
+             namespace=namespace, output='screen', parameters=[params_file, sim_time]),
         Node(package='clot_ros', executable='virtual_camera', name='virtual_camera',
-             output='screen', parameters=[params_file, sim_time],
+             namespace=namespace, output='screen', parameters=[params_file, sim_time],
              condition=IfCondition(LaunchConfiguration('camera'))),
-        Node(package='clot_ros', executable='recorder', name='recorder', output='screen',
-             parameters=[params_file, sim_time],
+        Node(package='clot_ros', executable='recorder', name='recorder', namespace=namespace,
+             output='screen', parameters=[params_file, sim_time],
              condition=IfCondition(LaunchConfiguration('record'))),
+        OpaqueFunction(function=robot_sim_and_shutdown),
     ]
     return LaunchDescription(arguments + nodes)

@@ -100,6 +100,22 @@ class LogChannel:
             return []
 
 
+def wanted_name(topic: str, wanted: 'set[str] | dict[str, Any]') -> str | None:
+    """Return the name among ``wanted`` that the recorded ``topic`` is, or None.
+
+    A rig in a namespace is logged under its resolved names (``/rigA/clot/volume_mm3``); asked
+    for ``/clot/volume_mm3``, readers find it there: the exact name first, else a wanted name
+    that ``topic`` ends with after a namespace prefix.
+    """
+    if topic in wanted:
+        return topic
+    for name in wanted:
+        if name.startswith('/') and topic.endswith(name) and len(topic) > len(name) \
+                and topic.startswith('/'):
+            return name
+    return None
+
+
 @dataclass
 class LogMessage:
     channel: LogChannel
@@ -770,7 +786,8 @@ class LogReader:
                              m.sequence, m.data)
                   for m in self._records()
                   if m.channel_id in self.channels
-                  and (wanted is None or self.channels[m.channel_id].topic in wanted))
+                  and (wanted is None
+                       or wanted_name(self.channels[m.channel_id].topic, wanted) is not None))
         if reorder_window_ns is None:
             yield from stream
             return
@@ -809,14 +826,20 @@ class LogReader:
         counts: dict[int, int] = {}
         kept: dict[str, list[LogMessage]] = {t: [] for t in keep}
         start = end = None
+        names: dict[int, str | None] = {}  # channel id -> the kept name it is
         for m in self._records():
             counts[m.channel_id] = counts.get(m.channel_id, 0) + 1
             start = m.log_time if start is None else min(start, m.log_time)
             end = m.log_time if end is None else max(end, m.log_time)
             channel = self.channels.get(m.channel_id)
-            if channel is not None and channel.topic in keep:
-                kept[channel.topic].append(LogMessage(channel, m.log_time, m.publish_time,
-                                                      m.sequence, m.data))
+            if channel is None or not keep:
+                continue
+            name = names.get(m.channel_id, '')
+            if name == '':
+                name = names[m.channel_id] = wanted_name(channel.topic, keep)
+            if name is not None:
+                kept[name].append(LogMessage(channel, m.log_time, m.publish_time,
+                                             m.sequence, m.data))
         if self.profile is None and not self.channels:
             raise LogError(f'{self.path}: no readable MCAP records '
                            f'({"; ".join(self.problems) or "empty"})')

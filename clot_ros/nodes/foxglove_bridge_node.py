@@ -104,7 +104,7 @@ class FoxgloveBridgeNode(Node):
             raise StartupError(f'{NODE_NAME}: foxglove_port needs the foxglove-sdk package '
                                f'(pip install foxglove-sdk==0.30.3): {exc}') from None
         self._listener = sdk_listener()
-        self._pub_cmd = self.create_publisher(Float64, topics.PUMP_CMD_FLOW_RATE,
+        self._pub_cmd = self.create_publisher(Float64, topics.relative(topics.PUMP_CMD_FLOW_RATE),
                                               qos.RELIABLE_QOS)
         self._pub_diagnostics = self.create_publisher(DiagnosticArray, topics.DIAGNOSTICS,
                                                       qos.RELIABLE_QOS)
@@ -170,9 +170,11 @@ class FoxgloveBridgeNode(Node):
 
     def _update_subscription(self, topic: _Topic) -> None:
         if topic.clients and topic.subscription is None:
+            # Channels carry the rig names (the Foxglove layout's); the ROS topic is resolved
+            # in the bridge's namespace.
             topic.subscription = self.create_subscription(
-                msgdefs.message_class(topic.type_name), topic.name, self._forward(topic),
-                topic_qos(topic.name), raw=True)
+                msgdefs.message_class(topic.type_name), topics.relative(topic.name),
+                self._forward(topic), topic_qos(topic.name), raw=True)
         elif not topic.clients and topic.subscription is not None:
             self.destroy_subscription(topic.subscription)
             topic.subscription = None

@@ -45,6 +45,7 @@ from clot_ros.ros.cdr import joint_state_template, pose_from_cdr
 from clot_ros.ros.messages import diagnostic_array, diagnostic_status
 from clot_ros.ros.parameters import NodeParameters, param_specs, use_sim_time_by_default
 from clot_ros.ros.runner import run_single
+from clot_ros.ros.topics import relative
 from clot_ros.schema import ConfigError
 
 NODE_NAME = 'magnet_driver'
@@ -76,19 +77,19 @@ class MagnetDriverNode(Node):
         self._ticks = 0
         self._frequency_changed = True
 
-        self._pub_joints = self.create_publisher(JointState, topics.MAGNETS_JOINT_STATES,
+        self._pub_joints = self.create_publisher(JointState, relative(topics.MAGNETS_JOINT_STATES),
                                                  qos.STATE_QOS)
-        self._pub_field = self.create_publisher(Vector3Stamped, topics.MAGNETS_FIELD,
+        self._pub_field = self.create_publisher(Vector3Stamped, relative(topics.MAGNETS_FIELD),
                                                 qos.STATE_QOS)
-        self._pub_frequency = self.create_publisher(Float64, topics.MAGNETS_FREQUENCY,
+        self._pub_frequency = self.create_publisher(Float64, relative(topics.MAGNETS_FREQUENCY),
                                                     qos.STATE_QOS)
         self._pub_diagnostics = self.create_publisher(DiagnosticArray, topics.DIAGNOSTICS,
                                                       qos.RELIABLE_QOS)
         self._cdr_joints = joint_state_template()  # published serialised, 50 Hz
         self._field_msg = Vector3Stamped()
         self._field_msg.header.frame_id = topics.FRAME_ID
-        self.create_subscription(PoseStamped, topics.ROBOT_POSE, self._on_pose, qos.STATE_QOS,
-                                 raw=True)
+        self.create_subscription(PoseStamped, relative(topics.ROBOT_POSE), self._on_pose,
+                                 qos.STATE_QOS, raw=True)
         self._timer = self.create_timer(TICK_PERIOD_S, self._on_tick)
 
     def _on_pose(self, data: bytes) -> None:

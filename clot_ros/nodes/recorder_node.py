@@ -82,7 +82,14 @@ from clot_ros.ros.parameters import NodeParameters, param_specs, use_sim_time_by
 from clot_ros.ros.qos import DEEP_QUEUE_DEPTH, RELIABLE_QOS
 from clot_ros.ros.rclpy_internals import ExecutorAwareNode, delivers_message_info
 from clot_ros.ros.runner import StartupError, run_nodes
-from clot_ros.ros.topics import CLOCK, DIAGNOSTICS, RIG_TOPIC_TYPES
+from clot_ros.ros.topics import (
+    CLOCK,
+    DIAGNOSTICS,
+    PARAMETER_EVENTS,
+    RIG_TOPIC_TYPES,
+    relative,
+    rig_name,
+)
 
 NODE_NAME = 'recorder'
 STATUS_NAME = f'{NODE_NAME}: log'  # diagnostics names are `node: task`
@@ -91,7 +98,7 @@ HOUSEKEEPING_PERIOD_S = 0.05
 DIAGNOSTICS_PERIOD_S = 1.0
 FSYNC_PERIOD_S = 1.0
 OPEN_AFTER_WALL_S = 2.0
-MAGNET_DRIVER = '/magnet_driver'
+MAGNET_DRIVER = 'magnet_driver'  # in the recorder's namespace
 # The recorder does not start with less free space than this in output_dir (a 60 s run of
 # sim_node writes about 17 MB; this only refuses a disk that is already full).
 MIN_FREE_BYTES = 1024 * 1024
@@ -143,7 +150,15 @@ class RecorderNode(ExecutorAwareNode):
             RecorderParameters, {'topics': list(RIG_TOPIC_TYPES)}))
         settings = self.params.build(RecorderParameters)
         self.output_dir: str = settings.output_dir
-        self.topic_names: list[str] = list(settings.topics)
+        # Resolved names: a rig topic in the recorder's namespace (its log holds
+        # /rigA/robot/pose under -r __ns:=/rigA), global names as they are.
+        self.namespace = self.get_namespace()
+        self.topic_names: list[str] = [
+            self.resolve_topic_name(relative(n) if n in RIG_TOPIC_TYPES else n)
+            for n in settings.topics]
+        self._driver_fqn = self.resolve_topic_name(MAGNET_DRIVER)
+        self._second_clock_warned = False
+        self.second_rig = False  # a second /clock publisher was seen (warned once)
         self.compression: str = settings.compression
         flush_s = settings.flush_interval_s
         self._flush_ns = int(flush_s * 1e9)
@@ -194,10 +209,10 @@ class RecorderNode(ExecutorAwareNode):
         steady = Clock(clock_type=ClockType.STEADY_TIME)
         self._diag_pub = self.create_publisher(DiagnosticArray, DIAGNOSTICS, RELIABLE_QOS)
         self._events_sub = self.create_subscription(
-            ParameterEvent, '/parameter_events', self._on_parameter_event,
+            ParameterEvent, PARAMETER_EVENTS, self._on_parameter_event,
             qos_profile_parameter_events)
         for name in self.topic_names:
-            type_name = RIG_TOPIC_TYPES.get(name)
+            type_name = RIG_TOPIC_TYPES.get(rig_name(name, self.namespace))
             if type_name is not None:
                 self._subscribe(name, type_name)
         self._timer = self.create_timer(HOUSEKEEPING_PERIOD_S, self._housekeeping, clock=steady)
@@ -366,7 +381,7 @@ class RecorderNode(ExecutorAwareNode):
 
     # -- the file --------------------------------------------------------------------------
     def _frequency_hz(self) -> float | None:
-        value = self.run_parameters.get(MAGNET_DRIVER, {}).get('frequency_hz')
+        value = self.run_parameters.get(self._driver_fqn, {}).get('frequency_hz')
         return float(value) if isinstance(value, (int, float)) else None
 
     def _try_open(self) -> None:
@@ -388,7 +403,7 @@ class RecorderNode(ExecutorAwareNode):
             self._open()
             return
         names = {(ns.rstrip('/') + '/' + n) for n, ns in self.get_node_names_and_namespaces()}
-        if MAGNET_DRIVER not in names:
+        if self._driver_fqn not in names:
             self._open()
 
     def _open(self) -> None:
@@ -413,6 +428,7 @@ class RecorderNode(ExecutorAwareNode):
         try:
             writer.add_metadata('clot_ros', info_record({
                 'recorder_node': self.get_fully_qualified_name(),
+                'namespace': self.namespace,
                 'topics': self.topic_names,
                 'log_time': 'simulated time (ns)',
             }))
@@ -506,8 +522,32 @@ class RecorderNode(ExecutorAwareNode):
         return {name: t.count for name, t in self._topics.items()}
 
     # -- parameters ------------------------------------------------------------------------
+    def _check_second_rig(self) -> None:
+        """Warn once when two nodes publish /clock: two rigs share this ROS domain."""
+        if self._second_clock_warned or not self._have_clock:
+            return
+        clocks = self.count_publishers(CLOCK)
+        if clocks > 1:
+            self._second_clock_warned = True
+            self.second_rig = True
+            self.get_logger().warning(
+                f'{clocks} publishers of {CLOCK}: a second rig runs on this ROS domain '
+                f'(ROS_DOMAIN_ID); simulated time is domain-wide, so the log mixes both '
+                f'clocks. Run one rig per ROS_DOMAIN_ID.')
+
+    def _is_rig_node(self, fqn: str) -> bool:
+        """Whether ``fqn`` is a node of this rig: in the recorder's namespace, not hidden.
+
+        Hidden nodes (a name starting with ``_``: ros2cli's ``/_ros2cli_*``) and the nodes of a
+        rig in another namespace are not part of the run's parameters.
+        """
+        namespace, _, name = fqn.rpartition('/')
+        return not name.startswith('_') and (namespace or '/') == self.namespace
+
     def _on_parameter_event(self, event: ParameterEvent) -> None:
         node = event.node
+        if not self._is_rig_node(node):
+            return
         params = self.run_parameters.setdefault(node, {})
         for p in list(event.new_parameters) + list(event.changed_parameters):
             params[p.name] = _to_python(p.value)
@@ -520,7 +560,7 @@ class RecorderNode(ExecutorAwareNode):
         me = self.get_fully_qualified_name()
         for name, namespace in self.get_node_names_and_namespaces():
             fqn = (namespace.rstrip('/') + '/' + name) if namespace else '/' + name
-            if fqn in self._queried or name.startswith('_'):
+            if fqn in self._queried or not self._is_rig_node(fqn):
                 continue
             if fqn == me:
                 self._queried.add(fqn)
@@ -581,6 +621,7 @@ class RecorderNode(ExecutorAwareNode):
             self._query_parameters()
         if self._ticks % 10 == 1:
             self._check_qos()
+            self._check_second_rig()
         if self._writer is None and self._pending and (
                 self._frequency_hz() is not None
                 or now - (self._first_wall or now) >= OPEN_AFTER_WALL_S):

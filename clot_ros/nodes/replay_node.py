@@ -37,13 +37,13 @@ from rclpy.task import Future
 from rosgraph_msgs.msg import Clock
 
 from clot_ros.log import msgdefs, qos_yaml
-from clot_ros.log.reader import LogError, LogMessage, LogReader
+from clot_ros.log.reader import LogError, LogMessage, LogReader, wanted_name
 from clot_ros.rig.parameters import ReplayParameters
 from clot_ros.ros.messages import time_msg, time_ns
 from clot_ros.ros.parameters import NodeParameters, param_specs
 from clot_ros.ros.qos import RELIABLE_QOS
 from clot_ros.ros.runner import StartupError, run_nodes
-from clot_ros.ros.topics import CLOCK
+from clot_ros.ros.topics import CLOCK, relative, rig_name
 
 NODE_NAME = 'replay'
 REORDER_WINDOW_NS = 1_000_000_000
@@ -86,10 +86,16 @@ class ReplayNode(Node):
         if not ros_channels:
             raise ReplayError(f'{self.path}: no ROS 2 channels (cdr with ros2msg/ros2idl '
                               f'schemas) in this MCAP')
-        wanted = self.topic_subset or sorted(ros_channels)
-        for topic in wanted:
-            if topic not in ros_channels:
-                self.get_logger().warning(f'{topic} is not in {self.path}; skipped')
+        # A namespaced rig's log holds resolved names (/rigA/robot/pose); the player publishes
+        # them back as rig names relative to its own namespace (-r __ns:=/rigB: /rigB/...).
+        self.log_namespace = self._log.info().get('namespace', '/') or '/'
+        wanted = []
+        for name in self.topic_subset or sorted(ros_channels):
+            recorded = next((c for c in ros_channels if wanted_name(c, {name})), None)
+            if recorded is None:
+                self.get_logger().warning(f'{name} is not in {self.path}; skipped')
+            else:
+                wanted.append(recorded)
         counts = {t['topic']: t['count'] for t in summary['topics']}
         self._players: dict[str, Publisher] = {}
         for topic in wanted:
@@ -102,7 +108,8 @@ class ReplayNode(Node):
                 self.get_logger().warning(f'{topic}: {exc}; skipped')
                 continue
             qos = qos_yaml.replay_qos(channel.qos_profiles())
-            self._players[topic] = self.create_publisher(cls, topic, qos)
+            self._players[topic] = self.create_publisher(
+                cls, relative(rig_name(topic, self.log_namespace)), qos)
         if not self._players:
             raise ReplayError(f'{self.path}: no messages to replay on '
                               f'{", ".join(wanted) or "any topic"}')
@@ -169,10 +176,21 @@ class ReplayNode(Node):
             self.done.set()
 
     # -- the player thread -----------------------------------------------------------------
+    def _warn_second_clock(self) -> None:
+        """Warn when another node publishes /clock too: a rig runs on this ROS domain."""
+        ours = 1 if self._clock_pub is not None or CLOCK in self._players else 0
+        others = self.count_publishers(CLOCK) - ours
+        if ours and others > 0:
+            self.get_logger().warning(
+                f'another {CLOCK} publisher runs on this ROS domain (a rig?): two clocks; '
+                f'replay on a ROS_DOMAIN_ID of its own, or replay only inputs with '
+                f'follow_clock:=true')
+
     def _run(self) -> None:
         try:
             if self._stop.wait(self.delay_s):
                 return
+            self._warn_second_clock()
             while not self._stop.is_set():
                 self._play_once()
                 self.loops += 1

@@ -78,6 +78,7 @@ from clot_ros.ros.messages import (
 )
 from clot_ros.ros.parameters import NodeParameters, param_specs
 from clot_ros.ros.runner import run_nodes
+from clot_ros.ros.topics import relative
 from clot_ros.schema import ConfigError
 
 NODE_NAME = 'robot_sim'
@@ -88,6 +89,9 @@ DIAGNOSTICS_EVERY_TICKS = TICK_HZ  # 1 Hz
 WATCHDOG_PERIOD_S = 0.05
 HELIX_POINTS_PER_TURN = 24  # the tail's line strip in /rig/markers
 STARTUP_MATCH_TIMEOUT_S = 3.0
+# Wall seconds after start-up before the clock may start: time for DDS discovery to show another
+# /clock publisher (a second rig on this ROS domain), which makes robot_sim refuse to start.
+CLOCK_DISCOVERY_S = 1.0
 # The scratch tick that loads the compiled kernels before the clock starts: 35 Hz, 10 ml/h.
 WARM_UP_INPUTS = RigInputs(0.0, 2.0 * math.pi * 35.0, 0.0, 10.0, 1.0)
 INPUTS_STAMPED = (topics.MAGNETS_JOINT_STATES,)
@@ -128,7 +132,11 @@ class RobotSimNode(Node):
         points = max(2, math.ceil(HELIX_POINTS_PER_TURN * tail.turns))
         self._helix_body_m = tail.point(np.linspace(0.0, 2.0 * math.pi * tail.turns, points))
         self.initial_volume_mm3 = self.state.clot_volume_mm3
-        self.finished_future = Future()  # completes when duration_s has passed
+        self.finished_future = Future()  # completes when duration_s has passed (or refused)
+        self.refusal: str | None = None  # why robot_sim did not start (exit status 2)
+        self._created_s = time.monotonic()
+        self._peers_seen_s: float | None = None
+        self._clock_conflict_reported = False
         self._joints = JointQueue(JointSample(0, 0.0, 0.0))
         self._flow = 0.0
         self._concentration = 0.0
@@ -136,27 +144,33 @@ class RobotSimNode(Node):
         self.achieved_real_time_factor = 0.0
 
         self._pub_clock = self.create_publisher(ClockMsg, topics.CLOCK, qos.RELIABLE_QOS)
-        self._pub_pose = self.create_publisher(PoseStamped, topics.ROBOT_POSE, qos.STATE_QOS)
-        self._pub_twist = self.create_publisher(TwistStamped, topics.ROBOT_TWIST, qos.STATE_QOS)
-        self._pub_magnetic = self.create_publisher(WrenchStamped, topics.ROBOT_MAGNETIC_WRENCH,
+        self._pub_pose = self.create_publisher(PoseStamped, relative(topics.ROBOT_POSE),
+                                               qos.STATE_QOS)
+        self._pub_twist = self.create_publisher(TwistStamped, relative(topics.ROBOT_TWIST),
+                                                qos.STATE_QOS)
+        self._pub_magnetic = self.create_publisher(WrenchStamped,
+                                                   relative(topics.ROBOT_MAGNETIC_WRENCH),
                                                    qos.STATE_QOS)
-        self._pub_contact = self.create_publisher(WrenchStamped, topics.ROBOT_CONTACT_WRENCH,
+        self._pub_contact = self.create_publisher(WrenchStamped,
+                                                  relative(topics.ROBOT_CONTACT_WRENCH),
                                                   qos.STATE_QOS)
-        self._pub_volume = self.create_publisher(Float64, topics.CLOT_VOLUME, qos.STATE_QOS)
-        self._pub_rate = self.create_publisher(Float64, topics.CLOT_REMOVAL_RATE, qos.STATE_QOS)
-        self._pub_shape = self.create_publisher(PointCloud2, topics.CLOT_SHAPE,
+        self._pub_volume = self.create_publisher(Float64, relative(topics.CLOT_VOLUME),
+                                                 qos.STATE_QOS)
+        self._pub_rate = self.create_publisher(Float64, relative(topics.CLOT_REMOVAL_RATE),
+                                               qos.STATE_QOS)
+        self._pub_shape = self.create_publisher(PointCloud2, relative(topics.CLOT_SHAPE),
                                                 qos.LATCHED_QOS)
-        self._pub_markers = self.create_publisher(MarkerArray, topics.RIG_MARKERS,
+        self._pub_markers = self.create_publisher(MarkerArray, relative(topics.RIG_MARKERS),
                                                   qos.LATCHED_QOS)
         self._pub_diagnostics = self.create_publisher(DiagnosticArray, topics.DIAGNOSTICS,
                                                       qos.RELIABLE_QOS)
         self._subs = {
             topics.MAGNETS_JOINT_STATES: self.create_subscription(
-                JointState, topics.MAGNETS_JOINT_STATES, self._on_joints, qos.INPUT_QOS),
+                JointState, relative(topics.MAGNETS_JOINT_STATES), self._on_joints, qos.INPUT_QOS),
             topics.PUMP_FLOW_RATE: self.create_subscription(
-                Float64, topics.PUMP_FLOW_RATE, self._on_flow, qos.INPUT_QOS),
+                Float64, relative(topics.PUMP_FLOW_RATE), self._on_flow, qos.INPUT_QOS),
             topics.PUMP_LYTIC_CONCENTRATION: self.create_subscription(
-                Float64, topics.PUMP_LYTIC_CONCENTRATION, self._on_concentration,
+                Float64, relative(topics.PUMP_LYTIC_CONCENTRATION), self._on_concentration,
                 qos.INPUT_QOS),
         }
         self.scheduler = LockstepScheduler(
@@ -167,7 +181,7 @@ class RobotSimNode(Node):
             duration_ns=round(settings.duration_s * 1e9),
             real_time_factor=settings.real_time_factor,
             input_timeout_s=settings.input_timeout_s,
-            startup_timeout_s=STARTUP_MATCH_TIMEOUT_S)
+            startup_timeout_s=math.inf)  # _may_start() decides, timeouts included
         self._steady = Clock(clock_type=ClockType.STEADY_TIME)
         self._pacing = self.create_timer(self._pacing_period(), self.scheduler.on_pacing_tick,
                                          clock=self._steady)
@@ -185,8 +199,76 @@ class RobotSimNode(Node):
 
     # -- start-up -------------------------------------------------------------------------
     def start(self, ready: Callable[[], bool] | None = None) -> None:
-        """Begin the run once ``ready()`` (default: all matched) or after a few seconds."""
-        self.scheduler.request_start(ready or self._matched)
+        """Begin the run once ``ready()`` (default: all matched) or after a few seconds.
+
+        Never while another node publishes /clock (refused: :attr:`refusal`), nor before the
+        ``wait_for`` nodes run (refused after ``wait_for_timeout_s``).
+        """
+        matched = ready or self._matched
+        started_s = time.monotonic()
+        self.scheduler.request_start(lambda: self._may_start(matched, started_s))
+
+    def _may_start(self, matched: Callable[[], bool], requested_s: float) -> bool:
+        if self.refusal is not None:
+            return False
+        now = time.monotonic()
+        if now - self._created_s < CLOCK_DISCOVERY_S:
+            return False
+        others = self.other_clock_publishers()
+        if others:
+            self._refuse(f'another node publishes {topics.CLOCK} on this ROS domain '
+                         f'({others}): one rig per ROS_DOMAIN_ID (simulated time is '
+                         f'domain-wide); stop it or set ROS_DOMAIN_ID')
+            return False
+        missing = self.missing_peers()
+        if missing:
+            timeout = self.settings.wait_for_timeout_s
+            if now - requested_s > timeout:
+                self._refuse(f'wait_for: {", ".join(missing)} not running after {timeout:g} s '
+                             f'(wait_for_timeout_s)')
+            return False
+        if self._peers_seen_s is None:
+            self._peers_seen_s = now
+        return matched() or now - self._peers_seen_s > STARTUP_MATCH_TIMEOUT_S
+
+    def missing_peers(self) -> list[str]:
+        """Return the ``wait_for`` nodes not (yet) in the ROS graph, resolved names."""
+        running = {(ns.rstrip('/') + '/' + name)
+                   for name, ns in self.get_node_names_and_namespaces()}
+        wanted = [self.resolve_topic_name(n) for n in self.settings.wait_for if n]
+        return [n for n in wanted if n not in running]
+
+    def other_clock_publishers(self) -> str:
+        """Name the other nodes that publish /clock ('' when robot_sim is alone)."""
+        me = self.get_fully_qualified_name()
+        mine, others = 0, set()
+        for info in self.get_publishers_info_by_topic(topics.CLOCK):
+            fqn = info.node_namespace.rstrip('/') + '/' + info.node_name
+            if fqn == me:
+                mine += 1
+            else:
+                others.add(fqn)
+        if mine > 1:  # a second rig whose robot_sim has our name
+            others.add(f'another {me}')
+        return ', '.join(sorted(others))
+
+    def _refuse(self, reason: str) -> None:
+        self.refusal = reason
+        self._watchdog.cancel()
+        if not self.finished_future.done():
+            self.finished_future.set_result(None)
+
+    def _check_clock_alone(self) -> str:
+        """Report (ERROR, once in the log) another /clock publisher that appeared later."""
+        others = self.other_clock_publishers()
+        if others and not self._clock_conflict_reported:
+            self._clock_conflict_reported = True
+            self.get_logger().error(
+                f'another node publishes {topics.CLOCK} on this ROS domain ({others}): two '
+                f'rigs share simulated time and corrupt each other; one rig per ROS_DOMAIN_ID')
+        elif not others:
+            self._clock_conflict_reported = False
+        return others
 
     def stop(self) -> None:
         """End the run at the next tick (sim_node: the recording stopped)."""
@@ -196,8 +278,8 @@ class RobotSimNode(Node):
         for pub in (self._pub_clock, self._pub_pose, self._pub_shape):
             if pub.get_subscription_count() < self.count_subscribers(pub.topic_name):
                 return False
-        return all(sub.get_publisher_count() >= self.count_publishers(topic)
-                   for topic, sub in self._subs.items())
+        return all(sub.get_publisher_count() >= self.count_publishers(sub.topic_name)
+                   for sub in self._subs.values())
 
     def _on_begin(self) -> None:
         self._window = (time.monotonic(), 0)
@@ -356,6 +438,10 @@ class RobotSimNode(Node):
                    (' (finished)' if self.finished else ''))
         if self.late_inputs:
             message += f', {self.late_inputs} late inputs'
+        other_clocks = self._check_clock_alone()
+        if other_clocks:
+            level = DiagnosticStatus.ERROR
+            message = f'another {topics.CLOCK} publisher on this ROS domain: {other_clocks}'
         simulation = diagnostic_status(f'{NODE_NAME}: simulation', 'rig_model', level, message, {
             'sim_time_s': f'{self.sim_time_s:.3f}',
             'real_time_factor': f'{self.settings.real_time_factor:g}',
@@ -377,10 +463,19 @@ class RobotSimNode(Node):
         self._pub_diagnostics.publish(diagnostic_array(t_ns, [simulation, robot]))
 
 
+def refused(program: str, robot: 'RobotSimNode') -> int:
+    """Exit status of a run that ended: 2 with one line when robot_sim refused to start."""
+    if robot.refusal is None:
+        return 0
+    print(f'{program}: error: {robot.refusal}', file=sys.stderr)
+    return 2
+
+
 def main(args: list[str] | None = None) -> None:
     # The one node is the RobotSimNode built here.
     sys.exit(run_nodes(NODE_NAME, lambda context: [RobotSimNode(context=context)], args,
-                       done=lambda nodes: cast(RobotSimNode, nodes[0]).finished_future))
+                       done=lambda nodes: cast(RobotSimNode, nodes[0]).finished_future,
+                       exit_code=lambda nodes: refused(NODE_NAME, cast(RobotSimNode, nodes[0]))))
 
 
 if __name__ == '__main__':

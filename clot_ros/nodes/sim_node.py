@@ -32,7 +32,7 @@ from rclpy.task import Future
 from clot_ros.nodes.foxglove_bridge_node import FoxgloveBridgeNode
 from clot_ros.nodes.magnet_driver_node import MagnetDriverNode
 from clot_ros.nodes.recorder_node import RecorderNode
-from clot_ros.nodes.robot_sim_node import RobotSimNode
+from clot_ros.nodes.robot_sim_node import RobotSimNode, refused
 from clot_ros.nodes.syringe_pump_node import SyringePumpNode
 from clot_ros.nodes.virtual_camera_node import VirtualCameraNode
 from clot_ros.ros.rclpy_internals import time_source
@@ -155,9 +155,12 @@ def summary_line(nodes: Sequence[Node], completed: bool) -> str:
 
 def main(args: list[str] | None = None) -> None:
     def finish(nodes: Sequence[Node], completed: bool) -> None:
-        print(summary_line(nodes, completed), flush=True)
+        if robot_of(nodes).refusal is None:
+            print(summary_line(nodes, completed), flush=True)
 
     def exit_code(nodes: Sequence[Node]) -> int:
+        if robot_of(nodes).refusal is not None:
+            return refused(PROGRAM, robot_of(nodes))
         recorder = recorder_of(nodes)
         return 1 if recorder is not None and recorder.failure is not None else 0
 

@@ -38,6 +38,7 @@ from clot_ros.ros.cdr import float64_template
 from clot_ros.ros.messages import diagnostic_array, diagnostic_status
 from clot_ros.ros.parameters import NodeParameters, param_specs, use_sim_time_by_default
 from clot_ros.ros.runner import run_single
+from clot_ros.ros.topics import relative
 
 NODE_NAME = 'syringe_pump'
 DIAGNOSTICS_EVERY_TICKS = TICK_HZ  # 1 Hz
@@ -59,12 +60,13 @@ class SyringePumpNode(Node):
         self._was_empty = False
         self.output = PumpOutput(0.0, 0.0, self.pump.remaining_ml, False)
 
-        self._pub_flow = self.create_publisher(Float64, topics.PUMP_FLOW_RATE, qos.STATE_QOS)
+        self._pub_flow = self.create_publisher(Float64, relative(topics.PUMP_FLOW_RATE),
+                                               qos.STATE_QOS)
         self._pub_concentration = self.create_publisher(
-            Float64, topics.PUMP_LYTIC_CONCENTRATION, qos.STATE_QOS)
+            Float64, relative(topics.PUMP_LYTIC_CONCENTRATION), qos.STATE_QOS)
         self._pub_diagnostics = self.create_publisher(DiagnosticArray, topics.DIAGNOSTICS,
                                                       qos.RELIABLE_QOS)
-        self.create_subscription(Float64, topics.PUMP_CMD_FLOW_RATE, self._on_command,
+        self.create_subscription(Float64, relative(topics.PUMP_CMD_FLOW_RATE), self._on_command,
                                  qos.RELIABLE_QOS)
         self._cdr_float = float64_template()  # the two 50 Hz values, published serialised
         self._timer = self.create_timer(TICK_PERIOD_S, self._on_tick)

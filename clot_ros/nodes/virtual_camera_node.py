@@ -64,6 +64,7 @@ from clot_ros.ros.messages import (
 )
 from clot_ros.ros.parameters import NodeParameters, param_specs, use_sim_time_by_default
 from clot_ros.ros.runner import run_single
+from clot_ros.ros.topics import relative
 from clot_ros.schema import as_mapping, from_values
 
 NODE_NAME = 'virtual_camera'
@@ -110,22 +111,23 @@ class VirtualCameraNode(Node):
         self._images: dict[str, tuple[tuple, StampedCdr]] = {}
         self._last_status: float | None = None
         self._last_problem: tuple[str, float] | None = None
-        self._pub_images = {n: self.create_publisher(Image, t[0], qos.RELIABLE_QOS)
+        self._pub_images = {n: self.create_publisher(Image, relative(t[0]), qos.RELIABLE_QOS)
                             for n, t in VIEW_TOPICS.items()}
-        self._pub_infos = {n: self.create_publisher(CameraInfo, t[1], qos.LATCHED_QOS)
+        self._pub_infos = {n: self.create_publisher(CameraInfo, relative(t[1]), qos.LATCHED_QOS)
                            for n, t in VIEW_TOPICS.items()}
-        self._pub_volume = self.create_publisher(Float64, topics.CAMERA_VOLUME, qos.STATE_QOS)
-        self._pub_rate = self.create_publisher(Float64, topics.CAMERA_REMOVAL_RATE,
+        self._pub_volume = self.create_publisher(Float64, relative(topics.CAMERA_VOLUME),
+                                                 qos.STATE_QOS)
+        self._pub_rate = self.create_publisher(Float64, relative(topics.CAMERA_REMOVAL_RATE),
                                                qos.STATE_QOS)
         self._pub_diag = self.create_publisher(DiagnosticArray, topics.DIAGNOSTICS,
                                                qos.RELIABLE_QOS)
         # Both inputs arrive serialised and are decoded only when a frame is taken: the pose
         # comes at 50 Hz, the shape at 2 Hz, frames at 10 Hz (raw=True skips rclpy's
         # per-message conversion to Python objects).
-        self.create_subscription(PointCloud2, topics.CLOT_SHAPE, self._on_shape,
+        self.create_subscription(PointCloud2, relative(topics.CLOT_SHAPE), self._on_shape,
                                  qos.LATCHED_QOS, raw=True)
-        self.create_subscription(PoseStamped, topics.ROBOT_POSE, self._on_pose, qos.STATE_QOS,
-                                 raw=True)
+        self.create_subscription(PoseStamped, relative(topics.ROBOT_POSE), self._on_pose,
+                                 qos.STATE_QOS, raw=True)
         self._timer = self.create_timer(1.0 / self._frame_rate(), self._on_frame)
 
     # --- where frames are processed ---------------------------------------------------

@@ -85,6 +85,13 @@ class RobotSimParameters:
     rig_config: str = setting(
         'Path of the rig model file; empty = config/rig.yaml of the package.', default='',
         read_only=True)
+    wait_for: list[str] = setting(
+        "Nodes (names in robot_sim's namespace) that must run before the clock starts, e.g. "
+        "the launch file's other nodes; unset = start once matched (at most 3 s).",
+        default=None, read_only=True)
+    wait_for_timeout_s: float = setting(
+        'Wall seconds to wait for the wait_for nodes; then robot_sim exits with one line '
+        '(exit status 2).', default=60.0, unit='s', low=0.1, high=3600.0, read_only=True)
 
 
 @dataclass(frozen=True, kw_only=True)

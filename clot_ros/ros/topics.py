@@ -3,6 +3,11 @@
 One table shared by the publishers, the recorder's default topic list and the replay node.
 ``/clot/shape`` and the top camera's two topics are clot_ros's own additions (see
 :mod:`clot_ros.ros.messages`). Plain names: offline tools import this without rclpy.
+
+The names below are the rig's names in the default namespace (what a log of a rig without a
+namespace holds). Nodes create their publishers and subscriptions with :func:`relative` names,
+resolved in the node's namespace (``-r __ns:=/rigA``: ``/rigA/robot/pose``), except the
+:data:`GLOBAL_TOPICS`: simulated time, TF, diagnostics and parameter events are domain-wide.
 """
 
 CLOCK = '/clock'
@@ -28,6 +33,31 @@ CAMERA_VOLUME = '/camera/volume_mm3'
 CAMERA_REMOVAL_RATE = '/camera/removal_rate_mm3_per_min'
 DIAGNOSTICS = '/diagnostics'
 
+PARAMETER_EVENTS = '/parameter_events'
+# Domain-wide names: not moved by a node's namespace (one rig, one /clock, per ROS domain).
+GLOBAL_TOPICS = frozenset((CLOCK, DIAGNOSTICS, '/tf', '/tf_static', PARAMETER_EVENTS))
+
+
+def relative(name: str) -> str:
+    """Return the name a node creates for rig topic ``name``: relative unless global."""
+    return name if name in GLOBAL_TOPICS else name.lstrip('/')
+
+
+def in_namespace(name: str, namespace: str) -> str:
+    """Return the resolved name of rig topic ``name`` for a node in ``namespace``."""
+    if name in GLOBAL_TOPICS or namespace in ('', '/'):
+        return name
+    return namespace.rstrip('/') + '/' + name.lstrip('/')
+
+
+def rig_name(resolved: str, namespace: str) -> str:
+    """Return the rig topic of a name resolved in ``namespace`` (the inverse of in_namespace)."""
+    prefix = namespace.rstrip('/')
+    if prefix and resolved.startswith(prefix + '/') and resolved not in GLOBAL_TOPICS:
+        return resolved[len(prefix):]
+    return resolved
+
+
 # topic -> ROS type name, in the order of the contract.
 RIG_TOPIC_TYPES: dict[str, str] = {
     CLOCK: 'rosgraph_msgs/msg/Clock',
@@ -47,6 +77,8 @@ RIG_TOPIC_TYPES: dict[str, str] = {
     RIG_MARKERS: 'visualization_msgs/msg/MarkerArray',
     CAMERA_IMAGE: 'sensor_msgs/msg/Image',
     CAMERA_INFO: 'sensor_msgs/msg/CameraInfo',
+    CAMERA_TOP_IMAGE: 'sensor_msgs/msg/Image',  # the top view (an addition): recorded too
+    CAMERA_TOP_INFO: 'sensor_msgs/msg/CameraInfo',
     CAMERA_VOLUME: 'std_msgs/msg/Float64',
     CAMERA_REMOVAL_RATE: 'std_msgs/msg/Float64',
     DIAGNOSTICS: 'diagnostic_msgs/msg/DiagnosticArray',

@@ -16,8 +16,8 @@ pytestmark = pytest.mark.ros
 
 ROOT = Path(__file__).resolve().parents[2]
 DOMAIN = reserve_domain()
-NODES = {'/magnet_driver': MagnetDriverNode, '/syringe_pump': SyringePumpNode,
-         '/robot_sim': RobotSimNode}
+NODES = {'/**/magnet_driver': MagnetDriverNode, '/**/syringe_pump': SyringePumpNode,
+         '/**/robot_sim': RobotSimNode}
 
 
 def _params():
@@ -33,7 +33,7 @@ def test_params_yaml_values_are_accepted_by_the_nodes(rig_factory):
             Parameter(k, value=v) for k, v in values.items()]))
         for key, value in values.items():
             assert node.get_parameter(key).value == value, (name, key)
-    assert params['/recorder']['ros__parameters']['output_dir'] == 'runs'
+    assert params['/**/recorder']['ros__parameters']['output_dir'] == 'runs'
 
 
 def test_launch_file_starts_the_rig_executables():

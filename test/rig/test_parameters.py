@@ -37,7 +37,7 @@ def test_params_yaml_gives_the_declared_defaults():
     raw = yaml.safe_load((ROOT / 'config' / 'params.yaml').read_text())
     assert raw, 'config/params.yaml is empty'
     for key, section in raw.items():
-        node = key.strip('/')
+        node = key.split('/')[-1]  # /**/<node>: any namespace
         assert node in NODES, f'params.yaml: unknown node {key}'
         for name, value in section['ros__parameters'].items():
             schema = NODES[node]
