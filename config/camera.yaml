@@ -48,7 +48,7 @@ estimator:
   flat_field_frames: 16           # empty-catheter frames averaged into the flat field
   rate_window_s: 600.0            # Theil-Sen window: 18 % off at 300 s, 0.1 % at 600 s (bench)
   rate_min_samples: 50            # fewest samples in the window to publish a rate
-  rate_min_span_fraction: 0.5     # ... spanning at least this fraction of the window
+  rate_min_span_s: 30.0           # growing window: first rate once samples span 30 s (sd ~0.1 mm3/min)
   rate_bins: 60                   # window reduced to this many bin medians before the fit
   rate_period_s: 1.0              # how often the rate is refitted and published
   method: optical_depth           # or silhouette (two-view disk integration, for comparison)

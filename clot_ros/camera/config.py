@@ -249,9 +249,15 @@ class EstimatorConfig:
     # Publish a rate only when the window holds this many volume samples ...
     rate_min_samples: int = setting('Fewest volume samples in the window to give a rate.',
                                     low=3, high=1000000)
-    # ... spanning at least this fraction of the window.
-    rate_min_span_fraction: float = setting('Fewest fraction of the window the samples must span.',
-                                            low=0.0, high=1.0)
+    # ... spanning at least this long: the window grows from the first sample to rate_window_s,
+    # so a rate comes within the first simulated minute. 30 s from the estimate's noise: the
+    # volume estimate's frame-to-frame sd is 0.24 % (0.23 mm3; bench_camera.py static clot,
+    # 300 frames), so a least-squares slope over n = 10 T frames spanning T s has an sd of
+    # 0.23 * sqrt(12 / (n T^2)) * 60 = 0.09 mm3/min at T = 30 s (Theil-Sen on 60 bin medians:
+    # ~0.1), a tenth of the 35 Hz rate (-1 mm3/min); 20 s would give ~0.2, 60 s ~0.035.
+    rate_min_span_s: float = setting(
+        'Fewest simulated seconds the samples must span to give a rate (the window grows from '
+        'the first sample until rate_window_s).', unit='s', low=0.0, high=100000.0)
     # The samples in the window are reduced to medians of this many bins before the
     # Theil–Sen fit (robust as well, and keeps the fit O(bins²) at any frame rate).
     rate_bins: int = setting(

@@ -55,7 +55,7 @@ class VirtualCamera:
     @staticmethod
     def _new_rate(cfg: EstimatorConfig) -> RemovalRateEstimator:
         return RemovalRateEstimator(window_s=cfg.rate_window_s, min_samples=cfg.rate_min_samples,
-                                    min_span_fraction=cfg.rate_min_span_fraction,
+                                    min_span_s=cfg.rate_min_span_s,
                                     bins=cfg.rate_bins)
 
     @property
@@ -78,9 +78,9 @@ class VirtualCamera:
                 self.estimator_cfg.opening_px, self.estimator_cfg.closing_px,
                 self.estimator_cfg.robot_margin_px, self.estimator_cfg.rim_px))
         rate_changed = ((estimator.rate_window_s, estimator.rate_min_samples,
-                         estimator.rate_min_span_fraction, estimator.rate_bins)
+                         estimator.rate_min_span_s, estimator.rate_bins)
                         != (self.estimator_cfg.rate_window_s, self.estimator_cfg.rate_min_samples,
-                            self.estimator_cfg.rate_min_span_fraction,
+                            self.estimator_cfg.rate_min_span_s,
                             self.estimator_cfg.rate_bins))
         self.camera, self.estimator_cfg = camera, estimator
         if rate_changed:

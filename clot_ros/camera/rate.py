@@ -8,8 +8,9 @@ The paper reports a trial's removal rate as the slope of its measured volume ove
 2. the Theil–Sen estimator (:func:`scipy.stats.theilslopes`, the median of pairwise slopes,
    breakdown point 29 %) fits the bin medians.
 
-No rate is given until the window holds ``min_samples`` samples spanning at least
-``min_span_fraction`` of it.
+The window grows from the first sample until it reaches ``window_s``: a rate is given as soon as
+it holds ``min_samples`` samples spanning at least ``min_span_s`` (or the whole window, if that
+is shorter), so a run has a rate within its first minute.
 """
 
 from collections import deque
@@ -27,7 +28,7 @@ class RemovalRateEstimator:
 
     window_s: float
     min_samples: int
-    min_span_fraction: float
+    min_span_s: float
     bins: int
     _times: deque[float] = field(default_factory=deque)
     _volumes: deque[float] = field(default_factory=deque)
@@ -58,7 +59,7 @@ class RemovalRateEstimator:
         t = np.fromiter(self._times, dtype=np.float64, count=n)
         v = np.fromiter(self._volumes, dtype=np.float64, count=n)
         span = t[-1] - t[0]
-        if span <= 0.0 or span < self.min_span_fraction * self.window_s:
+        if span <= 0.0 or span < min(self.min_span_s, self.window_s):
             return None
         if n > self.bins:
             edges = np.linspace(t[0], t[-1], self.bins + 1)

@@ -23,6 +23,7 @@ the exit status is 1.
 
 from collections.abc import Sequence
 import sys
+from typing import Any
 
 from rclpy.clock import ROSClock
 from rclpy.context import Context
@@ -35,8 +36,11 @@ from clot_ros.nodes.recorder_node import RecorderNode
 from clot_ros.nodes.robot_sim_node import RobotSimNode, refused
 from clot_ros.nodes.syringe_pump_node import SyringePumpNode
 from clot_ros.nodes.virtual_camera_node import VirtualCameraNode
+from clot_ros.rig.parameters import SimNodeParameters
+from clot_ros.ros.parameters import NodeParameters, param_specs
 from clot_ros.ros.rclpy_internals import time_source
 from clot_ros.ros.runner import run_nodes, wait_until_ready
+from clot_ros.ros.sim_time import stop_clock_watch
 
 PROGRAM = 'sim_node'
 
@@ -61,6 +65,8 @@ def share_clock(nodes: Sequence[Node]) -> int:
     ``TimeSource.attach_clock``) and theirs drop their subscriptions. Returns how many
     subscriptions were saved.
     """
+    for node in nodes:  # robot_sim is in this process: no "no /clock" notices
+        stop_clock_watch(node)
     on_sim_time = [n for n in nodes if time_source(n).ros_time_is_active]
     if len(on_sim_time) < 2:
         return 0
@@ -75,10 +81,26 @@ def share_clock(nodes: Sequence[Node]) -> int:
     return len(on_sim_time) - 1
 
 
+class SimNodeSettings(Node):
+    """Node ``sim_node``: holds sim_node's own parameters (``record``, ``camera``)."""
+
+    def __init__(self, **kwargs: Any) -> None:
+        super().__init__(PROGRAM, **kwargs)
+        self.params = NodeParameters(self, param_specs(SimNodeParameters))
+        self.settings = self.params.build(SimNodeParameters)
+
+
 def build(context: Context, camera: bool = True, recorder: bool = True) -> list[Node]:
-    """Create the rig's nodes in ``context`` (``camera``/``recorder`` False: without them)."""
+    """Create the rig's nodes in ``context`` (``camera``/``recorder`` False: without them).
+
+    The parameters ``camera`` and ``record`` (``-p record:=false``) leave them out too.
+    """
     nodes: list[Node] = []
     try:
+        own = SimNodeSettings(context=context)
+        nodes.append(own)
+        camera = camera and own.settings.camera
+        recorder = recorder and own.settings.record
         nodes.append(MagnetDriverNode(context=context))
         nodes.append(SyringePumpNode(context=context))
         robot = RobotSimNode(autostart=False, context=context)

@@ -95,6 +95,16 @@ class RobotSimParameters:
 
 
 @dataclass(frozen=True, kw_only=True)
+class SimNodeParameters:
+    """``sim_node``'s own parameters (node ``/sim_node``): which optional nodes it runs."""
+
+    record: bool = setting('Run the recorder (a run log in output_dir); false = no log.',
+                           default=True, read_only=True)
+    camera: bool = setting('Run the virtual camera; false = no images and no camera estimates.',
+                           default=True, read_only=True)
+
+
+@dataclass(frozen=True, kw_only=True)
 class VirtualCameraParameters:
     """``virtual_camera``'s own parameter; the others are the camera and estimator configs."""
 
@@ -116,8 +126,10 @@ class RecorderParameters:
     flush_interval_s: float = setting(
         'simulated seconds per chunk: the most a hard kill can lose', default=0.5, unit='s',
         low=0.01, high=10.0, read_only=True)
-    compression: str = setting("chunk compression: 'none' (as rosbag2), 'zstd' or 'lz4'",
-                               default='none', choices=COMPRESSIONS, read_only=True)
+    compression: str = setting(
+        "chunk compression: 'zstd' (the default; rosbag2, Foxglove, mcap and rosbags read it), "
+        "'lz4' or 'none' (rosbag2's default)", default='zstd', choices=COMPRESSIONS,
+        read_only=True)
 
 
 @dataclass(frozen=True, kw_only=True)

@@ -40,6 +40,7 @@ from rclpy.node import Node
 from rclpy.parameter import Parameter
 
 from clot_ros.ros import rclpy_internals
+from clot_ros.ros.sim_time import WallClockRefused, use_simulated_time
 from clot_ros.schema import Setting, check_value, from_values, settings_of
 
 T = TypeVar('T')
@@ -230,10 +231,13 @@ class NodeParameters:
 
 
 def use_sim_time_by_default(node: Node) -> None:
-    """Switch ``node`` to simulated time unless ``use_sim_time`` was given explicitly.
+    """Put ``node`` on simulated time (:func:`clot_ros.ros.sim_time.use_simulated_time`).
 
     Every rig node but robot_sim runs on robot_sim's ``/clock`` (INTERFACE.md, "Time"), also
-    when started on its own; ``-p use_sim_time:=false`` runs it on the wall clock instead.
+    when started on its own; ``-p use_sim_time:=false`` is refused (:class:`ParameterError`,
+    one line, exit 2).
     """
-    if not rclpy_internals.has_parameter_override(node, USE_SIM_TIME):
-        node.set_parameters([Parameter(USE_SIM_TIME, Parameter.Type.BOOL, True)])
+    try:
+        use_simulated_time(node)
+    except WallClockRefused as exc:
+        raise ParameterError(str(exc)) from None

@@ -177,7 +177,7 @@ def test_bad_camera_settings_are_refused_with_the_key():
 
 def test_theil_sen_rate_ignores_outliers_and_obeys_minimum_data():
     rng = np.random.default_rng(3)
-    est = RemovalRateEstimator(window_s=120.0, min_samples=50, min_span_fraction=0.5, bins=60)
+    est = RemovalRateEstimator(window_s=120.0, min_samples=50, min_span_s=30.0, bins=60)
     assert est.rate_mm3_per_min() is None
     t = np.arange(0.0, 200.0, 0.1)
     v = 94.0 - 0.885 / 60.0 * t + rng.normal(0.0, 0.3, t.size)
@@ -186,8 +186,10 @@ def test_theil_sen_rate_ignores_outliers_and_obeys_minimum_data():
         est.add(ti, vi)
         if k == 40:
             assert est.rate_mm3_per_min() is None  # too few samples
-        if k == 300:
-            assert est.rate_mm3_per_min() is None  # 30 s span < half of 120 s
+        if k == 250:
+            assert est.rate_mm3_per_min() is None  # a 25 s span: under rate_min_span_s
+        if k == 320:  # 32 s: a rate from the growing window, before it reaches 120 s
+            assert est.rate_mm3_per_min() == pytest.approx(-0.885, rel=0.5)
     assert est.rate_mm3_per_min() == pytest.approx(-0.885, rel=0.05)
     assert est.n_samples == pytest.approx(1200, abs=2)  # only the window is kept
 

@@ -151,5 +151,6 @@ def test_robot_sim_alone_runs_without_inputs_and_paces_wall_clock(rig_factory):
     assert rig.spin_until(lambda: shapes and markers, 10.0)
     assert from_point_cloud(shapes[-1]).volume_mm3() == pytest.approx(
         robot.state.clot_volume_mm3, rel=1e-5)
-    assert [m.ns for m in markers[-1].markers] == ['catheter', 'clot', 'robot', 'field']
+    assert [m.ns for m in markers[-1].markers] == ['catheter', 'clot', 'robot', 'robot_tail',
+                                                   'field']  # the head and its helix
     assert all(m.header.frame_id == 'catheter' for m in markers[-1].markers)

@@ -1,0 +1,269 @@
+"""ROS conventions of the rig (issue 15), with the installed executables as separate processes.
+
+Namespaces and one rig per domain (two sim_nodes on one ROS domain), robot_sim waiting for its
+peers (``wait_for``) and refusing a second ``/clock``, simulated time only, and a full sim_node
+log that rosbags decodes message by message.
+"""
+
+import json
+from pathlib import Path
+import signal
+import subprocess
+import time
+
+from mcap.reader import make_reader
+import node_procs as procs
+import pytest
+import rclpy
+from rclpy.context import Context
+from rclpy.executors import SingleThreadedExecutor
+from rclpy.node import Node
+from ros_domains import reserve_domain
+from rosbags.highlevel import AnyReader
+from std_msgs.msg import Float64
+
+from clot_ros.log.reader import LogReader
+from clot_ros.ros import qos, topics
+
+pytestmark = pytest.mark.ros
+
+DOMAIN = reserve_domain()
+
+
+def _exe(name: str, *ros_args: str) -> list[str]:
+    return procs.ros2() + ['run', 'clot_ros', name, '--ros-args', *ros_args]
+
+
+def _params(*values: str) -> list[str]:
+    args = []
+    for value in values:
+        args += ['-p', value]
+    return args
+
+
+def _start(args: list[str], tmp_path: Path, name: str) -> tuple[subprocess.Popen, Path]:
+    err = tmp_path / f'{name}.stderr'
+    out = tmp_path / f'{name}.stdout'
+    with open(err, 'w') as stderr, open(out, 'w') as stdout:
+        proc = subprocess.Popen(args, env=procs.env(DOMAIN), stdout=stdout, stderr=stderr,
+                                cwd=tmp_path)
+    return proc, err
+
+
+def _stop(*procs_: subprocess.Popen) -> None:
+    for proc in procs_:
+        if proc.poll() is None:
+            proc.send_signal(signal.SIGINT)
+    for proc in procs_:
+        try:
+            proc.wait(timeout=30.0)
+        except subprocess.TimeoutExpired:
+            proc.kill()
+            proc.wait()
+
+
+def _error_lines(text: str) -> list[str]:
+    return [line for line in text.splitlines() if ': error: ' in line]
+
+
+# -- one rig per ROS domain; namespaces -------------------------------------------------------
+def test_two_sim_nodes_in_two_namespaces_on_one_domain(tmp_path):
+    """rigA's topics are under /rigA; a second rig on the domain refuses to start (one /clock).
+
+    rigA reports the intruder (ERROR from robot_sim, a warning from its recorder) and runs on;
+    its log holds the resolved names, which the readers and replay map back to rig names.
+    """
+    procs.require_built_package()
+    a_dir = tmp_path / 'a'
+    rig_a, a_err = _start(_exe('sim_node', '-r', '__ns:=/rigA', *_params(
+        'duration_s:=30.0', 'real_time_factor:=1.0', 'camera:=false',
+        f'output_dir:={a_dir}')), tmp_path, 'rigA')
+    rig_b = None
+    context = Context()
+    rclpy.init(context=context, domain_id=DOMAIN)
+    try:
+        assert procs.wait_for_text(a_err, 'running: real_time_factor', 240.0, rig_a), \
+            a_err.read_text()[-3000:]
+        probe = Node('test_probe', context=context)
+        end = time.monotonic() + 30.0
+        names: set[str] = set()
+        while time.monotonic() < end and '/rigA/robot/pose' not in names:
+            names = {n for n, _ in probe.get_topic_names_and_types()}
+            time.sleep(0.2)
+        assert {'/rigA/robot/pose', '/rigA/magnets/joint_states', '/rigA/pump/flow_rate_ml_per_h',
+                '/clock', '/diagnostics'} <= names, sorted(names)
+        assert '/robot/pose' not in names and '/rigA/clock' not in names
+        probe.destroy_node()
+
+        result = procs.run(_exe('sim_node', '-r', '__ns:=/rigB', *_params(
+            'duration_s:=5.0', 'record:=false')), DOMAIN, timeout_s=240.0, cwd=tmp_path)
+        assert result.returncode == 2, result.stderr[-3000:]
+        assert 'Traceback' not in result.stderr
+        errors = _error_lines(result.stderr)
+        assert len(errors) == 1 and errors[0].startswith('sim_node: error: another node '
+                                                         'publishes /clock'), result.stderr
+        assert 'ROS_DOMAIN_ID' in errors[0] and '/rigA/robot_sim' in errors[0]
+        assert 'sim_node: done' not in result.stdout  # no summary for a run that never ran
+
+        assert rig_a.wait(timeout=240.0) == 0, a_err.read_text()[-3000:]
+    finally:
+        _stop(rig_a, *([rig_b] if rig_b else []))
+        rclpy.try_shutdown(context=context)
+    a_text = a_err.read_text()
+    assert 'another node publishes /clock on this ROS domain (/rigB/robot_sim)' in a_text
+    assert 'a second rig runs on this ROS domain' in a_text  # rigA's recorder
+    logs = list(a_dir.glob('*.mcap'))
+    assert len(logs) == 1
+    log = LogReader(logs[0])
+    summary = log.scan(keep_topics=[topics.CLOT_VOLUME])
+    recorded = {t['topic'] for t in summary['topics']}
+    assert '/rigA/robot/pose' in recorded and '/clock' in recorded
+    assert not recorded & {'/robot/pose', '/rigB/robot/pose'}
+    assert log.info()['namespace'] == '/rigA'
+    assert summary['kept'][topics.CLOT_VOLUME]  # found under /rigA
+    assert set(summary['parameters']) >= {'/rigA/magnet_driver', '/rigA/robot_sim'}
+    assert not any(n.startswith('/rigB') for n in summary['parameters'])
+    info = procs.run(['clot-ros', 'info', str(logs[0]), '--json'], DOMAIN, timeout_s=120.0)
+    assert info.returncode == 0, info.stderr
+    assert json.loads(info.stdout)['end_s'] == pytest.approx(30.0, abs=0.1)
+
+    # Replay maps the names back: into namespace /rigC, /rigA/clot/volume_mm3 comes out on
+    # /rigC/clot/volume_mm3.
+    context = Context()
+    rclpy.init(context=context, domain_id=DOMAIN)
+    replay = None
+    try:
+        listener = Node('test_listener', context=context)
+        volumes: list[float] = []
+        listener.create_subscription(Float64, '/rigC/clot/volume_mm3',
+                                     lambda m: volumes.append(m.data), qos.STATE_QOS)
+        replay, replay_err = _start(_exe('replay', '-r', '__ns:=/rigC', *_params(
+            f'path:={logs[0]}', 'rate:=0.0', 'delay_s:=3.0',
+            "topics:=['/clot/volume_mm3']")), tmp_path, 'replay')
+        executor = SingleThreadedExecutor(context=context)
+        executor.add_node(listener)
+        end = time.monotonic() + 120.0
+        while time.monotonic() < end and replay.poll() is None:
+            executor.spin_once(timeout_sec=0.1)
+        for _ in range(20):
+            executor.spin_once(timeout_sec=0.05)
+        assert replay.wait(timeout=60.0) == 0, replay_err.read_text()[-3000:]
+        assert len(volumes) == len(summary['kept'][topics.CLOT_VOLUME]), \
+            replay_err.read_text()[-2000:]
+    finally:
+        if replay is not None:
+            _stop(replay)
+        rclpy.try_shutdown(context=context)
+
+
+# -- robot_sim waits for its peers; the others outlive it ------------------------------------
+def test_robot_sim_waits_for_peers_started_late(tmp_path):
+    """wait_for: no clock until the named nodes run; then a normal run, no late inputs.
+
+    After robot_sim has finished, the other nodes stay up (as ROS nodes do; ``ros2 launch``
+    shuts them down with it) and say once that no /clock comes.
+    """
+    procs.require_built_package()
+    robot, robot_err = _start(_exe('robot_sim', *_params(
+        "wait_for:=['magnet_driver', 'syringe_pump']", 'duration_s:=3.0',
+        'real_time_factor:=0.0')), tmp_path, 'robot_sim')
+    others: list[subprocess.Popen] = []
+    try:
+        time.sleep(8.0)  # the peers' 8-s head start of the issue, the other way round
+        assert robot.poll() is None, robot_err.read_text()
+        assert 'running:' not in robot_err.read_text()
+        driver, driver_err = _start(_exe('magnet_driver'), tmp_path, 'magnet_driver')
+        pump, _ = _start(_exe('syringe_pump'), tmp_path, 'syringe_pump')
+        others = [driver, pump]
+        assert robot.wait(timeout=240.0) == 0, robot_err.read_text()[-3000:]
+        text = robot_err.read_text()
+        assert 'running:' in text and 'finished after 3.00 s of simulated time' in text
+        assert 'no input on' not in text  # every tick had its inputs: nothing went ahead
+        assert procs.wait_for_text(driver_err, 'no /clock for 5 s', 60.0, driver), \
+            driver_err.read_text()[-2000:]
+        time.sleep(6.0)
+        notice = driver_err.read_text()
+        assert notice.count('no /clock for') == 1  # said once
+        assert 'robot_sim' in notice and '-p use_sim_time:=false' in notice
+        assert all(p.poll() is None for p in others)  # still up
+    finally:
+        _stop(robot, *others)
+
+
+def test_robot_sim_wait_for_timeout_is_one_line():
+    procs.require_built_package()
+    result = procs.run(_exe('robot_sim', *_params("wait_for:=['nobody']",
+                                                  'wait_for_timeout_s:=2.0')),
+                       DOMAIN, timeout_s=240.0)
+    assert result.returncode == 2, result.stderr[-3000:]
+    assert 'Traceback' not in result.stderr
+    assert _error_lines(result.stderr) == [
+        'robot_sim: error: wait_for: /nobody not running after 2 s (wait_for_timeout_s)']
+
+
+def test_wall_clock_mode_is_refused_in_one_line():
+    """-p use_sim_time:=false would stamp in another time than the rig: refused, exit 2."""
+    procs.require_built_package()
+    for name in ('magnet_driver', 'sim_node'):
+        result = procs.run(_exe(name, *_params('use_sim_time:=false', 'duration_s:=1.0')),
+                           DOMAIN, timeout_s=240.0)
+        assert result.returncode == 2, result.stderr[-3000:]
+        assert 'Traceback' not in result.stderr
+        errors = _error_lines(result.stderr)
+        assert len(errors) == 1 and 'use_sim_time:=false is not supported' in errors[0], \
+            result.stderr
+
+
+# -- a full sim_node log that every reader opens ---------------------------------------------
+def test_full_sim_node_log_decodes_with_rosbags(tmp_path):
+    """A 60-s sim_node log: rosbags decodes every message; camera rate and top view in it.
+
+    During the run ``ros2 param get`` (a hidden ``/_ros2cli_*`` node) talks to the rig: the log's
+    parameters hold only the rig's nodes.
+    """
+    procs.require_built_package()
+    rig, err = _start(_exe('sim_node', *_params('duration_s:=60.0', 'real_time_factor:=5.0',
+                                                 f'output_dir:={tmp_path}')), tmp_path, 'sim')
+    try:
+        assert procs.wait_for_text(err, 'running: real_time_factor', 240.0, rig), \
+            err.read_text()[-3000:]
+        got = procs.run(procs.ros2() + ['param', 'get', '/sim_node', 'record'], DOMAIN,
+                        timeout_s=120.0)
+        assert got.stdout == 'Boolean value is: True\n', got.stderr
+        assert rig.wait(timeout=300.0) == 0, err.read_text()[-3000:]
+    finally:
+        _stop(rig)
+    logs = list(tmp_path.glob('*.mcap'))
+    assert len(logs) == 1
+    log = LogReader(logs[0])
+    summary = log.scan()
+    ours = {t['topic']: t['count'] for t in summary['topics'] if t['count']}
+    assert summary['complete']
+    for topic in (topics.CAMERA_TOP_IMAGE, topics.CAMERA_TOP_INFO, topics.CAMERA_REMOVAL_RATE):
+        assert ours.get(topic), f'{topic} not recorded'
+    assert not any(node.rsplit('/', 1)[-1].startswith('_') for node in summary['parameters'])
+    assert summary['parameters']['/sim_node']['record'] is True
+    with open(logs[0], 'rb') as stream:
+        chunks = make_reader(stream).get_summary().chunk_indexes
+    assert chunks and {c.compression for c in chunks} == {'zstd'}
+
+    counts: dict[str, int] = {}
+    statuses: dict[str, list] = {}
+    with AnyReader([logs[0]]) as reader:
+        for connection, _, raw in reader.messages():
+            msg = reader.deserialize(raw, connection.msgtype)  # every message: none fails
+            counts[connection.topic] = counts.get(connection.topic, 0) + 1
+            if connection.topic == topics.MAGNETS_JOINT_STATES:
+                assert msg.header.frame_id == '' and len(msg.effort) == 2
+            if connection.topic == topics.DIAGNOSTICS:
+                for status in msg.status:
+                    statuses.setdefault(status.name, []).extend(kv.value for kv in status.values)
+    assert counts == ours
+    assert counts[topics.MAGNETS_JOINT_STATES] >= 3000  # 60 s at 50 Hz
+    assert set(statuses) >= {'magnet_driver: motors', 'syringe_pump: syringe',
+                             'robot_sim: simulation', 'robot_sim: robot',
+                             'virtual_camera: camera', 'recorder: log'}
+    assert all(': ' in name for name in statuses)  # `node: task` everywhere
+    values = {v for vs in statuses.values() for v in vs}
+    assert not values & {'True', 'False'}  # booleans spelt true / false
+    print(f'log: {logs[0].stat().st_size / 1e6:.2f} MB for 60 s simulated')
