@@ -141,8 +141,8 @@ def test_invalid_start_up_override_is_one_line_error(rig_factory):
 
 def test_effort_is_the_motor_load_from_the_robot_pose(rig_factory):
     """Effort = each motor's load torque against the robot's reaction at its latest pose."""
-    import numpy as np
     from geometry_msgs.msg import PoseStamped
+    import numpy as np
 
     from clot_ros.physics.config import load_rig_config
     from clot_ros.physics.model import magnet_pair, robot_properties

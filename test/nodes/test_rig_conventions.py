@@ -68,7 +68,7 @@ def _error_lines(text: str) -> list[str]:
 
 # -- one rig per ROS domain; namespaces -------------------------------------------------------
 def test_two_sim_nodes_in_two_namespaces_on_one_domain(tmp_path):
-    """rigA's topics are under /rigA; a second rig on the domain refuses to start (one /clock).
+    """RigA's topics are under /rigA; a second rig on the domain refuses to start (one /clock).
 
     rigA reports the intruder (ERROR from robot_sim, a warning from its recorder) and runs on;
     its log holds the resolved names, which the readers and replay map back to rig names.
