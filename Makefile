@@ -29,7 +29,8 @@ build: venv
 	mkdir -p log && source $(VENV)/bin/activate && export AMENT_PREFIX_PATH="$(CURDIR)/$(VENV)" && \
 	  colcon --log-base log build --base-paths . --build-base build --install-base install \
 	    --symlink-install > log/colcon-build.out 2>&1 || { cat log/colcon-build.out >&2; exit 1; }
-	@echo "clot_ros: built into install/ (colcon)" >&2
+	$(VENV)/bin/python -m clot_ros.compile_kernels
+	@echo "clot_ros: built into install/ (colcon), numba kernels compiled and cached" >&2
 
 run: build
 	$(ROS_ENV) ros2 run clot_ros sim_node --ros-args $(RUN_ARGS)

@@ -28,7 +28,8 @@
   <exec_depend>python3-yaml</exec_depend>
   <exec_depend>python3-matplotlib</exec_depend>
   <exec_depend>python3-skimage</exec_depend>
-  <!-- pip keys of rosdistro: mcap-ros2-support brings mcap -->
+  <!-- pip keys of rosdistro: mcap-ros2-support brings mcap, and mcap brings zstandard (the
+       recorder's default zstd chunk compression; rosdistro has no key for zstandard itself) -->
   <exec_depend>mcap-ros2-support</exec_depend>
   <!-- foxglove_bridge needs the PyPI package foxglove-sdk (==0.30.3, requirements.txt). rosdistro
        has no rosdep key for it (rosdep/python.yaml: none; jazzy's foxglove_bridge and
@@ -46,6 +47,8 @@
   <!-- test/test_lint.py: ruff (ament_flake8 + ament_pep257 rules) and mypy -->
   <test_depend>python3-ruff-pip</test_depend>
   <test_depend>python3-mypy</test_depend>
+  <!-- mypy.ini: the PyYAML stubs -->
+  <test_depend>python3-types-pyyaml</test_depend>
 
   <export>
     <build_type>ament_python</build_type>

@@ -29,6 +29,8 @@ setup(
         ('share/' + PACKAGE_NAME, ['package.xml']),
         ('share/' + PACKAGE_NAME + '/config', glob('config/*.yaml') + glob('config/*.json')),
         ('share/' + PACKAGE_NAME + '/launch', glob('launch/*.launch.py')),
+        # clot-ros on PATH in a sourced workspace: colcon's hooks put <prefix>/bin on PATH.
+        ('bin', ['scripts/clot-ros']),
     ],
     install_requires=['setuptools'],
     zip_safe=True,

@@ -33,6 +33,7 @@ from rclpy.node import Node
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64
 
+from clot_ros.compile_kernels import compile_notice
 from clot_ros.physics.config import load_rig_config
 from clot_ros.physics.magnets import MagnetPairConfig, field_at
 from clot_ros.physics.model import magnet_pair, robot_properties
@@ -73,6 +74,8 @@ class MagnetDriverNode(Node):
         self.drive = MagnetDrive()
         self._robot_moment_a_m2 = robot_properties(rig).moment_a_m2
         self._robot_pose: tuple[float, ...] | None = None  # the latest /robot/pose
+        with compile_notice(self.get_logger().info):  # the load torque's kernel
+            motor_load_torques_nm(0.0, self._pair, ORIGIN[0], ORIGIN[0])
         self._last_ns: int | None = None
         self._ticks = 0
         self._frequency_changed = True

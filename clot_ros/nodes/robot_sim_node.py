@@ -53,6 +53,7 @@ from sensor_msgs.msg import JointState, PointCloud2
 from std_msgs.msg import Float64, Header
 from visualization_msgs.msg import MarkerArray
 
+from clot_ros.compile_kernels import compile_notice
 from clot_ros.physics.config import load_rig_config
 from clot_ros.physics.model import helix
 from clot_ros.physics.simulation import RigInputs, RigSimulation, RigState
@@ -122,9 +123,10 @@ class RobotSimNode(Node):
                                      magnet_distance_m=settings.magnet_distance_m)
             # Warm up on a scratch copy: the first advance loads (or, after a change of the
             # kernels, compiles) numba code, which must not stall the running clock.
-            RigSimulation(config, seed=settings.seed,
-                          magnet_distance_m=settings.magnet_distance_m).advance(
-                TICK_PERIOD_S, WARM_UP_INPUTS)
+            with compile_notice(self.get_logger().info):
+                RigSimulation(config, seed=settings.seed,
+                              magnet_distance_m=settings.magnet_distance_m).advance(
+                    TICK_PERIOD_S, WARM_UP_INPUTS)
         except ValueError as exc:
             raise ConfigError(f'rig configuration: {exc}') from exc
         self.state: RigState = self.sim.state

@@ -45,3 +45,70 @@ def test_launch_file_starts_the_rig_executables():
     setup = (ROOT / 'setup.py').read_text()
     for executable in executables:
         assert f"'{executable}': 'clot_ros.nodes." in setup
+
+
+def _calls(tree, name):
+    return [node for node in ast.walk(tree) if isinstance(node, ast.Call)
+            and getattr(node.func, 'id', getattr(node.func, 'attr', '')) == name]
+
+
+def test_launch_file_waits_for_the_peers_and_ends_with_robot_sim():
+    """The launch description as code: wait_for, namespace, OnProcessExit(robot_sim) -> Shutdown.
+
+    (A pip-only machine has no launch package; the next test runs it where one is installed.)
+    """
+    source = (ROOT / 'launch' / 'rig.launch.py').read_text()
+    tree = ast.parse(source)
+    nodes = _calls(tree, 'Node')
+    assert len(nodes) == 5
+    for node in nodes:  # every node in the launch's namespace
+        assert any(kw.arg == 'namespace' for kw in node.keywords), ast.unparse(node)
+    robot = next(n for n in nodes if any(kw.arg == 'executable' and kw.value.value == 'robot_sim'
+                                         for kw in n.keywords))
+    assert "'wait_for': wait_for" in ast.unparse(robot)
+    peers = ast.literal_eval(next(n.value for n in ast.walk(tree) if isinstance(n, ast.Assign)
+                                  and getattr(n.targets[0], 'id', '') == 'PEERS'))
+    launched = {kw.value.value for n in nodes for kw in n.keywords if kw.arg == 'executable'}
+    assert {name for name, _ in peers} == launched - {'robot_sim'}
+    (handler,) = _calls(tree, 'OnProcessExit')
+    keywords = {kw.arg: kw.value for kw in handler.keywords}
+    assert ast.unparse(keywords['target_action']) == 'robot_sim'
+    (shutdown,) = _calls(keywords['on_exit'], 'Shutdown')
+    assert _calls(tree, 'RegisterEventHandler')
+    assert "DeclareLaunchArgument('namespace'" in source
+
+
+def test_launch_runs_the_rig_and_shuts_down_when_robot_sim_finishes(tmp_path):
+    """ros2 launch as far as this machine has it: the real launch / launch_ros, if importable."""
+    pytest.importorskip('launch_ros', reason='launch_ros is not on PyPI (full ROS 2 install)')
+    import subprocess
+    import sys
+
+    import node_procs as procs
+
+    procs.require_built_package()
+    script = (
+        'import sys\n'
+        'from launch import LaunchDescription, LaunchService\n'
+        'from launch.actions import IncludeLaunchDescription\n'
+        'from launch.launch_description_sources import PythonLaunchDescriptionSource\n'
+        'service = LaunchService()\n'
+        'service.include_launch_description(LaunchDescription([IncludeLaunchDescription(\n'
+        f'    PythonLaunchDescriptionSource({str(ROOT / "launch" / "rig.launch.py")!r}),\n'
+        '    launch_arguments={"duration_s": "5.0", "real_time_factor": "0.0",\n'
+        '                      "camera": "false", "namespace": "rigL"}.items())]))\n'
+        'sys.exit(service.run())\n')
+    result = subprocess.run([sys.executable, '-c', script], cwd=tmp_path,
+                            env=procs.env(DOMAIN), capture_output=True, text=True,
+                            timeout=300, check=False)
+    output = result.stdout + result.stderr
+    assert result.returncode == 0, output[-3000:]
+    assert 'finished after 5.00 s of simulated time' in output
+    assert 'robot_sim finished' in output or 'shutting down launched system' in output
+    for name in ('magnet_driver', 'syringe_pump', 'recorder'):  # ended with the launch
+        assert f'[{name}-' in output and 'process has finished cleanly' in output
+    logs = list((tmp_path / 'runs').glob('*.mcap'))
+    assert len(logs) == 1
+    from clot_ros.log.reader import LogReader
+    recorded = {t['topic'] for t in LogReader(logs[0]).scan()['topics']}
+    assert '/rigL/robot/pose' in recorded
