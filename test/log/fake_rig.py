@@ -149,14 +149,16 @@ def make_context(domain_id: int) -> Context:
 
 
 def record_rig(output_dir, domain_id: int, steps: int = 3000, burst: int = 50,
-               image_size=(64, 48), executor: str = 'events') -> tuple[str, dict, dict]:
+               image_size=(64, 48), executor: str = 'events',
+               compression: str = 'zstd') -> tuple[str, dict, dict]:
     """Run the fake rig at full speed with a recorder in the same executor; return the log."""
     context = make_context(domain_id)
     executor = EventsExecutor(context=context) if executor == 'events' \
         else SingleThreadedExecutor(context=context)
     try:
         recorder = RecorderNode(context=context, parameter_overrides=[
-            Parameter('output_dir', value=str(output_dir))])
+            Parameter('output_dir', value=str(output_dir)),
+            Parameter('compression', value=compression)])
         rig = FakeRig(context, image_size=image_size)
         for node in rig.nodes + [recorder]:
             executor.add_node(node)

@@ -20,7 +20,9 @@ CAMERA = '/camera/image_raw'
 
 @pytest.fixture(scope='module')
 def log(tmp_path_factory) -> Path:
-    return Path(record_rig(tmp_path_factory.mktemp('runs'), DOMAIN_ID, steps=1500)[0])
+    # Uncompressed chunks: the cases below find and damage records inside them.
+    return Path(record_rig(tmp_path_factory.mktemp('runs'), DOMAIN_ID, steps=1500,
+                           compression='none')[0])
 
 
 def test_recorded_log_damage(log, tmp_path):

@@ -54,8 +54,9 @@ def test_topic_echo_once_and_list(live_driver):
     assert re.fullmatch(r'data: -?\d+(\.\d+)?(e-?\d+)?\n---\n', result.stdout), result.stdout
     result = _ros2('topic', 'echo', '/magnets/joint_states', 'sensor_msgs/msg/JointState',
                    '--once', '--no-arr')
-    assert 'frame_id: catheter' in result.stdout
+    assert "frame_id: ''" in result.stdout  # joint states are in no frame
     assert "name: '<sequence type: string, length: 2>'" in result.stdout
+    assert "effort: '<sequence type: double, length: 2>'" in result.stdout
     result = _ros2('topic', 'list', '-t')
     assert '/magnets/joint_states [sensor_msgs/msg/JointState]\n' in result.stdout
 
