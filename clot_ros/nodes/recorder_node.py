@@ -509,6 +509,27 @@ class RecorderNode(ExecutorAwareNode):
         finally:
             self._closed = True
 
+    def discard(self) -> None:
+        """Close and remove the log: the run never started (robot_sim refused to).
+
+        What it may hold came from another rig on the domain (its /clock, /diagnostics).
+        """
+        if self._closed:
+            return
+        self._closed = True
+        self._pending = []
+        if self._writer is not None:
+            try:
+                self._writer.close()
+            except OSError:
+                pass  # the file goes anyway
+        if self.log_path is not None:
+            try:
+                os.unlink(self.log_path)
+            except OSError:
+                pass
+            self.log_path = None
+
     def destroy_node(self) -> None:
         self.close()
         super().destroy_node()

@@ -182,6 +182,9 @@ def main(args: list[str] | None = None) -> None:
 
     def exit_code(nodes: Sequence[Node]) -> int:
         if robot_of(nodes).refusal is not None:
+            recorder = recorder_of(nodes)
+            if recorder is not None:  # no run, no log (it could hold the other rig's clock)
+                recorder.discard()
             return refused(PROGRAM, robot_of(nodes))
         recorder = recorder_of(nodes)
         return 1 if recorder is not None and recorder.failure is not None else 0

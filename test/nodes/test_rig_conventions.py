@@ -20,6 +20,7 @@ from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from ros_domains import reserve_domain
 from rosbags.highlevel import AnyReader
+from rosgraph_msgs.msg import Clock
 from std_msgs.msg import Float64
 
 from clot_ros.log.reader import LogReader
@@ -95,8 +96,9 @@ def test_two_sim_nodes_in_two_namespaces_on_one_domain(tmp_path):
         assert '/robot/pose' not in names and '/rigA/clock' not in names
         probe.destroy_node()
 
+        b_dir = tmp_path / 'b'
         result = procs.run(_exe('sim_node', '-r', '__ns:=/rigB', *_params(
-            'duration_s:=5.0', 'record:=false')), DOMAIN, timeout_s=240.0, cwd=tmp_path)
+            'duration_s:=5.0', f'output_dir:={b_dir}')), DOMAIN, timeout_s=240.0, cwd=tmp_path)
         assert result.returncode == 2, result.stderr[-3000:]
         assert 'Traceback' not in result.stderr
         errors = _error_lines(result.stderr)
@@ -104,6 +106,7 @@ def test_two_sim_nodes_in_two_namespaces_on_one_domain(tmp_path):
                                                          'publishes /clock'), result.stderr
         assert 'ROS_DOMAIN_ID' in errors[0] and '/rigA/robot_sim' in errors[0]
         assert 'sim_node: done' not in result.stdout  # no summary for a run that never ran
+        assert not list(b_dir.glob('*.mcap'))  # and no log (its recorder heard rigA's clock)
 
         assert rig_a.wait(timeout=240.0) == 0, a_err.read_text()[-3000:]
     finally:
@@ -128,7 +131,8 @@ def test_two_sim_nodes_in_two_namespaces_on_one_domain(tmp_path):
     assert json.loads(info.stdout)['end_s'] == pytest.approx(30.0, abs=0.1)
 
     # Replay maps the names back: into namespace /rigC, /rigA/clot/volume_mm3 comes out on
-    # /rigC/clot/volume_mm3.
+    # /rigC/clot/volume_mm3. The test's own /clock publisher stands for a rig on the domain,
+    # which replay (publishing /clock from the log) warns about.
     context = Context()
     rclpy.init(context=context, domain_id=DOMAIN)
     replay = None
@@ -137,6 +141,7 @@ def test_two_sim_nodes_in_two_namespaces_on_one_domain(tmp_path):
         volumes: list[float] = []
         listener.create_subscription(Float64, '/rigC/clot/volume_mm3',
                                      lambda m: volumes.append(m.data), qos.STATE_QOS)
+        listener.create_publisher(Clock, topics.CLOCK, qos.RELIABLE_QOS)
         replay, replay_err = _start(_exe('replay', '-r', '__ns:=/rigC', *_params(
             f'path:={logs[0]}', 'rate:=0.0', 'delay_s:=3.0',
             "topics:=['/clot/volume_mm3']")), tmp_path, 'replay')
@@ -150,6 +155,7 @@ def test_two_sim_nodes_in_two_namespaces_on_one_domain(tmp_path):
         assert replay.wait(timeout=60.0) == 0, replay_err.read_text()[-3000:]
         assert len(volumes) == len(summary['kept'][topics.CLOT_VOLUME]), \
             replay_err.read_text()[-2000:]
+        assert 'another /clock publisher runs on this ROS domain' in replay_err.read_text()
     finally:
         if replay is not None:
             _stop(replay)
