@@ -41,7 +41,11 @@ def compile_physics() -> None:
 
     from clot_ros.physics.config import load_rig_config
     from clot_ros.physics.model import magnet_pair, robot_properties
-    from clot_ros.physics.reaction import motor_load_torques_nm, robot_moment_a_m2
+    from clot_ros.physics.reaction import (
+        motor_load_torques_from_pose_nm,
+        motor_load_torques_nm,
+        robot_moment_a_m2,
+    )
     from clot_ros.physics.simulation import RigInputs, RigSimulation
 
     rig = load_rig_config()
@@ -49,6 +53,7 @@ def compile_physics() -> None:
     moment = robot_moment_a_m2(np.array([0.0, 0.0, 0.0, 1.0]),
                                robot_properties(rig).moment_a_m2)
     motor_load_torques_nm(0.0, magnet_pair(rig), np.zeros(3), moment)
+    motor_load_torques_from_pose_nm(0.0, magnet_pair(rig), (0.0,) * 6 + (1.0,), 1.0)
 
 
 def compile_camera() -> None:

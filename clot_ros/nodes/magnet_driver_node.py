@@ -37,7 +37,7 @@ from clot_ros.compile_kernels import compile_notice
 from clot_ros.physics.config import load_rig_config
 from clot_ros.physics.magnets import MagnetPairConfig, field_at
 from clot_ros.physics.model import magnet_pair, robot_properties
-from clot_ros.physics.reaction import motor_load_torques_nm, robot_moment_a_m2
+from clot_ros.physics.reaction import motor_load_torques_from_pose_nm
 from clot_ros.rig.devices import MagnetDrive
 from clot_ros.rig.lockstep import TICK_HZ, TICK_PERIOD_S
 from clot_ros.rig.parameters import MagnetDriverParameters, rig_defaults
@@ -75,7 +75,7 @@ class MagnetDriverNode(Node):
         self._robot_moment_a_m2 = robot_properties(rig).moment_a_m2
         self._robot_pose: tuple[float, ...] | None = None  # the latest /robot/pose
         with compile_notice(self.get_logger().info):  # the load torque's kernel
-            motor_load_torques_nm(0.0, self._pair, ORIGIN[0], ORIGIN[0])
+            motor_load_torques_from_pose_nm(0.0, self._pair, (0.0,) * 6 + (1.0,), 1.0)
         self._last_ns: int | None = None
         self._ticks = 0
         self._frequency_changed = True
@@ -103,8 +103,8 @@ class MagnetDriverNode(Node):
         pose = self._robot_pose
         if pose is None:
             return 0.0, 0.0
-        moment = robot_moment_a_m2(np.asarray(pose[3:]), self._robot_moment_a_m2)
-        return motor_load_torques_nm(angle_rad, self._pair, np.asarray(pose[:3]), moment)
+        return motor_load_torques_from_pose_nm(angle_rad, self._pair, pose,
+                                               self._robot_moment_a_m2)
 
     def _on_params_changed(self, names: set[str]) -> None:
         self.settings = self.params.build(MagnetDriverParameters)

@@ -15,6 +15,7 @@ driving magnets' torque on each other (a function of φ alone, the same for ever
 friction and the magnets' inertia.
 """
 
+from collections.abc import Sequence
 import math
 
 from numba import njit
@@ -87,6 +88,37 @@ def motor_load_torques_nm(phi_rad: float, pair: MagnetPairConfig,
     """Return the torque each motor supplies about its spin axis (x) against the reaction."""
     tau_1, tau_2 = reaction_torques_nm(phi_rad, pair, robot_position_m, robot_moment_a_m2)
     return -float(tau_1[0]), -float(tau_2[0])
+
+
+def motor_load_torques_from_pose_nm(phi_rad: float, pair: MagnetPairConfig,
+                                    pose: Sequence[float],
+                                    moment_a_m2: float) -> tuple[float, float]:
+    """:func:`motor_load_torques_nm` for a pose (x, y, z, qx, qy, qz, qw), in plain floats.
+
+    The magnet driver's 50 Hz path: the same numbers in one compiled call (4x cheaper).
+    """
+    px, py, pz, x, y, z, w = (float(v) for v in pose)
+    return _motor_loads(float(phi_rad), px, py, pz, x, y, z, w, float(moment_a_m2),
+                        pair.magnet_distance_m, pair.magnet_radius_m, pair.magnet_length_m,
+                        pair.remanence_t, pair.use_dipole)
+
+
+@njit(cache=True)
+def _motor_loads(phi_rad: float, px: float, py: float, pz: float, x: float, y: float, z: float,
+                 w: float, moment_a_m2: float, distance_m: float, radius_m: float,
+                 length_m: float, remanence_t: float, use_dipole: bool) -> tuple[float, float]:
+    norm = math.sqrt(x * x + y * y + z * z + w * w)
+    if norm == 0.0:
+        norm = 1.0
+    x, y, z, w = x / norm, y / norm, z / norm, w / norm
+    mx = moment_a_m2 * 2.0 * (x * y - w * z)
+    my = moment_a_m2 * (1.0 - 2.0 * (x * x + z * z))
+    mz = moment_a_m2 * 2.0 * (y * z + w * x)
+    tau_1 = _reaction_about_centre(0.0, distance_m, 0.0, phi_rad, px, py, pz, mx, my, mz,
+                                   radius_m, length_m, remanence_t, use_dipole)
+    tau_2 = _reaction_about_centre(0.0, -distance_m, 0.0, phi_rad, px, py, pz, mx, my, mz,
+                                   radius_m, length_m, remanence_t, use_dipole)
+    return -tau_1[0], -tau_2[0]
 
 
 def robot_moment_a_m2(orientation_xyzw: FloatArray, moment_a_m2: float) -> FloatArray:

@@ -25,7 +25,8 @@ compile_kernels.compile_physics()
 stats = {name: (f.stats.cache_path, sum(f.stats.cache_misses.values()),
                 sum(f.stats.cache_hits.values()))
          for name, f in (('run_steps', kernels.run_steps),
-                         ('reaction', reaction._reaction_about_centre))}
+                         ('reaction', reaction._reaction_about_centre),
+                         ('motor_loads', reaction._motor_loads))}
 print(json.dumps({'module': kernels.__file__, 'stats': stats}))
 """
 

@@ -8,6 +8,7 @@ from clot_ros.physics.magnets import MODEL_DIPOLE, MagnetPairConfig, single_magn
 from clot_ros.physics.model import magnet_pair, robot_properties
 from clot_ros.physics.reaction import (
     magnet_centres_m,
+    motor_load_torques_from_pose_nm,
     motor_load_torques_nm,
     reaction_torques_nm,
     robot_moment_a_m2,
@@ -59,3 +60,17 @@ def test_robot_moment_follows_the_simulated_head():
     # the pose): equal to within the head's rotation over that stage, well under 2 %.
     assert np.cross(m, state.field_at_robot_t) == pytest.approx(
         state.magnetic_torque_nm, rel=2e-2, abs=1e-12)
+
+
+def test_the_pose_fast_path_gives_the_same_loads():
+    pair = magnet_pair(RIG)
+    moment = robot_properties(RIG).moment_a_m2
+    rng = np.random.default_rng(5)
+    for _ in range(20):
+        q = rng.normal(size=4)
+        q /= np.linalg.norm(q)
+        p = rng.uniform(-3e-3, 3e-3, 3)
+        phi = rng.uniform(0, 2 * np.pi)
+        expected = motor_load_torques_nm(phi, pair, p, robot_moment_a_m2(q, moment))
+        assert motor_load_torques_from_pose_nm(phi, pair, (*p, *q), moment) == pytest.approx(
+            expected, rel=1e-12, abs=1e-20)
