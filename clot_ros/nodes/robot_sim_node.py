@@ -28,7 +28,15 @@ Before any input arrives the magnets are at rest (φ = 0, ω = 0) and the flow i
 
 Parameters: :class:`clot_ros.rig.parameters.RobotSimParameters` (``real_time_factor`` and
 ``input_timeout_s`` at run time; ``duration_s``, ``seed``, ``magnet_distance_m``,
-``rig_config`` read-only). robot_sim never uses simulated time itself: it is the clock.
+``rig_config``, ``wait_for``, ``wait_for_timeout_s`` read-only). robot_sim never uses simulated
+time itself: it is the clock.
+
+Start: after :data:`CLOCK_DISCOVERY_S` it refuses to start (:attr:`RobotSimNode.refusal`, one
+line, exit 2) while another node publishes ``/clock`` (one rig per ROS domain: simulated time
+is domain-wide); then it waits for the ``wait_for`` nodes (refused after
+``wait_for_timeout_s``), then until matched (at most :data:`STARTUP_MATCH_TIMEOUT_S`). A
+``/clock`` publisher that appears later is an ERROR in the log (once) and on ``/diagnostics``.
+Topic names are relative (:func:`clot_ros.ros.topics.relative`): in the node's namespace.
 
 ``/diagnostics`` carries ``robot_sim: simulation`` (target and achieved real-time factor,
 simulated time, late inputs) and ``robot_sim: robot`` (WARN while the robot has stepped out
@@ -92,7 +100,11 @@ HELIX_POINTS_PER_TURN = 24  # the tail's line strip in /rig/markers
 STARTUP_MATCH_TIMEOUT_S = 3.0
 # Wall seconds after start-up before the clock may start: time for DDS discovery to show another
 # /clock publisher (a second rig on this ROS domain), which makes robot_sim refuse to start.
-CLOCK_DISCOVERY_S = 1.0
+# 3 s: on the loaded 2-core development machine another process's /clock publisher was seen
+# up to ~3 s after robot_sim's creation (1 s was too short there). One found after the start
+# (slower discovery) is reported as an ERROR by both rigs; the run goes on (neither rig can tell
+# which came first).
+CLOCK_DISCOVERY_S = 3.0
 # The scratch tick that loads the compiled kernels before the clock starts: 35 Hz, 10 ml/h.
 WARM_UP_INPUTS = RigInputs(0.0, 2.0 * math.pi * 35.0, 0.0, 10.0, 1.0)
 INPUTS_STAMPED = (topics.MAGNETS_JOINT_STATES,)
@@ -255,6 +267,7 @@ class RobotSimNode(Node):
         return ', '.join(sorted(others))
 
     def _refuse(self, reason: str) -> None:
+        """Never start (before the clock runs); the run's future completes at once."""
         self.refusal = reason
         self._watchdog.cancel()
         if not self.finished_future.done():
@@ -364,7 +377,8 @@ class RobotSimNode(Node):
         self._publish_volume()
         self._publish_diagnostics(t_ns)
         self.get_logger().info(f'finished after {self.sim_time_s:.2f} s of simulated time')
-        self.finished_future.set_result(tick)
+        if not self.finished_future.done():  # else: refused (another /clock) meanwhile
+            self.finished_future.set_result(tick)
 
     # -- outputs --------------------------------------------------------------------------
     @property

@@ -77,8 +77,7 @@ def test_two_sim_nodes_in_two_namespaces_on_one_domain(tmp_path):
     procs.require_built_package()
     a_dir = tmp_path / 'a'
     rig_a, a_err = _start(_exe('sim_node', '-r', '__ns:=/rigA', *_params(
-        'duration_s:=30.0', 'real_time_factor:=1.0', 'camera:=false',
-        f'output_dir:={a_dir}')), tmp_path, 'rigA')
+        'real_time_factor:=1.0', 'camera:=false', f'output_dir:={a_dir}')), tmp_path, 'rigA')
     rig_b = None
     context = Context()
     rclpy.init(context=context, domain_id=DOMAIN)
@@ -99,7 +98,7 @@ def test_two_sim_nodes_in_two_namespaces_on_one_domain(tmp_path):
         b_dir = tmp_path / 'b'
         result = procs.run(_exe('sim_node', '-r', '__ns:=/rigB', *_params(
             'duration_s:=5.0', f'output_dir:={b_dir}')), DOMAIN, timeout_s=240.0, cwd=tmp_path)
-        assert result.returncode == 2, result.stderr[-3000:]
+        assert result.returncode == 2, result.stderr[-3000:] + a_err.read_text()[-3000:]
         assert 'Traceback' not in result.stderr
         errors = _error_lines(result.stderr)
         assert len(errors) == 1 and errors[0].startswith('sim_node: error: another node '
@@ -108,6 +107,8 @@ def test_two_sim_nodes_in_two_namespaces_on_one_domain(tmp_path):
         assert 'sim_node: done' not in result.stdout  # no summary for a run that never ran
         assert not list(b_dir.glob('*.mcap'))  # and no log (its recorder heard rigA's clock)
 
+        time.sleep(2.0)  # rigA's 1 Hz diagnostics see rigB's robot_sim gone
+        rig_a.send_signal(signal.SIGINT)  # rigA ran all along (until stopped)
         assert rig_a.wait(timeout=240.0) == 0, a_err.read_text()[-3000:]
     finally:
         _stop(rig_a, *([rig_b] if rig_b else []))
@@ -128,7 +129,7 @@ def test_two_sim_nodes_in_two_namespaces_on_one_domain(tmp_path):
     assert not any(n.startswith('/rigB') for n in summary['parameters'])
     info = procs.run(['clot-ros', 'info', str(logs[0]), '--json'], DOMAIN, timeout_s=120.0)
     assert info.returncode == 0, info.stderr
-    assert json.loads(info.stdout)['end_s'] == pytest.approx(30.0, abs=0.1)
+    assert json.loads(info.stdout)['end_s'] > 5.0
 
     # Replay maps the names back: into namespace /rigC, /rigA/clot/volume_mm3 comes out on
     # /rigC/clot/volume_mm3. The test's own /clock publisher stands for a rig on the domain,
