@@ -32,6 +32,8 @@ setup(
         ('share/' + PACKAGE_NAME + '/launch', glob('launch/*.launch.py')),
         ('share/' + PACKAGE_NAME + '/config/protocols', glob('config/protocols/*.yaml')),
         ('share/' + PACKAGE_NAME + '/urdf', glob('urdf/*.urdf')),
+        # clot-ros on PATH in a sourced workspace: colcon's hooks put <prefix>/bin on PATH.
+        ('bin', ['scripts/clot-ros']),
     ],
     install_requires=['setuptools'],
     zip_safe=True,

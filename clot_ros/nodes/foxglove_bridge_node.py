@@ -128,8 +128,9 @@ class FoxgloveBridgeNode(Node):
             raise StartupError(f'{NODE_NAME}: foxglove_port needs the foxglove-sdk package '
                                f'(pip install foxglove-sdk==0.30.3): {exc}') from None
         self._listener = sdk_listener()
-        self._pub_cmd = {topic: self.create_publisher(Float64, topic, qos.RELIABLE_QOS)
-                         for topic in CLIENT_TOPICS}
+        self._pub_cmd = {
+            topic: self.create_publisher(Float64, topics.relative(topic), qos.RELIABLE_QOS)
+            for topic in CLIENT_TOPICS}
         self._remote = RemoteParameters(self, PARAMETER_TIMEOUT_S)
         # Subscribed from the start (a rare topic): matched before a client watches a value.
         self.create_subscription(ParameterEvent, PARAMETER_EVENTS, self._on_parameter_event,
@@ -257,9 +258,11 @@ class FoxgloveBridgeNode(Node):
 
     def _update_subscription(self, topic: _Topic) -> None:
         if topic.clients and topic.subscription is None:
+            # Channels carry the rig names (the Foxglove layout's); the ROS topic is resolved
+            # in the bridge's namespace.
             topic.subscription = self.create_subscription(
-                msgdefs.message_class(topic.type_name), topic.name, self._forward(topic),
-                topic_qos(topic.name), raw=True)
+                msgdefs.message_class(topic.type_name), topics.relative(topic.name),
+                self._forward(topic), topic_qos(topic.name), raw=True)
         elif not topic.clients and topic.subscription is not None:
             self.destroy_subscription(topic.subscription)
             topic.subscription = None

@@ -102,12 +102,13 @@ class ProtocolNode(Node):
         self.protocol = protocol = load_protocol(self.path)
         self.sequencer = Sequencer(protocol)
         self._param_clients = {node: AsyncParameterClient(self, node) for node in protocol.nodes()}
-        self._pub = self.create_publisher(DiagnosticArray, topics.PROTOCOL_STEP, qos.STATE_QOS)
+        self._pub = self.create_publisher(DiagnosticArray, topics.relative(topics.PROTOCOL_STEP),
+                                          qos.STATE_QOS)
         if protocol.uses(WaitVolumeRatio):
-            self.create_subscription(Float64, topics.CAMERA_VOLUME, self._on_volume,
-                                     qos.STATE_QOS)
+            self.create_subscription(Float64, topics.relative(topics.CAMERA_VOLUME),
+                                     self._on_volume, qos.STATE_QOS)
         if protocol.uses(WaitConverged) or _uses_controller_state(protocol):
-            self.create_subscription(DiagnosticArray, topics.CONTROLLER_STATE,
+            self.create_subscription(DiagnosticArray, topics.relative(topics.CONTROLLER_STATE),
                                      self._on_controller_state, qos.STATE_QOS)
         self._begin_timer = self.create_timer(BEGIN_POLL_S, self._try_begin,
                                               clock=Clock(clock_type=ClockType.STEADY_TIME))

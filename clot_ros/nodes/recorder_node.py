@@ -82,14 +82,23 @@ from clot_ros.ros.parameters import NodeParameters, param_specs, use_sim_time_by
 from clot_ros.ros.qos import DEEP_QUEUE_DEPTH, RELIABLE_QOS
 from clot_ros.ros.rclpy_internals import ExecutorAwareNode, delivers_message_info
 from clot_ros.ros.runner import StartupError, run_nodes
-from clot_ros.ros.topics import CLOCK, DIAGNOSTICS, RIG_TOPIC_TYPES
+from clot_ros.ros.topics import (
+    CLOCK,
+    DIAGNOSTICS,
+    PARAMETER_EVENTS,
+    RIG_TOPIC_TYPES,
+    relative,
+    rig_name,
+)
 
+NODE_NAME = 'recorder'
+STATUS_NAME = f'{NODE_NAME}: log'  # diagnostics names are `node: task`
 DRAIN_LIMIT = 10000
 HOUSEKEEPING_PERIOD_S = 0.05
 DIAGNOSTICS_PERIOD_S = 1.0
 FSYNC_PERIOD_S = 1.0
 OPEN_AFTER_WALL_S = 2.0
-MAGNET_DRIVER = '/magnet_driver'
+MAGNET_DRIVER = 'magnet_driver'  # in the recorder's namespace
 # The recorder does not start with less free space than this in output_dir (a 60 s run of
 # sim_node writes about 17 MB; this only refuses a disk that is already full).
 MIN_FREE_BYTES = 1024 * 1024
@@ -134,14 +143,22 @@ class RecorderNode(ExecutorAwareNode):
     """
 
     def __init__(self, open_log: OpenLog = create_log_file, **kwargs: Any) -> None:
-        super().__init__('recorder', **kwargs)
+        super().__init__(NODE_NAME, **kwargs)
         self._open_log = open_log
         use_sim_time_by_default(self)  # the rig owns /clock; an explicit override wins
         self.params = NodeParameters(self, param_specs(
             RecorderParameters, {'topics': list(RIG_TOPIC_TYPES)}))
         settings = self.params.build(RecorderParameters)
         self.output_dir: str = settings.output_dir
-        self.topic_names: list[str] = list(settings.topics)
+        # Resolved names: a rig topic in the recorder's namespace (its log holds
+        # /rigA/robot/pose under -r __ns:=/rigA), global names as they are.
+        self.namespace = self.get_namespace()
+        self.topic_names: list[str] = [
+            self.resolve_topic_name(relative(n) if n in RIG_TOPIC_TYPES else n)
+            for n in settings.topics]
+        self._driver_fqn = self.resolve_topic_name(MAGNET_DRIVER)
+        self._second_clock_warned = False
+        self.second_rig = False  # a second /clock publisher was seen (warned once)
         self.compression: str = settings.compression
         flush_s = settings.flush_interval_s
         self._flush_ns = int(flush_s * 1e9)
@@ -192,10 +209,10 @@ class RecorderNode(ExecutorAwareNode):
         steady = Clock(clock_type=ClockType.STEADY_TIME)
         self._diag_pub = self.create_publisher(DiagnosticArray, DIAGNOSTICS, RELIABLE_QOS)
         self._events_sub = self.create_subscription(
-            ParameterEvent, '/parameter_events', self._on_parameter_event,
+            ParameterEvent, PARAMETER_EVENTS, self._on_parameter_event,
             qos_profile_parameter_events)
         for name in self.topic_names:
-            type_name = RIG_TOPIC_TYPES.get(name)
+            type_name = RIG_TOPIC_TYPES.get(rig_name(name, self.namespace))
             if type_name is not None:
                 self._subscribe(name, type_name)
         self._timer = self.create_timer(HOUSEKEEPING_PERIOD_S, self._housekeeping, clock=steady)
@@ -364,7 +381,7 @@ class RecorderNode(ExecutorAwareNode):
 
     # -- the file --------------------------------------------------------------------------
     def _frequency_hz(self) -> float | None:
-        value = self.run_parameters.get(MAGNET_DRIVER, {}).get('frequency_hz')
+        value = self.run_parameters.get(self._driver_fqn, {}).get('frequency_hz')
         return float(value) if isinstance(value, (int, float)) else None
 
     def _try_open(self) -> None:
@@ -386,7 +403,7 @@ class RecorderNode(ExecutorAwareNode):
             self._open()
             return
         names = {(ns.rstrip('/') + '/' + n) for n, ns in self.get_node_names_and_namespaces()}
-        if MAGNET_DRIVER not in names:
+        if self._driver_fqn not in names:
             self._open()
 
     def _open(self) -> None:
@@ -411,6 +428,7 @@ class RecorderNode(ExecutorAwareNode):
         try:
             writer.add_metadata('clot_ros', info_record({
                 'recorder_node': self.get_fully_qualified_name(),
+                'namespace': self.namespace,
                 'topics': self.topic_names,
                 'log_time': 'simulated time (ns)',
             }))
@@ -491,6 +509,27 @@ class RecorderNode(ExecutorAwareNode):
         finally:
             self._closed = True
 
+    def discard(self) -> None:
+        """Close and remove the log: the run never started (robot_sim refused to).
+
+        What it may hold came from another rig on the domain (its /clock, /diagnostics).
+        """
+        if self._closed:
+            return
+        self._closed = True
+        self._pending = []
+        if self._writer is not None:
+            try:
+                self._writer.close()
+            except OSError:
+                pass  # the file goes anyway
+        if self.log_path is not None:
+            try:
+                os.unlink(self.log_path)
+            except OSError:
+                pass
+            self.log_path = None
+
     def destroy_node(self) -> None:
         self.close()
         super().destroy_node()
@@ -504,8 +543,32 @@ class RecorderNode(ExecutorAwareNode):
         return {name: t.count for name, t in self._topics.items()}
 
     # -- parameters ------------------------------------------------------------------------
+    def _check_second_rig(self) -> None:
+        """Warn once when two nodes publish /clock: two rigs share this ROS domain."""
+        if self._second_clock_warned or not self._have_clock:
+            return
+        clocks = self.count_publishers(CLOCK)
+        if clocks > 1:
+            self._second_clock_warned = True
+            self.second_rig = True
+            self.get_logger().warning(
+                f'{clocks} publishers of {CLOCK}: a second rig runs on this ROS domain '
+                f'(ROS_DOMAIN_ID); simulated time is domain-wide, so the log mixes both '
+                f'clocks. Run one rig per ROS_DOMAIN_ID.')
+
+    def _is_rig_node(self, fqn: str) -> bool:
+        """Whether ``fqn`` is a node of this rig: in the recorder's namespace, not hidden.
+
+        Hidden nodes (a name starting with ``_``: ros2cli's ``/_ros2cli_*``) and the nodes of a
+        rig in another namespace are not part of the run's parameters.
+        """
+        namespace, _, name = fqn.rpartition('/')
+        return not name.startswith('_') and (namespace or '/') == self.namespace
+
     def _on_parameter_event(self, event: ParameterEvent) -> None:
         node = event.node
+        if not self._is_rig_node(node):
+            return
         params = self.run_parameters.setdefault(node, {})
         for p in list(event.new_parameters) + list(event.changed_parameters):
             params[p.name] = _to_python(p.value)
@@ -518,7 +581,7 @@ class RecorderNode(ExecutorAwareNode):
         me = self.get_fully_qualified_name()
         for name, namespace in self.get_node_names_and_namespaces():
             fqn = (namespace.rstrip('/') + '/' + name) if namespace else '/' + name
-            if fqn in self._queried or name.startswith('_'):
+            if fqn in self._queried or not self._is_rig_node(fqn):
                 continue
             if fqn == me:
                 self._queried.add(fqn)
@@ -579,6 +642,7 @@ class RecorderNode(ExecutorAwareNode):
             self._query_parameters()
         if self._ticks % 10 == 1:
             self._check_qos()
+            self._check_second_rig()
         if self._writer is None and self._pending and (
                 self._frequency_hz() is not None
                 or now - (self._first_wall or now) >= OPEN_AFTER_WALL_S):
@@ -632,8 +696,7 @@ class RecorderNode(ExecutorAwareNode):
             values['error'] = self.failure
             values['written_until_s'] = '' if self.written_until_ns is None \
                 else f'{self.written_until_ns / 1e9:.3f}'
-        status = diagnostic_status('recorder', 'clot_ros', level, message,
-                                   {k: str(v) for k, v in values.items()})
+        status = diagnostic_status(STATUS_NAME, 'clot_ros', level, message, values)
         self._diag_pub.publish(diagnostic_array(self.get_clock().now().nanoseconds, [status]))
         self.diagnostics_published += 1
 
@@ -665,7 +728,7 @@ def main(args: list[str] | None = None) -> int:
     def exit_code(nodes: Sequence[Node]) -> int:
         return 1 if cast(RecorderNode, nodes[0]).failure is not None else 0
 
-    return run_nodes('recorder', lambda context: [RecorderNode(context=context)], args,
+    return run_nodes(NODE_NAME, lambda context: [RecorderNode(context=context)], args,
                      done=stopped, finish=report_log, exit_code=exit_code)
 
 

@@ -85,6 +85,23 @@ class RobotSimParameters:
     rig_config: str = setting(
         'Path of the rig model file; empty = config/rig.yaml of the package.', default='',
         read_only=True)
+    wait_for: list[str] = setting(
+        "Nodes (names in robot_sim's namespace) that must run before the clock starts, e.g. "
+        "the launch file's other nodes; unset = start once matched (at most 3 s).",
+        default=None, read_only=True)
+    wait_for_timeout_s: float = setting(
+        'Wall seconds to wait for the wait_for nodes; then robot_sim exits with one line '
+        '(exit status 2).', default=60.0, unit='s', low=0.1, high=3600.0, read_only=True)
+
+
+@dataclass(frozen=True, kw_only=True)
+class SimNodeParameters:
+    """``sim_node``'s own parameters (node ``/sim_node``): which optional nodes it runs."""
+
+    record: bool = setting('Run the recorder (a run log in output_dir); false = no log.',
+                           default=True, read_only=True)
+    camera: bool = setting('Run the virtual camera; false = no images and no camera estimates.',
+                           default=True, read_only=True)
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -109,8 +126,10 @@ class RecorderParameters:
     flush_interval_s: float = setting(
         'simulated seconds per chunk: the most a hard kill can lose', default=0.5, unit='s',
         low=0.01, high=10.0, read_only=True)
-    compression: str = setting("chunk compression: 'none' (as rosbag2), 'zstd' or 'lz4'",
-                               default='none', choices=COMPRESSIONS, read_only=True)
+    compression: str = setting(
+        "chunk compression: 'zstd' (the default; rosbag2, Foxglove, mcap and rosbags read it), "
+        "'lz4' or 'none' (rosbag2's default)", default='zstd', choices=COMPRESSIONS,
+        read_only=True)
 
 
 @dataclass(frozen=True, kw_only=True)

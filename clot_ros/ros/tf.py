@@ -120,6 +120,6 @@ class StaticFrames:
 
 def create_robot_description_publisher(node: Node, urdf: str) -> Publisher:
     """Publish ``urdf`` once on latched ``/robot_description`` (std_msgs/String)."""
-    pub = node.create_publisher(String, topics.ROBOT_DESCRIPTION, LATCHED_QOS)
+    pub = node.create_publisher(String, topics.relative(topics.ROBOT_DESCRIPTION), LATCHED_QOS)
     pub.publish(String(data=urdf))
     return pub
