@@ -60,7 +60,7 @@ def test_launch_file_waits_for_the_peers_and_ends_with_robot_sim():
     source = (ROOT / 'launch' / 'rig.launch.py').read_text()
     tree = ast.parse(source)
     nodes = _calls(tree, 'Node')
-    assert len(nodes) == 5
+    assert len(nodes) == 6  # the rig's five, and the protocol node (protocol:=FILE)
     for node in nodes:  # every node in the launch's namespace
         assert any(kw.arg == 'namespace' for kw in node.keywords), ast.unparse(node)
     robot = next(n for n in nodes if any(kw.arg == 'executable' and kw.value.value == 'robot_sim'
@@ -69,7 +69,9 @@ def test_launch_file_waits_for_the_peers_and_ends_with_robot_sim():
     peers = ast.literal_eval(next(n.value for n in ast.walk(tree) if isinstance(n, ast.Assign)
                                   and getattr(n.targets[0], 'id', '') == 'PEERS'))
     launched = {kw.value.value for n in nodes for kw in n.keywords if kw.arg == 'executable'}
-    assert {name for name, _ in peers} == launched - {'robot_sim'}
+    assert {name for name, _ in peers} == launched - {'robot_sim', 'protocol'}
+    # robot_sim waits for the protocol node too, when the launch starts one.
+    assert "wait_for.append('protocol')" in source
     (handler,) = _calls(tree, 'OnProcessExit')
     keywords = {kw.arg: kw.value for kw in handler.keywords}
     assert ast.unparse(keywords['target_action']) == 'robot_sim'
