@@ -17,6 +17,7 @@ NODE_EXECUTABLES = {
     'recorder': 'clot_ros.nodes.recorder_node:main',
     'replay': 'clot_ros.nodes.replay_node:main',
     'foxglove_bridge': 'clot_ros.nodes.foxglove_bridge_node:main',
+    'rate_controller': 'clot_ros.nodes.rate_controller_node:main',
 }
 
 setup(

@@ -27,3 +27,11 @@
 /recorder:
   ros__parameters:
     output_dir: runs
+
+/rate_controller:
+  ros__parameters:
+    control_mode: 'off'       # off | seek | track (README "rate_controller")
+    target_rate_mm3_per_min: -0.4  # track's target, negative = shrinking
+    min_frequency_hz: 20.0
+    max_frequency_hz: 50.0
+    stop_at_volume_ratio: 0.0  # 0 = never stop

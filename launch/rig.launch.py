@@ -3,7 +3,7 @@
     ros2 launch clot_ros rig.launch.py
     ros2 launch clot_ros rig.launch.py real_time_factor:=0.0 duration_s:=120.0 camera:=false
 
-Starts magnet_driver, syringe_pump, robot_sim, virtual_camera and recorder — the nodes that
+Starts magnet_driver, syringe_pump, robot_sim, virtual_camera, recorder and rate_controller — the nodes that
 sim_node runs in one process — with the default parameters of config/params.yaml (keyed by
 node name). robot_sim owns /clock; every other node runs on simulated time.
 """
@@ -37,6 +37,8 @@ def generate_launch_description() -> LaunchDescription:
                               description='start the virtual camera'),
         DeclareLaunchArgument('record', default_value='true',
                               description='start the MCAP recorder'),
+        DeclareLaunchArgument('control_mode', default_value='off',
+                              description='rate_controller: off, seek or track'),
     ]
     nodes = [
         Node(package='clot_ros', executable='magnet_driver', name='magnet_driver',
@@ -54,5 +56,8 @@ def generate_launch_description() -> LaunchDescription:
         Node(package='clot_ros', executable='recorder', name='recorder', output='screen',
              parameters=[params_file, sim_time],
              condition=IfCondition(LaunchConfiguration('record'))),
+        Node(package='clot_ros', executable='rate_controller', name='rate_controller',
+             output='screen', parameters=[params_file, sim_time, {
+                 'control_mode': LaunchConfiguration('control_mode')}]),
     ]
     return LaunchDescription(arguments + nodes)

@@ -16,9 +16,13 @@ from collections import deque
 from dataclasses import dataclass, field
 
 import numpy as np
+import numpy.typing as npt
 from scipy import ndimage, stats
 
 from clot_ros.units import SECONDS_PER_MINUTE
+
+CONFIDENCE = 0.95  # of Theil-Sen's slope interval, turned into a standard error
+Z_CONFIDENCE = 1.959963984540054  # two-sided normal quantile of CONFIDENCE
 
 
 @dataclass
@@ -60,11 +64,32 @@ class RemovalRateEstimator:
         span = t[-1] - t[0]
         if span <= 0.0 or span < self.min_span_fraction * self.window_s:
             return None
-        if n > self.bins:
-            edges = np.linspace(t[0], t[-1], self.bins + 1)
-            which = np.clip(np.searchsorted(edges, t, side='right') - 1, 0, self.bins - 1)
-            index = np.flatnonzero(np.bincount(which, minlength=self.bins))
-            t = np.asarray(ndimage.median(t, labels=which, index=index))
-            v = np.asarray(ndimage.median(v, labels=which, index=index))
-        slope = stats.theilslopes(v, t).slope
-        return float(slope * SECONDS_PER_MINUTE)
+        return robust_slope(t, v, self.bins).rate_mm3_per_min
+
+
+@dataclass(frozen=True)
+class Slope:
+    """A robust slope in mm³/min and its standard error (from Theil–Sen's 95 % interval)."""
+
+    rate_mm3_per_min: float
+    standard_error_mm3_per_min: float
+
+
+def bin_medians(t: npt.NDArray[np.float64], v: npt.NDArray[np.float64], bins: int
+                ) -> tuple[npt.NDArray[np.float64], npt.NDArray[np.float64]]:
+    """Reduce samples to the medians of ``bins`` equal time bins (as they are if fewer)."""
+    if t.size <= bins:
+        return t, v
+    edges = np.linspace(t[0], t[-1], bins + 1)
+    which = np.clip(np.searchsorted(edges, t, side='right') - 1, 0, bins - 1)
+    index = np.flatnonzero(np.bincount(which, minlength=bins))
+    return (np.asarray(ndimage.median(t, labels=which, index=index)),
+            np.asarray(ndimage.median(v, labels=which, index=index)))
+
+
+def robust_slope(t: npt.NDArray[np.float64], v: npt.NDArray[np.float64], bins: int) -> Slope:
+    """Theil–Sen slope of (time s, volume mm³) over ``bins`` bin medians, in mm³/min."""
+    tb, vb = bin_medians(t, v, bins)
+    fit = stats.theilslopes(vb, tb, alpha=CONFIDENCE)
+    se = (fit.high_slope - fit.low_slope) / (2.0 * Z_CONFIDENCE)
+    return Slope(float(fit.slope * SECONDS_PER_MINUTE), float(se * SECONDS_PER_MINUTE))

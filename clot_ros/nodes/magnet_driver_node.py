@@ -8,7 +8,12 @@ simulated time (``use_sim_time`` defaults to true; robot_sim owns ``/clock``):
   (reliable, volatile, depth 50);
 - ``/magnets/field`` (geometry_msgs/Vector3Stamped): 10 Hz, STATE;
 - ``/magnets/frequency_hz`` (std_msgs/Float64): 10 Hz and on a change of set point, STATE;
-- ``/diagnostics`` (diagnostic_msgs/DiagnosticArray): 1 Hz, RELIABLE (depth 10).
+- ``/diagnostics`` (diagnostic_msgs/DiagnosticArray): 1 Hz, RELIABLE (depth 10), and at once
+  when a command is refused;
+- subscribed: ``/magnets/cmd_frequency_hz`` (std_msgs/Float64, RELIABLE; the rate
+  controller's set point): sets the ``frequency_hz`` parameter with its range check, so
+  ``ros2 param get /magnet_driver frequency_hz`` shows the set point in use; a refused command
+  (out of range, not finite) leaves the set point as it was and is reported (WARN).
 
 JointState: names ``magnet_1``, ``magnet_2`` (both the same φ, in [0, 2π)), velocity ω = 2πf
 (rad/s), frame ``catheter``, stamped at the tick. The field is the magnet pair's field at the
@@ -27,6 +32,7 @@ from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from geometry_msgs.msg import Vector3Stamped
 import numpy as np
 from rclpy.node import Node
+from rclpy.parameter import Parameter
 from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64
 
@@ -81,7 +87,18 @@ class MagnetDriverNode(Node):
         self._cdr_joints = joint_state_template()  # published serialised, 50 Hz
         self._field_msg = Vector3Stamped()
         self._field_msg.header.frame_id = topics.FRAME_ID
+        self.create_subscription(Float64, topics.MAGNETS_CMD_FREQUENCY, self._on_command,
+                                 qos.RELIABLE_QOS)
+        self._refusal: str | None = None  # the last refused command, until the next status
         self._timer = self.create_timer(TICK_PERIOD_S, self._on_tick)
+
+    def _on_command(self, msg: Float64) -> None:
+        result = self.set_parameters([Parameter('frequency_hz', Parameter.Type.DOUBLE,
+                                                float(msg.data))])[0]
+        if not result.successful:
+            self._refusal = f'frequency command refused: {result.reason}'
+            self.get_logger().warning(self._refusal)
+            self._publish_diagnostics(self.get_clock().now().nanoseconds)
 
     def _on_params_changed(self, names: set[str]) -> None:
         self.settings = self.params.build(MagnetDriverParameters)
@@ -122,7 +139,11 @@ class MagnetDriverNode(Node):
             message = f'rotating at {actual:.2f} Hz'
         else:
             message = f'ramping {actual:.2f} -> {target:.2f} Hz'
-        status = diagnostic_status(f'{NODE_NAME}: motors', 'magnet_pair', DiagnosticStatus.OK,
+        level = DiagnosticStatus.OK
+        if self._refusal is not None:
+            level, message = DiagnosticStatus.WARN, f'{self._refusal}; {message}'
+            self._refusal = None
+        status = diagnostic_status(f'{NODE_NAME}: motors', 'magnet_pair', level,
                                    message, {
                                        'frequency_hz': f'{actual:.6g}',
                                        'set_point_hz': f'{settings.frequency_hz:.6g}',

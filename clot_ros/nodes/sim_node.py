@@ -1,7 +1,8 @@
 """``sim_node``: the whole rig in one process.
 
-magnet_driver, syringe_pump, robot_sim, virtual_camera, recorder and foxglove_bridge (off
-unless ``-p foxglove_port:=N``), each its own Node in one
+magnet_driver, syringe_pump, robot_sim, virtual_camera, recorder, foxglove_bridge (off
+unless ``-p foxglove_port:=N``) and rate_controller (off unless ``-p control_mode:=seek`` or
+``track``), each its own Node in one
 rclpy context, on one executor (EventsExecutor), talking only over topics, exactly as when
 they run as separate processes (``launch/rig.launch.py``). Parameters given with
 ``--ros-args -p name:=value`` reach every node that declares ``name`` (``-p
@@ -31,6 +32,7 @@ from rclpy.task import Future
 
 from clot_ros.nodes.foxglove_bridge_node import FoxgloveBridgeNode
 from clot_ros.nodes.magnet_driver_node import MagnetDriverNode
+from clot_ros.nodes.rate_controller_node import RateControllerNode
 from clot_ros.nodes.recorder_node import RecorderNode
 from clot_ros.nodes.robot_sim_node import RobotSimNode
 from clot_ros.nodes.syringe_pump_node import SyringePumpNode
@@ -89,6 +91,8 @@ def build(context: Context, camera: bool = True, recorder: bool = True) -> list[
             nodes.append(RecorderNode(context=context))
         # Off unless -p foxglove_port:=N (N >= 0): then no subscription, server or timer.
         nodes.append(FoxgloveBridgeNode(context=context))
+        # Off unless -p control_mode:=seek|track: then no subscription and no timer.
+        nodes.append(RateControllerNode(context=context))
     except BaseException:
         for node in reversed(nodes):
             node.destroy_node()

@@ -152,3 +152,71 @@ class FoxgloveBridgeParameters:
         'messages buffered per client; the oldest message is dropped beyond it (a client '
         'that falls that far behind on control messages is disconnected)', default=1024,
         low=1, high=1_000_000, read_only=True)
+
+
+CONTROL_OFF, CONTROL_SEEK, CONTROL_TRACK = 'off', 'seek', 'track'
+CONTROL_MODES = (CONTROL_OFF, CONTROL_SEEK, CONTROL_TRACK)
+
+
+@dataclass(frozen=True, kw_only=True)
+class RateControllerParameters:
+    """``rate_controller``: closed-loop rubbing frequency from the camera alone (all live).
+
+    Also the configuration of the pure controller (:class:`clot_ros.control.RateController`)
+    that ``clot-ros control`` runs offline. The timing defaults are sized to the camera's
+    volume noise (about 0.23 mm³ rms per frame at 10 frames/s, docs/control.md).
+    """
+
+    control_mode: str = setting(
+        'off: command nothing (no subscriptions); seek: find and hold the frequency of '
+        'fastest removal; track: hold target_rate_mm3_per_min below the optimum.',
+        default=CONTROL_OFF, choices=CONTROL_MODES)
+    target_rate_mm3_per_min: float = setting(
+        'Removal rate that track holds (mm3/min, negative = shrinking).', default=-0.4,
+        unit='mm3/min', low=-100.0, high=0.0)
+    min_frequency_hz: float = setting('Lowest set point the controller commands (Hz).',
+                                      default=20.0, unit='Hz', low=0.0, high=100.0)
+    max_frequency_hz: float = setting('Highest set point the controller commands (Hz).',
+                                      default=50.0, unit='Hz', low=0.0, high=100.0)
+    stop_at_volume_ratio: float = setting(
+        'Stop rubbing (set point 0 Hz) when the estimated v/v0 reaches this; 0 = never.',
+        default=0.0, low=0.0, high=1.0)
+    seek_step_hz: float = setting(
+        'First step of the seek (Hz): the climb moves by it; each refinement halves it.',
+        default=3.0, unit='Hz', low=0.05, high=50.0)
+    seek_min_step_hz: float = setting(
+        'Finest step of the seek (Hz): converged once a refinement at it is done.',
+        default=0.75, unit='Hz', low=0.01, high=50.0)
+    settle_s: float = setting(
+        'Simulated seconds after a set-point change whose camera volumes are not used (the '
+        "clot's response and the camera's lag).", default=8.0, unit='s', low=0.0, high=3600.0)
+    dwell_s: float = setting(
+        'Simulated seconds of camera volumes measured per point at the first step; a '
+        'point at step s (track and hold: seek_min_step_hz) measures '
+        'dwell_s * sqrt(seek_step_hz / s).', default=25.0, unit='s',
+        low=1.0, high=36000.0)
+    worse_z: float = setting(
+        'A point is worse than the best when its rate is lower by this many standard errors '
+        '(of the two slopes) - or, at the finest step, by any amount.', default=2.0,
+        low=0.0, high=100.0)
+    hold_drop_fraction: float = setting(
+        'Converged seek: a measured removal below (1 - this) x the best, clearly (worse_z), '
+        'starts the seek again from the best frequency (the optimum moved, or a step-out).',
+        default=0.3, low=0.0, high=1.0)
+    track_gain_hz_per_mm3_per_min: float = setting(
+        'Track: set-point change per mm3/min of rate error, per dwell (Hz per mm3/min).',
+        default=4.0, unit='Hz/(mm3/min)', low=0.0, high=1000.0)
+    track_max_step_hz: float = setting('Track: largest set-point change per dwell (Hz).',
+                                       default=2.0, unit='Hz', low=0.0, high=50.0)
+    track_tolerance_fraction: float = setting(
+        'Track: converged while the measured rate is within this fraction of the target.',
+        default=0.15, low=0.0, high=10.0)
+    stale_hold_s: float = setting(
+        'Simulated seconds without a camera volume before the set point is held (WARN).',
+        default=5.0, unit='s', low=0.1, high=36000.0)
+    stale_stop_s: float = setting(
+        'Simulated seconds without a camera volume before rubbing stops (0 Hz, ERROR).',
+        default=30.0, unit='s', low=0.1, high=36000.0)
+    update_period_s: float = setting(
+        'Simulated seconds between controller updates (and /controller/state messages).',
+        default=1.0, unit='s', low=0.02, high=3600.0)

@@ -27,6 +27,8 @@ CAMERA_TOP_INFO = '/camera/top/camera_info'
 CAMERA_VOLUME = '/camera/volume_mm3'
 CAMERA_REMOVAL_RATE = '/camera/removal_rate_mm3_per_min'
 DIAGNOSTICS = '/diagnostics'
+MAGNETS_CMD_FREQUENCY = '/magnets/cmd_frequency_hz'  # rate_controller -> magnet_driver
+CONTROLLER_STATE = '/controller/state'
 
 # topic -> ROS type name, in the order of the contract.
 RIG_TOPIC_TYPES: dict[str, str] = {
@@ -50,6 +52,8 @@ RIG_TOPIC_TYPES: dict[str, str] = {
     CAMERA_VOLUME: 'std_msgs/msg/Float64',
     CAMERA_REMOVAL_RATE: 'std_msgs/msg/Float64',
     DIAGNOSTICS: 'diagnostic_msgs/msg/DiagnosticArray',
+    MAGNETS_CMD_FREQUENCY: 'std_msgs/msg/Float64',
+    CONTROLLER_STATE: 'diagnostic_msgs/msg/DiagnosticArray',
 }
 
 # The inputs of a run: replaying only these into a fresh robot_sim re-simulates the run.

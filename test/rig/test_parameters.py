@@ -25,6 +25,7 @@ NODES = {
     'recorder': parameters.RecorderParameters,
     'replay': parameters.ReplayParameters,
     'foxglove_bridge': parameters.FoxgloveBridgeParameters,
+    'rate_controller': parameters.RateControllerParameters,
 }
 
 

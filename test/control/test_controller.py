@@ -1,0 +1,166 @@
+"""The rate controller's logic on a synthetic clot: seek, track, stop, step-out, stale input.
+
+The plant is a removal curve shaped as the model's (nothing below 26 Hz, a smooth rise to a
+sharp peak, a cliff above it) seen through a camera with the rig camera's volume noise
+(0.23 mm³ rms per frame, 10 frames/s); the controller sees only those volumes and the
+frequency it is driven at.
+"""
+
+from dataclasses import replace
+import math
+
+import numpy as np
+import pytest
+
+from clot_ros.control import RateController
+from clot_ros.control.controller import BEYOND_REACH, HOLD, STALE_HOLD, STALE_STOP, STOPPED
+from clot_ros.rig.parameters import RateControllerParameters
+
+FRAME_S = 0.1
+NOISE_MM3 = 0.23
+PEAK_HZ = 36.5
+PEAK_RATE = 1.0  # mm3/min removed at the peak
+
+
+def removal_speed(frequency_hz: float) -> float:
+    """mm³/min removed: 0 below 26 Hz, rising to PEAK_RATE at PEAK_HZ, a cliff above."""
+    if frequency_hz <= 26.0:
+        return 0.0
+    if frequency_hz <= PEAK_HZ:
+        return PEAK_RATE * ((frequency_hz - 26.0) / (PEAK_HZ - 26.0)) ** 1.5
+    return PEAK_RATE * math.exp(-(frequency_hz - PEAK_HZ) / 0.8)
+
+
+class Plant:
+    """A clot removed at removal_speed(f), imaged with noise; the controller in the loop."""
+
+    def __init__(self, config: RateControllerParameters, start_hz: float = 25.0,
+                 seed: int = 1, stepped_out_above_hz: float | None = None) -> None:
+        self.controller = RateController(config)
+        self.frequency_hz = start_hz
+        self.volume_mm3 = 90.0
+        self.rng = np.random.default_rng(seed)
+        self.time_s = 0.0
+        self.commands: list[tuple[float, float]] = []
+        self.camera = True
+        self.stepped_out_above_hz = stepped_out_above_hz
+
+    def stepped_out(self) -> bool:
+        limit = self.stepped_out_above_hz
+        return limit is not None and self.frequency_hz > limit
+
+    def run(self, duration_s: float) -> None:
+        for _ in range(round(duration_s / FRAME_S)):
+            self.time_s = round(self.time_s + FRAME_S, 6)
+            speed = 0.0 if self.stepped_out() else removal_speed(self.frequency_hz)
+            self.volume_mm3 -= speed * FRAME_S / 60.0
+            c = self.controller
+            c.add_frequency(self.frequency_hz)
+            if self.camera:
+                c.add_volume(self.time_s, self.volume_mm3 + self.rng.normal(0.0, NOISE_MM3))
+            if abs(self.time_s - round(self.time_s)) < 1e-6:
+                c.add_step_out(self.time_s, self.stepped_out())
+                command = c.update(self.time_s)
+                if command is not None:
+                    self.commands.append((self.time_s, command))
+                    self.frequency_hz = command
+
+
+SEEK = RateControllerParameters(control_mode='seek')
+
+
+@pytest.mark.parametrize('seed', [1, 2, 3])
+def test_seek_from_25_hz_converges_near_the_peak_within_ten_minutes(seed):
+    plant = Plant(SEEK, seed=seed)
+    plant.run(600.0)
+    state = plant.controller.state()
+    assert state.converged and state.phase == HOLD, state
+    assert state.set_point_hz == pytest.approx(PEAK_HZ, abs=2.5)
+    assert state.estimated_optimum_hz == state.set_point_hz
+    assert state.key_values()['converged'] == 'true'
+
+
+def test_seek_started_above_the_peak_climbs_down_to_it():
+    plant = Plant(SEEK, start_hz=40.0, seed=4)
+    plant.run(600.0)
+    state = plant.controller.state()
+    assert state.converged
+    assert state.set_point_hz == pytest.approx(PEAK_HZ, abs=2.5)
+
+
+def test_seek_stays_within_the_frequency_bounds():
+    config = replace(SEEK, min_frequency_hz=27.0, max_frequency_hz=33.0)
+    plant = Plant(config, seed=5)
+    plant.run(600.0)
+    assert plant.commands
+    assert all(27.0 <= f <= 33.0 for _, f in plant.commands)
+    assert plant.controller.state().set_point_hz == pytest.approx(33.0, abs=1.0)
+
+
+def test_track_holds_half_the_best_rate_on_the_rising_side():
+    target = -0.5 * PEAK_RATE
+    plant = Plant(replace(SEEK, control_mode='track', target_rate_mm3_per_min=target), seed=6)
+    plant.run(600.0)
+    start = plant.volume_mm3
+    plant.run(600.0)
+    achieved = (plant.volume_mm3 - start) / 10.0
+    assert achieved == pytest.approx(target, rel=0.2)
+    assert plant.frequency_hz < PEAK_HZ
+
+
+def test_track_reports_a_target_beyond_the_optimum_instead_of_chasing_it():
+    config = replace(SEEK, control_mode='track', target_rate_mm3_per_min=-3.0 * PEAK_RATE)
+    plant = Plant(config, seed=7)
+    plant.run(900.0)
+    state = plant.controller.state()
+    assert state.phase == BEYOND_REACH and state.level == 'warn', state
+    assert 'beyond reach' in state.message
+    assert not state.converged
+    assert plant.frequency_hz <= PEAK_HZ + 1.5  # it came back from the cliff
+
+
+def test_stop_at_volume_ratio_stops_rubbing():
+    plant = Plant(replace(SEEK, stop_at_volume_ratio=0.99), seed=8)
+    plant.run(900.0)
+    state = plant.controller.state()
+    assert state.phase == STOPPED and state.set_point_hz == 0.0
+    assert plant.commands[-1][1] == 0.0
+    assert plant.volume_mm3 / 90.0 > 0.98  # it stopped close to the ratio
+
+
+def test_stale_camera_holds_then_stops_then_resumes():
+    config = replace(SEEK, stale_hold_s=5.0, stale_stop_s=30.0)
+    plant = Plant(config, seed=9)
+    plant.run(120.0)
+    before = plant.frequency_hz
+    plant.camera = False
+    plant.run(10.0)
+    assert plant.controller.phase == STALE_HOLD
+    assert plant.frequency_hz == before and plant.controller.state().level == 'warn'
+    plant.run(25.0)
+    assert plant.controller.phase == STALE_STOP
+    assert plant.frequency_hz == 0.0 and plant.controller.state().level == 'error'
+    plant.camera = True
+    plant.run(5.0)
+    assert plant.frequency_hz > 0.0 and plant.controller.phase not in (STALE_STOP, STALE_HOLD)
+
+
+def test_step_out_sets_a_limit_below_the_step_out_frequency():
+    plant = Plant(SEEK, seed=10, stepped_out_above_hz=32.0)
+    plant.run(600.0)
+    state = plant.controller.state()
+    assert all(f <= 32.0 for t, f in plant.commands if t > 300.0)
+    assert state.set_point_hz is not None and state.set_point_hz <= 32.0
+    assert 'step-out' in state.message and state.level == 'warn'
+
+
+def test_off_commands_nothing():
+    plant = Plant(RateControllerParameters(), seed=11)
+    plant.run(120.0)
+    assert plant.commands == []
+    assert plant.controller.state().phase == 'idle'
+
+
+def test_inconsistent_settings_are_refused_in_one_line():
+    with pytest.raises(ValueError, match='min_frequency_hz 40 is above max_frequency_hz 30'):
+        RateController(replace(SEEK, min_frequency_hz=40.0, max_frequency_hz=30.0))
