@@ -19,6 +19,7 @@ SUBCOMMANDS = {
     'calibrate': ('clot_ros.commands.calibrate', 'fit the free model coefficients to data'),
     'info': ('clot_ros.commands.info', 'summarise an MCAP run log'),
     'report': ('clot_ros.commands.report', 'plots and a summary of an MCAP run log'),
+    'control': ('clot_ros.commands.control', 'the rate controller against the model, offline'),
 }
 
 

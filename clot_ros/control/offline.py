@@ -33,6 +33,7 @@ from clot_ros.rig.parameters import RateControllerParameters
 FREQUENCY_EVERY_TICKS = TICK_HZ // 10
 SHAPE_EVERY_TICKS = TICK_HZ // 2
 STEP_OUT_EVERY_TICKS = TICK_HZ
+PROGRESS_EVERY_TICKS = 10 * TICK_HZ  # progress every 10 simulated seconds
 Progress = Callable[[float, float], None]
 
 
@@ -109,7 +110,7 @@ def run_closed_loop(rig: RigConfig, camera: CameraConfig, estimator: EstimatorCo
             run.true_volume_mm3.append(state.clot_volume_mm3)
             run.camera_volume_mm3.append(camera_volume)
             run.phases.append(control.phase)
-            if progress is not None:
+            if progress is not None and k % PROGRESS_EVERY_TICKS == 0:
                 progress(t, duration_s)
         if k > 0 and k % update_every == 0:
             command = control.update(t)

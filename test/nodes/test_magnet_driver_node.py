@@ -136,3 +136,28 @@ def test_invalid_start_up_override_is_one_line_error(rig_factory):
     with pytest.raises(ParameterError, match=r'frequency_hz = 500.0 is out of range'):
         MagnetDriverNode(context=rig.context,
                          parameter_overrides=[Parameter('frequency_hz', value=500.0)])
+
+
+def test_frequency_command_sets_the_parameter_and_a_refusal_is_reported(rig_factory):
+    """/magnets/cmd_frequency_hz (the rate controller's set point) goes through frequency_hz."""
+    from diagnostic_msgs.msg import DiagnosticArray
+
+    rig, driver, joints, _ = _driver_rig(rig_factory, frequency_hz=30.0, ramp_hz_per_s=0.0)
+    commander = rig.add(Node('test_commander', context=rig.context))
+    command = commander.create_publisher(Float64, topics.MAGNETS_CMD_FREQUENCY,
+                                         qos.RELIABLE_QOS)
+    diagnostics = []
+    commander.create_subscription(DiagnosticArray, topics.DIAGNOSTICS, diagnostics.append,
+                                  qos.RELIABLE_QOS)
+    assert rig.spin_until(lambda: command.get_subscription_count() >= 1)
+    command.publish(Float64(data=37.5))
+    assert rig.spin_until(lambda: driver.get_parameter('frequency_hz').value == 37.5)
+    _step(rig, joints, 3)
+    assert joints[-1].velocity[0] / (2.0 * math.pi) == pytest.approx(37.5)
+    command.publish(Float64(data=500.0))  # beyond the parameter's range: refused
+    assert rig.spin_until(lambda: any(
+        s.level == b'\x01' and 'frequency command refused' in s.message
+        and 'out of range' in s.message for d in diagnostics for s in d.status)), diagnostics
+    assert driver.get_parameter('frequency_hz').value == 37.5
+    _step(rig, joints, 2)
+    assert joints[-1].velocity[0] / (2.0 * math.pi) == pytest.approx(37.5)

@@ -1,0 +1,131 @@
+"""rate_controller on real DDS: idle when off, sim_node's trajectory equals the offline one.
+
+The equivalence test runs ``sim_node`` as a user does (``ros2 run``, real_time_factor 0) with
+the controller seeking from 25 Hz, reads the set points back from the recorder's MCAP log, and
+runs ``clot-ros control``'s closed loop (:func:`clot_ros.control.offline.run_closed_loop`) for
+the same seed: both step in lock-step simulated time, so the set points are the same values at
+the same simulated times. The camera's volumes reach the node a tick or two later than offline
+(Float64 has no stamp; they are timed on arrival), which moves a measured rate by a few
+hundredths of a mm³/min, far below what changes a decision; a tolerance of one update period
+on the times covers a decision taken one update later.
+"""
+
+from dataclasses import replace
+from pathlib import Path
+import sys
+
+from diagnostic_msgs.msg import DiagnosticArray
+import pytest
+from rclpy.context import Context
+import rclpy
+from rclpy.parameter import Parameter
+from rclpy.serialization import deserialize_message
+from ros_domains import reserve_domain
+
+from clot_ros.camera.config import load_camera_config
+from clot_ros.commands.info import float64_value
+from clot_ros.control.offline import run_closed_loop
+from clot_ros.log.reader import LogReader
+from clot_ros.nodes.rate_controller_node import RateControllerNode
+from clot_ros.physics.config import load_rig_config
+from clot_ros.rig.parameters import RateControllerParameters
+from clot_ros.ros import topics
+from clot_ros.ros.parameters import ParameterError
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / 'nodes'))
+import node_procs as procs  # noqa: E402
+
+pytestmark = pytest.mark.ros
+
+DOMAIN = reserve_domain()
+SEED = 201
+DURATION_S = 110.0  # four set points: 25 Hz, then the climb's 28, 31, 34 Hz
+START_HZ = 25.0
+
+
+@pytest.fixture
+def context():
+    ctx = Context()
+    rclpy.init(context=ctx, domain_id=DOMAIN)
+    yield ctx
+    rclpy.try_shutdown(context=ctx)
+
+
+def test_off_has_no_subscription_and_no_timer_until_a_mode_is_set(context):
+    node = RateControllerNode(context=context)
+    try:
+        assert list(node.subscriptions) == [] and list(node.timers) == []
+        assert node.set_parameters([Parameter('control_mode', value='seek')])[0].successful
+        subscribed = {s.topic_name for s in node.subscriptions}
+        assert subscribed == {topics.CAMERA_VOLUME, topics.CAMERA_REMOVAL_RATE,
+                              topics.MAGNETS_FREQUENCY, topics.DIAGNOSTICS}
+        assert len(list(node.timers)) == 1
+        assert node.set_parameters([Parameter('control_mode', value='off')])[0].successful
+        assert list(node.subscriptions) == [] and list(node.timers) == []
+    finally:
+        node.destroy_node()
+
+
+@pytest.mark.parametrize('name, value, reason', [
+    ('control_mode', 'seak', 'control_mode'),
+    ('max_frequency_hz', 150.0, 'out of range'),
+    ('min_frequency_hz', 60.0, 'min_frequency_hz 60 is above max_frequency_hz 50'),
+    ('stop_at_volume_ratio', float('nan'), 'stop_at_volume_ratio'),
+])
+def test_bad_values_are_refused_live_in_one_line(context, name, value, reason):
+    node = RateControllerNode(context=context)
+    try:
+        before = node.get_parameter(name).value
+        result = node.set_parameters([Parameter(name, value=value)])[0]
+        assert not result.successful and reason in result.reason and '\n' not in result.reason
+        assert node.get_parameter(name).value == before
+    finally:
+        node.destroy_node()
+
+
+def test_bad_start_up_value_is_one_line_error(context):
+    with pytest.raises(ParameterError, match='min_frequency_hz 60 is above max_frequency_hz'):
+        RateControllerNode(context=context,
+                           parameter_overrides=[Parameter('min_frequency_hz', value=60.0)])
+
+
+def _log_set_points(log: Path) -> tuple[list[tuple[float, float]], list[dict[str, str]]]:
+    reader = LogReader(log)
+    commands = [(m.log_time_ns * 1e-9, float64_value(m.data))
+                for m in reader.messages([topics.MAGNETS_CMD_FREQUENCY])]
+    states = []
+    for m in reader.messages([topics.CONTROLLER_STATE]):
+        status = deserialize_message(m.data, DiagnosticArray).status[0]
+        assert status.name == 'rate_controller: state'
+        states.append({kv.key: kv.value for kv in status.values})
+    return commands, states
+
+
+@pytest.mark.slow
+def test_sim_node_and_offline_command_give_the_same_set_points(tmp_path):
+    procs.require_built_package()
+    args = procs.ros2() + ['run', 'clot_ros', 'sim_node', '--ros-args']
+    for param in ('control_mode:=seek', f'frequency_hz:={START_HZ}', f'seed:={SEED}',
+                  f'duration_s:={DURATION_S}', 'real_time_factor:=0.0',
+                  f'output_dir:={tmp_path}'):
+        args += ['-p', param]
+    result = procs.run(args, DOMAIN, timeout_s=600.0)
+    assert result.returncode == 0, result.stderr[-3000:]
+    (log,) = tmp_path.glob('*.mcap')
+    node_commands, states = _log_set_points(log)
+
+    camera, estimator = load_camera_config()
+    offline = run_closed_loop(load_rig_config(), replace(camera, seed=SEED), estimator,
+                              RateControllerParameters(control_mode='seek'), SEED,
+                              DURATION_S, START_HZ)
+    assert len(offline.set_points) >= 4  # the start and three steps of the climb
+    assert [f for _, f in node_commands] == [f for _, f in offline.set_points]
+    for (t_node, _), (t_offline, _) in zip(node_commands, offline.set_points):
+        assert abs(t_node - t_offline) <= RateControllerParameters().update_period_s
+    last = states[-1]
+    assert last['control_mode'] == 'seek' and last['converged'] in ('true', 'false')
+    assert float(last['set_point_hz']) == offline.set_points[-1][1]
+    assert float(last['measured_rate_mm3_per_min']) == pytest.approx(
+        float(offline.final_state['measured_rate_mm3_per_min']), abs=0.1)
+    assert float(last['volume_ratio']) == pytest.approx(
+        float(offline.final_state['volume_ratio']), abs=0.01)
