@@ -93,16 +93,18 @@ def _controller_settings(args: argparse.Namespace) -> Any:
 
 
 def run(args: argparse.Namespace) -> int:
-    from dataclasses import fields, replace
+    from dataclasses import replace
 
     from clot_ros.camera.config import load_camera_config
     from clot_ros.commands._progress import ProgressBar
     from clot_ros.control.offline import run_closed_loop
     from clot_ros.physics.config import load_rig_config
-    from clot_ros.rig.parameters import MagnetDriverParameters, SyringePumpParameters
-    from clot_ros.schema import ConfigError
-
-    from clot_ros.rig.parameters import SEED_MAX
+    from clot_ros.rig.parameters import (
+        SEED_MAX,
+        MagnetDriverParameters,
+        SyringePumpParameters,
+    )
+    from clot_ros.schema import ConfigError, check_value, settings_of
 
     if not args.duration_s > 0.0:
         raise UserError('--duration-s must be > 0')
@@ -110,16 +112,6 @@ def run(args: argparse.Namespace) -> int:
     if not 0 <= args.seed <= SEED_MAX:
         raise UserError(f'--seed {args.seed} is out of range [0, {SEED_MAX}]')
     controller = _controller_settings(args)
-    driver = {f.name: f.default for f in fields(MagnetDriverParameters)}
-    pump = {f.name: f.default for f in fields(SyringePumpParameters)}
-    start = driver['frequency_hz'] if args.start_frequency_hz is None \
-        else args.start_frequency_hz
-    if not -100.0 <= start <= 100.0:
-        raise UserError(f'--start-frequency-hz {start:g} is out of range [-100, 100]')
-    flow = pump['flow_rate_ml_per_h'] if args.flow_rate_ml_per_h is None \
-        else args.flow_rate_ml_per_h
-    if not 0.0 <= flow <= 500.0:
-        raise UserError(f'--flow-rate-ml-per-h {flow:g} is out of range [0, 500]')
     plot = None
     if args.plot is not None:
         plot = outputs.check_output_file('--plot', args.plot, args.force, outputs.plot_formats())
@@ -128,10 +120,25 @@ def run(args: argparse.Namespace) -> int:
         camera, estimator = load_camera_config(rig=rig)
     except ConfigError as exc:
         raise UserError(str(exc)) from exc
+    driver = MagnetDriverParameters(magnet_distance_m=rig.magnets.distance_m)
+    pump = SyringePumpParameters()
+    for option, schema, name, value in (
+            ('--start-frequency-hz', MagnetDriverParameters, 'frequency_hz',
+             args.start_frequency_hz),
+            ('--flow-rate-ml-per-h', SyringePumpParameters, 'flow_rate_ml_per_h',
+             args.flow_rate_ml_per_h)):
+        if value is not None:
+            hint, _field, meta = settings_of(schema)[name]
+            reason = check_value(name, hint, value, meta)[1]
+            if reason is not None:
+                raise UserError(f'{option}: {reason}')
+    start = driver.frequency_hz if args.start_frequency_hz is None else args.start_frequency_hz
+    flow = pump.flow_rate_ml_per_h if args.flow_rate_ml_per_h is None \
+        else args.flow_rate_ml_per_h
     camera = replace(camera, seed=args.seed)  # as sim_node's -p seed:=S
     bar = ProgressBar('control', enabled=not args.quiet)
     result = run_closed_loop(rig, camera, estimator, controller, args.seed, args.duration_s,
-                             start, driver['ramp_hz_per_s'], flow,
+                             start, driver.ramp_hz_per_s, flow,
                              progress=lambda t, total: bar(int(t), int(total)))
     bar.close()
     error = None

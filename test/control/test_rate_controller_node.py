@@ -16,8 +16,8 @@ import sys
 
 from diagnostic_msgs.msg import DiagnosticArray
 import pytest
-from rclpy.context import Context
 import rclpy
+from rclpy.context import Context
 from rclpy.parameter import Parameter
 from rclpy.serialization import deserialize_message
 from ros_domains import reserve_domain
