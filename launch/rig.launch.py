@@ -5,7 +5,8 @@
 
 Starts magnet_driver, syringe_pump, robot_sim, virtual_camera, recorder and rate_controller
 (idle unless control_mode:=seek|track) — the nodes that sim_node runs in one process — with
-the default parameters of config/params.yaml (keyed by node name). robot_sim owns /clock; every other node runs on simulated time.
+the default parameters of config/params.yaml (keyed by node name). robot_sim owns /clock;
+every other node runs on simulated time.
 """
 
 import os
