@@ -10,6 +10,7 @@ that is the steadier figure, and what an idle core would give.
     python bench/bench_sim_node.py                 # full rig (camera + recorder), 60 s
     python bench/bench_sim_node.py --compare       # five configurations, 3 rounds, medians
     python bench/bench_sim_node.py --profile       # cProfile of the full rig, top 25
+    python bench/bench_sim_node.py --control       # full rig, rate_controller off vs seek
 
 ``--compare`` runs, in each round: the full rig (camera frames in their worker process), the
 full rig with the camera in the executor thread (``frame_processing:=node_thread``), without
@@ -52,12 +53,13 @@ from clot_ros.ros import runner  # noqa: E402
 
 
 def run_once(duration_s: float, camera: bool, recorder: bool, profile: bool = False,
-             processing: str = 'worker_process') -> dict:
+             processing: str = 'worker_process', control_mode: str = 'off') -> dict:
     out_dir = tempfile.mkdtemp(prefix='bench_sim_node_')
     context = Context()
     rclpy.init(args=['--ros-args', '-p', f'duration_s:={duration_s}',
                      '-p', 'real_time_factor:=0.0', '-p', f'output_dir:={out_dir}',
-                     '-p', f'frame_processing:={processing}'],
+                     '-p', f'frame_processing:={processing}',
+                     '-p', f'control_mode:={control_mode}'],
                context=context)
     nodes = []
     try:
@@ -79,7 +81,7 @@ def run_once(duration_s: float, camera: bool, recorder: bool, profile: bool = Fa
             profiler.disable()
         camera_node = next((n for n in nodes if isinstance(n, VirtualCameraNode)), None)
         result = {
-            'camera': camera, 'recorder': recorder,
+            'camera': camera, 'recorder': recorder, 'control_mode': control_mode,
             'nodes': [n.get_name() for n in nodes],
             'sim_s': robot.sim_time_s, 'wall_s': round(robot.wall_time_s, 3),
             'real_time_factor': round(robot.sim_time_s / robot.wall_time_s, 2),
@@ -121,6 +123,8 @@ def run_once(duration_s: float, camera: bool, recorder: bool, profile: bool = Fa
 
 
 TARGET_REAL_TIME_FACTOR = 20.0  # the project's target for the full rig (README)
+# Issue 13: the rate controller may cost the rig at most 5 % of its speed.
+MIN_CONTROL_SPEED_RATIO = 0.95
 # Issue 4: the camera must not slow the rig "by more than a third". Read strictly: the run may
 # take at most 4/3 of its time without the camera, a speed ratio of at least 0.75 (the
 # lenient reading, a third less speed, would allow 2/3).
@@ -188,7 +192,12 @@ def main() -> int:
                         help='rounds of all configurations, interleaved (default: 3 with '
                              '--compare, else 1); the summary gives medians')
     parser.add_argument('--profile', action='store_true', help='cProfile the full rig')
+    parser.add_argument('--control', action='store_true',
+                        help='only the full rig with the rate controller off and seeking, '
+                             'alternated; the median speed ratio seek / off')
     args = parser.parse_args()
+    if args.control:
+        return control_cost(args.duration_s, args.repeat or 3)
     repeat = args.repeat or (3 if args.compare else 1)
     # (camera, recorder, where the camera processes its frames)
     configs = [(True, True, WORKER)]
@@ -223,6 +232,32 @@ def main() -> int:
               f'{verdict})', file=sys.stderr)
     print(json.dumps({'benchmark': 'sim_node', 'summary': summary, 'results': results},
                      indent=1))
+    return 0
+
+
+def control_cost(duration_s: float, repeat: int) -> int:
+    """The full rig with control_mode off, then seek, ``repeat`` times alternated."""
+    run_once(2.0, True, True)  # warm-up
+    results, ratios = [], []
+    for index in range(repeat):
+        print(f'round {index + 1} of {repeat}', file=sys.stderr)
+        pair = {}
+        for mode in ('off', 'seek'):
+            result = run_once(duration_s, True, True, control_mode=mode)
+            result['round'] = index + 1
+            results.append(result)
+            pair[mode] = result
+            print(f"  control_mode {mode:5s} {result['real_time_factor']:6.1f}x real time, "
+                  f"{result['real_time_factor_per_cpu']:6.1f}x per CPU s, "
+                  f"{result.get('recorded_messages', 0)} messages", file=sys.stderr)
+        ratios.append(pair['seek']['real_time_factor'] / pair['off']['real_time_factor'])
+    median = statistics.median(ratios)
+    verdict = 'met' if median >= MIN_CONTROL_SPEED_RATIO else 'NOT met'
+    print(f'speed ratio seek / off, median of {repeat}: {median:.3f} (rounds: '
+          + ', '.join(f'{r:.3f}' for r in ratios)
+          + f'; target >= {MIN_CONTROL_SPEED_RATIO}: {verdict})', file=sys.stderr)
+    print(json.dumps({'benchmark': 'sim_node control', 'speed_ratio_seek_over_off': ratios,
+                      'median': median, 'results': results}, indent=1))
     return 0
 
 

@@ -43,6 +43,8 @@ TOPICS = {
     'camera_rate': '/camera/removal_rate_mm3_per_min',
     'twist': '/robot/twist',
     'frequency': '/magnets/frequency_hz',
+    'command': '/magnets/cmd_frequency_hz',
+    'controller': '/controller/state',
 }
 
 
@@ -89,6 +91,65 @@ def fit_rate(t_s: 'npt.NDArray[np.float64]',
         return None, None
     slope, intercept = np.polyfit(t_s[ok] / 60.0, volume_mm3[ok], 1)
     return float(slope), float(intercept)
+
+
+def _controller_states(summary: dict) -> list[tuple[float, dict[str, str]]]:
+    """(time s, key-values) of each /controller/state message."""
+    from diagnostic_msgs.msg import DiagnosticArray
+    from rclpy.serialization import deserialize_message
+
+    states = []
+    for m in summary['kept'].get(TOPICS['controller'], []):
+        for status in deserialize_message(m.data, DiagnosticArray).status:
+            states.append((m.log_time_ns / 1e9, {kv.key: kv.value for kv in status.values}))
+    return sorted(states, key=lambda item: item[0])
+
+
+def _control_plot(title: str, command: 'Series', actual: 'Series', true_rate: 'Series',
+                  camera_rate: 'Series', states: list[tuple[float, dict[str, str]]]) -> Any:
+    """The rate controller: set point and actual frequency; estimated and true rates."""
+    import matplotlib.pyplot as plt
+    import numpy as np
+
+    def value(values: dict[str, str], key: str) -> float:
+        try:
+            return float(values.get(key, 'nan'))
+        except ValueError:
+            return float('nan')
+
+    fig, (ax1, ax2) = plt.subplots(2, 1, figsize=(7, 6), sharex=True, constrained_layout=True)
+    if command[0].size:
+        end = max(float(actual[0][-1]) if actual[0].size else 0.0, float(command[0][-1]))
+        ax1.step(np.append(command[0], end) / 60, np.append(command[1], command[1][-1]),
+                 where='post', color='C3', lw=1.2, label='set point (/magnets/cmd_frequency_hz)')
+    if actual[0].size:
+        ax1.plot(actual[0] / 60, actual[1], color='C4', lw=0.8, label='actual frequency')
+    t_state = np.array([t for t, _ in states])
+    optimum = np.array([value(v, 'estimated_optimum_hz') for _, v in states])
+    if states and np.isfinite(optimum).any():
+        ax1.plot(t_state / 60, optimum, ':', color='k', lw=1, label='estimated optimum')
+    ax1.set_ylabel('frequency (Hz)')
+    ax1.set_title(title, fontsize=9)
+    ax1.legend(loc='best', fontsize=8)
+    ax1.grid(alpha=0.3)
+    if true_rate[0].size:
+        ax2.plot(true_rate[0] / 60, true_rate[1], color='C0', lw=1, label='true (simulator)')
+    if camera_rate[0].size:
+        ax2.plot(camera_rate[0] / 60, camera_rate[1], color='C1', lw=1,
+                 label='camera estimate (rate_window_s)')
+    measured = np.array([value(v, 'measured_rate_mm3_per_min') for _, v in states])
+    if states and np.isfinite(measured).any():
+        ax2.plot(t_state / 60, measured, '.', color='C2', ms=3,
+                 label="controller's estimate (last measured point)")
+    if states and states[-1][1].get('control_mode') == 'track':
+        ax2.axhline(value(states[-1][1], 'target_rate_mm3_per_min'), color='C3', ls='--',
+                    lw=1, label='target')
+    ax2.axhline(0.0, color='0.5', lw=0.5)
+    ax2.set_xlabel('simulated time (min)')
+    ax2.set_ylabel('removal rate (mm³/min)')
+    ax2.legend(loc='best', fontsize=8)
+    ax2.grid(alpha=0.3)
+    return fig
 
 
 def _no_data(ax: 'Axes', what: str) -> None:
@@ -208,6 +269,16 @@ def run(args: argparse.Namespace) -> int:
     save('speed_frequency.png', lambda path: fig.savefig(path, dpi=120, format='png'))
     plt.close(fig)
 
+    plots = ['volume_ratio.png', 'removal_rate.png', 'speed_frequency.png']
+    t_cmd, cmd = _series(summary, TOPICS['command'])
+    control = _controller_states(summary)
+    if cmd.size or control:
+        fig = _control_plot(title, (t_cmd, cmd), (t_f, freq), (t_r, r_true), (t_rc, r_cam),
+                            control)
+        save('control.png', lambda path: fig.savefig(path, dpi=120, format='png'))
+        plt.close(fig)
+        plots.append('control.png')
+
     result = {
         'log': str(args.log),
         'complete': summary['complete'],
@@ -222,7 +293,7 @@ def run(args: argparse.Namespace) -> int:
         'camera_fitted_removal_rate_mm3_per_min': cam_rate,
         'mean_speed_mm_per_s': float(np.mean(speed)) if speed.size else None,
         'mean_frequency_hz': float(np.mean(freq)) if freq.size else None,
-        'plots': ['volume_ratio.png', 'removal_rate.png', 'speed_frequency.png'],
+        'plots': plots,
         'topics': contract_json(summary)['topics'],
     }
     save('summary.json', lambda path: path.write_text(json.dumps(result, indent=2) + '\n'))
