@@ -236,7 +236,7 @@ def main() -> int:
 
 
 def control_cost(duration_s: float, repeat: int) -> int:
-    """The full rig with control_mode off, then seek, ``repeat`` times alternated."""
+    """Run the full rig with control_mode off, then seek, ``repeat`` times alternated."""
     run_once(2.0, True, True)  # warm-up
     results, ratios = [], []
     for index in range(repeat):

@@ -107,7 +107,7 @@ def _controller_states(summary: dict) -> list[tuple[float, dict[str, str]]]:
 
 def _control_plot(title: str, command: 'Series', actual: 'Series', true_rate: 'Series',
                   camera_rate: 'Series', states: list[tuple[float, dict[str, str]]]) -> Any:
-    """The rate controller: set point and actual frequency; estimated and true rates."""
+    """Plot the rate controller: set point and actual frequency; estimated and true rates."""
     import matplotlib.pyplot as plt
     import numpy as np
 
