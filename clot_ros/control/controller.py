@@ -426,9 +426,11 @@ class RateController:
         c = self.config
         target = -c.target_rate_mm3_per_min
         previous = self._points[-2] if len(self._points) >= 2 else None
-        if (previous is not None and point.frequency_hz > previous.frequency_hz
-                and self._worse(point, previous)):
-            # More frequency, clearly less removal: past the optimum.
+        if (previous is not None
+                and point.frequency_hz >= previous.frequency_hz + c.seek_min_step_hz
+                and self._significant(previous) and self._worse(point, previous)):
+            # Clearly more frequency (not the small steps near the target, where noise would
+            # decide), clearly less removal: past the optimum.
             self._ceiling = previous.frequency_hz
             self._optimum = previous
             self._phase = BEYOND_REACH if target > previous.speed_mm3_per_min else TRACK
