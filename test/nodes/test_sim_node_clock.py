@@ -35,7 +35,7 @@ def test_one_clock_subscription_drives_every_sim_time_node(tmp_path):
         on_sim_time = [n for n in nodes
                        if n is not robot and n.get_parameter('use_sim_time').value]
         assert {n.get_name() for n in on_sim_time} == {
-            'magnet_driver', 'syringe_pump', 'virtual_camera', 'recorder'}
+            'magnet_driver', 'syringe_pump', 'virtual_camera', 'recorder', 'rate_controller'}
         for node in on_sim_time:
             assert node.get_clock().now().nanoseconds == robot.tick * TICK_NS, node.get_name()
         for node in nodes:
