@@ -12,7 +12,9 @@ default, range, unit and description are written once, in the dataclass. NodePar
   (rclpy's range check passes NaN), an open lower bound, strings outside the choices; a
   rejected value leaves the running value as it was and the caller gets a one-line reason;
 - accepts an integer for a double parameter (``ros2 param set /magnet_driver frequency_hz
-  40``, ``-p frequency_hz:=40``), which plain rclpy refuses as a type change;
+  40``, ``-p frequency_hz:=40``), which plain rclpy refuses as a type change, and a bool for
+  a string parameter with a YAML 1.1 boolean word among its choices (``-p
+  control_mode:=off`` arrives as false);
 - validates start-up values (``--ros-args -p ...``, launch YAML) before declaring, and then
   all of them together with ``check``, so a bad one stops the node with
   :class:`ParameterError` (one line naming the node, exit 2) instead of being replaced by the
@@ -138,10 +140,24 @@ def param_specs(schema: type, defaults: Mapping[str, Any] | None = None,
     return specs
 
 
+# YAML 1.1 spellings of a boolean: rcl and ros2cli read ``-p control_mode:=off`` and
+# ``ros2 param set ... control_mode off`` as the bool false.
+_YAML_BOOL_WORDS = {True: ('true', 'on', 'yes'), False: ('false', 'off', 'no')}
+
+
 def _coerced(spec: ParamSpec, parameter: Parameter) -> Parameter:
-    """Return ``parameter`` with an integer value turned into a double where ``spec`` wants one."""
+    """Return ``parameter`` converted where ``spec`` wants it and nothing is lost.
+
+    An integer becomes a double for a double parameter; a bool becomes the matching choice of
+    a string parameter whose choices include a YAML 1.1 boolean word (``off``, ``on``, ...).
+    """
     if spec.type_ == Parameter.Type.DOUBLE and parameter.type_ == Parameter.Type.INTEGER:
         return Parameter(parameter.name, Parameter.Type.DOUBLE, float(parameter.value))
+    if spec.type_ == Parameter.Type.STRING and parameter.type_ == Parameter.Type.BOOL \
+            and spec.setting.choices:
+        for word in _YAML_BOOL_WORDS[bool(parameter.value)]:
+            if word in spec.setting.choices:
+                return Parameter(parameter.name, Parameter.Type.STRING, word)
     return parameter
 
 

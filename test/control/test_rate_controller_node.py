@@ -129,3 +129,17 @@ def test_sim_node_and_offline_command_give_the_same_set_points(tmp_path):
         float(offline.final_state['measured_rate_mm3_per_min']), abs=0.1)
     assert float(last['volume_ratio']) == pytest.approx(
         float(offline.final_state['volume_ratio']), abs=0.01)
+
+
+def test_off_given_as_yaml_reaches_the_node_as_the_mode_off(context):
+    """``-p control_mode:=off`` and ``ros2 param set ... control_mode off`` arrive as false."""
+    node = RateControllerNode(context=context,
+                              parameter_overrides=[Parameter('control_mode', value=False)])
+    try:
+        assert node.get_parameter('control_mode').value == 'off'
+        assert node.set_parameters([Parameter('control_mode', value='seek')])[0].successful
+        assert node.set_parameters([Parameter('control_mode', value=False)])[0].successful
+        assert node.get_parameter('control_mode').value == 'off'
+        assert list(node.subscriptions) == []
+    finally:
+        node.destroy_node()
