@@ -22,6 +22,7 @@ from rclpy.parameter import Parameter
 from rclpy.serialization import deserialize_message
 from ros_domains import reserve_domain
 
+from clot_ros import cli
 from clot_ros.camera.config import load_camera_config
 from clot_ros.commands.info import float64_value
 from clot_ros.control.offline import run_closed_loop
@@ -129,6 +130,9 @@ def test_sim_node_and_offline_command_give_the_same_set_points(tmp_path):
         float(offline.final_state['measured_rate_mm3_per_min']), abs=0.1)
     assert float(last['volume_ratio']) == pytest.approx(
         float(offline.final_state['volume_ratio']), abs=0.01)
+    # clot-ros report plots the controller's run from the log.
+    assert cli.main(['report', str(log), '-o', str(tmp_path / 'report')]) == 0
+    assert (tmp_path / 'report' / 'control.png').stat().st_size > 10_000
 
 
 def test_off_given_as_yaml_reaches_the_node_as_the_mode_off(context):
