@@ -102,6 +102,11 @@ def run_once(duration_s: float, camera: bool, recorder: bool, profile: bool = Fa
             result['camera_executor_thread_cpu_ms_per_frame'] = round(
                 costs.mean_node_thread_cpu_ms, 3)
             result['camera_worker_wait_ms'] = round(camera_node.worker_wait_ms, 1)
+        controller = next((n for n in nodes if hasattr(n, 'callback_cpu_s')), None)
+        if controller is not None:
+            # The controller's own callbacks (thread CPU), as a share of the process's CPU.
+            result['controller_cpu_s'] = round(controller.callback_cpu_s, 4)
+            result['controller_cpu_fraction'] = round(controller.callback_cpu_s / cpu_s, 5)
         recorder_node = next((n for n in nodes if hasattr(n, 'message_count')), None)
         if recorder_node is not None:
             result['recorded_messages'] = recorder_node.message_count
@@ -249,15 +254,25 @@ def control_cost(duration_s: float, repeat: int) -> int:
             pair[mode] = result
             print(f"  control_mode {mode:5s} {result['real_time_factor']:6.1f}x real time, "
                   f"{result['real_time_factor_per_cpu']:6.1f}x per CPU s, "
-                  f"{result.get('recorded_messages', 0)} messages", file=sys.stderr)
+                  f"{result.get('recorded_messages', 0)} messages, controller callbacks "
+                  f"{1e3 * result.get('controller_cpu_s', 0.0):.1f} ms CPU "
+                  f"({100 * result.get('controller_cpu_fraction', 0.0):.2f} % of the process)",
+                  file=sys.stderr)
         ratios.append(pair['seek']['real_time_factor'] / pair['off']['real_time_factor'])
     median = statistics.median(ratios)
+    shares = [r['controller_cpu_fraction'] for r in results if r['control_mode'] == 'seek']
+    share = statistics.median(shares)
+    print(f"controller callbacks' share of the process CPU while seeking, median: "
+          f'{100 * share:.2f} % (the cost that load does not blur; target <= '
+          f'{100 * (1 - MIN_CONTROL_SPEED_RATIO):.0f} %: '
+          f"{'met' if share <= 1 - MIN_CONTROL_SPEED_RATIO else 'NOT met'})", file=sys.stderr)
     verdict = 'met' if median >= MIN_CONTROL_SPEED_RATIO else 'NOT met'
     print(f'speed ratio seek / off, median of {repeat}: {median:.3f} (rounds: '
           + ', '.join(f'{r:.3f}' for r in ratios)
           + f'; target >= {MIN_CONTROL_SPEED_RATIO}: {verdict})', file=sys.stderr)
     print(json.dumps({'benchmark': 'sim_node control', 'speed_ratio_seek_over_off': ratios,
-                      'median': median, 'results': results}, indent=1))
+                      'median': median, 'controller_cpu_fraction_median': share,
+                      'results': results}, indent=1))
     return 0
 
 

@@ -21,7 +21,9 @@ live; a change of mode, bounds, target or stop ratio starts the controller over 
 driver's current frequency.
 """
 
+from collections.abc import Callable
 import sys
+import time
 from typing import Any
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
@@ -62,6 +64,7 @@ class RateControllerNode(Node):
                                      check=_check_values)
         self.controller = RateController(self.params.build(RateControllerParameters))
         self.camera_rate_mm3_per_min: float | None = None
+        self.callback_cpu_s = 0.0  # CPU time of this node's callbacks (bench_sim_node)
         self._pub_command = self.create_publisher(Float64, topics.MAGNETS_CMD_FREQUENCY,
                                                   qos.RELIABLE_QOS)
         self._pub_state = self.create_publisher(DiagnosticArray, topics.CONTROLLER_STATE,
@@ -87,16 +90,26 @@ class RateControllerNode(Node):
             return
         if not self._subscriptions:
             self._subscriptions = [
-                self.create_subscription(Float64, topics.CAMERA_VOLUME, self._on_volume,
-                                         qos.STATE_QOS),
+                self.create_subscription(Float64, topics.CAMERA_VOLUME,
+                                         self._timed(self._on_volume), qos.STATE_QOS),
                 self.create_subscription(Float64, topics.CAMERA_REMOVAL_RATE,
-                                         self._on_camera_rate, qos.STATE_QOS),
+                                         self._timed(self._on_camera_rate), qos.STATE_QOS),
                 self.create_subscription(Float64, topics.MAGNETS_FREQUENCY,
-                                         self._on_frequency, qos.STATE_QOS),
+                                         self._timed(self._on_frequency), qos.STATE_QOS),
                 self.create_subscription(DiagnosticArray, topics.DIAGNOSTICS,
-                                         self._on_diagnostics, qos.RELIABLE_QOS)]
+                                         self._timed(self._on_diagnostics), qos.RELIABLE_QOS)]
         if self._timer is None:
-            self._timer = self.create_timer(period, self._on_update)
+            self._timer = self.create_timer(period, self._timed(self._on_update))
+
+    def _timed(self, callback: Callable[..., None]) -> Callable[..., None]:
+        """Wrap ``callback`` so that its CPU time adds to :attr:`callback_cpu_s`."""
+        def timed(*args: Any) -> None:
+            start = time.thread_time()
+            try:
+                callback(*args)
+            finally:
+                self.callback_cpu_s += time.thread_time() - start
+        return timed
 
     def _on_params_changed(self, names: set[str]) -> None:
         config = self.params.build(RateControllerParameters)
