@@ -241,13 +241,14 @@ def main() -> int:
 
 
 def control_cost(duration_s: float, repeat: int) -> int:
-    """Run the full rig with control_mode off, then seek, ``repeat`` times alternated."""
+    """Run the full rig with control_mode off and seek, ``repeat`` rounds, order alternated."""
     run_once(2.0, True, True)  # warm-up
     results, ratios = [], []
     for index in range(repeat):
         print(f'round {index + 1} of {repeat}', file=sys.stderr)
         pair = {}
-        for mode in ('off', 'seek'):
+        # Alternate the order, so that a load that drifts over the run favours neither.
+        for mode in (('off', 'seek') if index % 2 == 0 else ('seek', 'off')):
             result = run_once(duration_s, True, True, control_mode=mode)
             result['round'] = index + 1
             results.append(result)
