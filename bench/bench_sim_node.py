@@ -243,7 +243,7 @@ def main() -> int:
 def control_cost(duration_s: float, repeat: int) -> int:
     """Run the full rig with control_mode off and seek, ``repeat`` rounds, order alternated."""
     run_once(2.0, True, True)  # warm-up
-    results, ratios = [], []
+    results, ratios, cpu_ratios = [], [], []
     for index in range(repeat):
         print(f'round {index + 1} of {repeat}', file=sys.stderr)
         pair = {}
@@ -260,6 +260,8 @@ def control_cost(duration_s: float, repeat: int) -> int:
                   f"({100 * result.get('controller_cpu_fraction', 0.0):.2f} % of the process)",
                   file=sys.stderr)
         ratios.append(pair['seek']['real_time_factor'] / pair['off']['real_time_factor'])
+        cpu_ratios.append(pair['seek']['real_time_factor_per_cpu']
+                          / pair['off']['real_time_factor_per_cpu'])
     median = statistics.median(ratios)
     shares = [r['controller_cpu_fraction'] for r in results if r['control_mode'] == 'seek']
     share = statistics.median(shares)
@@ -268,11 +270,15 @@ def control_cost(duration_s: float, repeat: int) -> int:
           f'{100 * (1 - MIN_CONTROL_SPEED_RATIO):.0f} %: '
           f"{'met' if share <= 1 - MIN_CONTROL_SPEED_RATIO else 'NOT met'})", file=sys.stderr)
     verdict = 'met' if median >= MIN_CONTROL_SPEED_RATIO else 'NOT met'
+    cpu_median = statistics.median(cpu_ratios)
+    print(f'speed per CPU second, ratio seek / off, median of {repeat}: {cpu_median:.3f} '
+          '(rounds: ' + ', '.join(f'{r:.3f}' for r in cpu_ratios) + ')', file=sys.stderr)
     print(f'speed ratio seek / off, median of {repeat}: {median:.3f} (rounds: '
           + ', '.join(f'{r:.3f}' for r in ratios)
           + f'; target >= {MIN_CONTROL_SPEED_RATIO}: {verdict})', file=sys.stderr)
     print(json.dumps({'benchmark': 'sim_node control', 'speed_ratio_seek_over_off': ratios,
                       'median': median, 'controller_cpu_fraction_median': share,
+                      'speed_per_cpu_ratio_seek_over_off': cpu_ratios,
                       'results': results}, indent=1))
     return 0
 
