@@ -419,6 +419,8 @@ class RateController:
             self._points = [point]
             self._best = point
             return self._next_climb(point.frequency_hz, time_s)
+        # The next point at the same frequency: nothing to settle, a fresh window.
+        self._restart_segment(time_s - self.config.settle_s)
         return None
 
     # --- track ------------------------------------------------------------------------

@@ -44,6 +44,7 @@ class Plant:
         self.commands: list[tuple[float, float]] = []
         self.camera = True
         self.stepped_out_above_hz = stepped_out_above_hz
+        self.rate_scale = 1.0  # the clot changing under the robot
 
     def stepped_out(self) -> bool:
         limit = self.stepped_out_above_hz
@@ -52,7 +53,8 @@ class Plant:
     def run(self, duration_s: float) -> None:
         for _ in range(round(duration_s / FRAME_S)):
             self.time_s = round(self.time_s + FRAME_S, 6)
-            speed = 0.0 if self.stepped_out() else removal_speed(self.frequency_hz)
+            speed = 0.0 if self.stepped_out() else \
+                self.rate_scale * removal_speed(self.frequency_hz)
             self.volume_mm3 -= speed * FRAME_S / 60.0
             c = self.controller
             c.add_frequency(self.frequency_hz)
@@ -164,3 +166,16 @@ def test_off_commands_nothing():
 def test_inconsistent_settings_are_refused_in_one_line():
     with pytest.raises(ValueError, match='min_frequency_hz 40 is above max_frequency_hz 30'):
         RateController(replace(SEEK, min_frequency_hz=40.0, max_frequency_hz=30.0))
+
+
+def test_converged_seek_notices_a_collapse_of_the_removal_and_seeks_again():
+    plant = Plant(SEEK, seed=12)
+    plant.run(600.0)
+    assert plant.controller.state().converged
+    plant.run(900.0)  # a long hold: each held point is measured on its own window
+    held = len(plant.commands)
+    plant.rate_scale = 1.0 / 3.0  # the clot changed: rubbing removes a third of what it did
+    plant.run(200.0)
+    assert len(plant.commands) > held  # it left the old optimum
+    assert 'seeking again' in plant.controller.state().message or \
+        plant.controller.phase != HOLD
