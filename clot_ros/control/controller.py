@@ -27,8 +27,9 @@ more, beyond the 10-minute budget. So the seek is a noise-aware pattern search:
    point is not clearly worse than the best so far (worse by ``worse_z`` standard errors); if
    the second point is already clearly worse, climb downward instead; a bound with nothing
    removed reverses the climb;
-2. *refine*: halve the step, re-measure the best (for free: it is the best point) with a
-   longer dwell (``dwell_s * sqrt(seek_step_hz / step)``), probe best - step, then best + step
+2. *refine*: halve the step, re-measure the best (for free: it is the best point) and, at the
+   first refinement, the climb's last point before the drop, with a longer dwell
+   (``dwell_s * sqrt(seek_step_hz / step)``), probe best - step, then best + step
    (skipped when the lower one was better: one peak), keep the best; repeat down to
    ``seek_min_step_hz``;
 3. *hold* (converged): stay at the best and keep measuring; a removal clearly below
@@ -213,6 +214,9 @@ class RateController:
         self._direction = 1.0
         self._reversed = False
         self._candidates: list[float] = []
+        self._remeasure: list[float] = []  # refine: the best and the climb's top, again
+        self._probing = False  # refine: measuring the best's neighbours (not re-measuring)
+        self._top: float | None = None  # the climb's last point before the drop
         self._limit_hz = None
         self._ceiling: float | None = None
         self._step_out_pending = False
@@ -348,6 +352,10 @@ class RateController:
                 self._reversed = True  # started on the far side of the peak: climb down
                 self._direction = -self._direction
                 return self._next_climb(best.frequency_hz, time_s)
+            # Climbing up, the last point before the drop is re-measured too: at a short dwell
+            # the climb's best may be a noisy winner below it.
+            upward = self._direction > 0 and len(self._points) >= 2
+            self._top = self._points[-2].frequency_hz if upward else None
             return self._start_refine(time_s)
         if best is None or point.speed_mm3_per_min > best.speed_mm3_per_min:
             self._best = point
@@ -376,16 +384,35 @@ class RateController:
         self._phase = REFINE
         self._step /= 2.0
         b = self._best.frequency_hz
-        self._candidates = [b] + [f for f in (b - self._step, b + self._step)
-                                  if self._clip(f) == f]
-        return self._command(self._candidates.pop(0), time_s)
+        top, self._top = self._top, None
+        self._remeasure = [b] + ([top] if top is not None and top != b else [])
+        self._candidates = []  # the best's neighbours, once the re-measurements are in
+        self._probing = False
+        return self._command(self._remeasure.pop(0), time_s)
+
+    def _neighbours(self, time_s: float) -> float | None:
+        assert self._best is not None
+        b = self._best.frequency_hz
+        self._candidates = [f for f in (b - self._step, b + self._step) if self._clip(f) == f]
+        self._probing = True
+        if self._candidates:
+            return self._command(self._candidates.pop(0), time_s)
+        return self._start_refine(time_s)
 
     def _refine(self, point: Point, time_s: float) -> float | None:
         best = self._best
         assert best is not None
         finest = self._step / 2.0 < self.config.seek_min_step_hz - 1e-9
+        if not self._candidates and not self._probing:
+            # A re-measurement (the best, then the top of the climb): the longer dwell decides.
+            if point.frequency_hz == best.frequency_hz or \
+                    point.speed_mm3_per_min > best.speed_mm3_per_min:
+                self._best = point
+            if self._remeasure:
+                return self._command(self._remeasure.pop(0), time_s)
+            return self._neighbours(time_s)
         if point.frequency_hz == best.frequency_hz:
-            self._best = point  # re-measured, longer: the better estimate
+            self._best = point
         elif not self._worse(point, best, any_amount=finest) \
                 and point.speed_mm3_per_min > best.speed_mm3_per_min:
             lower = point.frequency_hz < best.frequency_hz
