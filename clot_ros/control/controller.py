@@ -74,8 +74,9 @@ STALE_STOP = 'stale_stop'
 STOPPED = 'stopped'  # stop_at_volume_ratio reached
 OK, WARN, ERROR = 'ok', 'warn', 'error'
 # Slope bins per measured point: the camera's frames are reduced to this many medians (an
-# outlier frame never decides); Theil-Sen runs once per point, so its n² pairs cost little.
-SLOPE_BINS = 300
+# outlier frame never decides; 2-5 frames a bin, about the noise's correlation length, so
+# that Theil-Sen's interval is not too narrow for correlated frames).
+SLOPE_BINS = 100
 RATIO_SAMPLES = 10  # volumes whose median is v0, and the current volume
 MIN_POINT_SAMPLES = 10  # fewest volumes a point is measured from
 
@@ -464,6 +465,11 @@ class RateController:
             self._optimum = previous
             self._phase = BEYOND_REACH if target > previous.speed_mm3_per_min else TRACK
             return self._command(previous.frequency_hz, time_s)
+        if self._ceiling is not None and point.frequency_hz >= self._ceiling \
+                and not self._significant(point):
+            # Nothing removed at the ceiling: it was noise, not an optimum. Climb on.
+            self._ceiling = None
+            self._optimum = None
         shortfall = target - point.speed_mm3_per_min
         step = max(-c.track_max_step_hz, min(c.track_max_step_hz,
                                             c.track_gain_hz_per_mm3_per_min * shortfall))

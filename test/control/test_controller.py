@@ -179,3 +179,12 @@ def test_converged_seek_notices_a_collapse_of_the_removal_and_seeks_again():
     assert len(plant.commands) > held  # it left the old optimum
     assert 'seeking again' in plant.controller.state().message or \
         plant.controller.phase != HOLD
+
+
+def test_track_does_not_take_noise_at_the_curves_foot_for_an_optimum():
+    """At 25 Hz nothing is removed: a noisy 'drop' there must not become a ceiling."""
+    config = replace(SEEK, control_mode='track', target_rate_mm3_per_min=-0.5 * PEAK_RATE)
+    for seed in (13, 14, 15):
+        plant = Plant(config, seed=seed)
+        plant.run(900.0)
+        assert plant.frequency_hz > 30.0, (seed, plant.commands)
