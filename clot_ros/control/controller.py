@@ -34,7 +34,8 @@ more, beyond the 10-minute budget. So the seek is a noise-aware pattern search:
    ``seek_min_step_hz``;
 3. *hold* (converged): stay at the best and keep measuring; a removal clearly below
    ``1 - hold_drop_fraction`` of the best (the optimum moved as the clot changed, or the robot
-   stepped out) starts the seek again from the best frequency.
+   stepped out) starts a local search at the finest step around it (re-measure, probe both
+   neighbours, converge again).
 
 **Track** holds ``target_rate_mm3_per_min`` on the rising side: each point (measured as long
 as the finest seek step), the set point moves by ``track_gain_hz_per_mm3_per_min`` x the
@@ -439,14 +440,13 @@ class RateController:
         if self._worse(point, floor):
             self._note = (f'removal fell to {point.speed_mm3_per_min:.3f} mm3/min at '
                           f'{point.frequency_hz:.2f} Hz: seeking again')
-            self._phase = CLIMB
-            self._step = self.config.seek_step_hz
-            self._direction = 1.0
-            self._reversed = False
-            self._best = None
+            # A local search at the finest step: the optimum moves little as the clot changes,
+            # and a full climb would cross the cliff above it.
             self._points = [point]
             self._best = point
-            return self._next_climb(point.frequency_hz, time_s)
+            self._top = None
+            self._step = 2.0 * self.config.seek_min_step_hz
+            return self._start_refine(time_s)
         # The next point at the same frequency: nothing to settle, a fresh window.
         self._restart_segment(time_s - self.config.settle_s)
         return None
