@@ -41,7 +41,7 @@ def test_launch_file_starts_the_rig_executables():
     executables = {kw.value.value for node in ast.walk(tree) if isinstance(node, ast.Call)
                    for kw in node.keywords if kw.arg == 'executable'}
     assert executables == {'magnet_driver', 'syringe_pump', 'robot_sim', 'virtual_camera',
-                           'recorder'}
+                           'recorder', 'rate_controller'}
     setup = (ROOT / 'setup.py').read_text()
     for executable in executables:
         assert f"'{executable}': 'clot_ros.nodes." in setup
