@@ -18,6 +18,7 @@ NODE_EXECUTABLES = {
     'replay': 'clot_ros.nodes.replay_node:main',
     'foxglove_bridge': 'clot_ros.nodes.foxglove_bridge_node:main',
     'protocol': 'clot_ros.nodes.protocol_node:main',
+    'rate_controller': 'clot_ros.nodes.rate_controller_node:main',
 }
 
 setup(

@@ -10,6 +10,7 @@ that is the steadier figure, and what an idle core would give.
     python bench/bench_sim_node.py                 # full rig (camera + recorder), 60 s
     python bench/bench_sim_node.py --compare       # five configurations, 3 rounds, medians
     python bench/bench_sim_node.py --profile       # cProfile of the full rig, top 25
+    python bench/bench_sim_node.py --control       # full rig, rate_controller off vs seek
 
 ``--compare`` runs, in each round: the full rig (camera frames in their worker process), the
 full rig with the camera in the executor thread (``frame_processing:=node_thread``), without
@@ -52,12 +53,15 @@ from clot_ros.ros import runner  # noqa: E402
 
 
 def run_once(duration_s: float, camera: bool, recorder: bool, profile: bool = False,
-             processing: str = 'worker_process') -> dict:
+             processing: str = 'worker_process', control_mode: str = 'off',
+             extra: tuple[str, ...] = ()) -> dict:
     out_dir = tempfile.mkdtemp(prefix='bench_sim_node_')
     context = Context()
     rclpy.init(args=['--ros-args', '-p', f'duration_s:={duration_s}',
                      '-p', 'real_time_factor:=0.0', '-p', f'output_dir:={out_dir}',
-                     '-p', f'frame_processing:={processing}'],
+                     '-p', f'frame_processing:={processing}',
+                     '-p', f'control_mode:={control_mode}'] + [
+                         a for p in extra for a in ('-p', p)],
                context=context)
     nodes = []
     try:
@@ -79,7 +83,7 @@ def run_once(duration_s: float, camera: bool, recorder: bool, profile: bool = Fa
             profiler.disable()
         camera_node = next((n for n in nodes if isinstance(n, VirtualCameraNode)), None)
         result = {
-            'camera': camera, 'recorder': recorder,
+            'camera': camera, 'recorder': recorder, 'control_mode': control_mode,
             'nodes': [n.get_name() for n in nodes],
             'sim_s': robot.sim_time_s, 'wall_s': round(robot.wall_time_s, 3),
             'real_time_factor': round(robot.sim_time_s / robot.wall_time_s, 2),
@@ -100,6 +104,11 @@ def run_once(duration_s: float, camera: bool, recorder: bool, profile: bool = Fa
             result['camera_executor_thread_cpu_ms_per_frame'] = round(
                 costs.mean_node_thread_cpu_ms, 3)
             result['camera_worker_wait_ms'] = round(camera_node.worker_wait_ms, 1)
+        controller = next((n for n in nodes if hasattr(n, 'callback_cpu_s')), None)
+        if controller is not None:
+            # The controller's own callbacks (thread CPU), as a share of the process's CPU.
+            result['controller_cpu_s'] = round(controller.callback_cpu_s, 4)
+            result['controller_cpu_fraction'] = round(controller.callback_cpu_s / cpu_s, 5)
         recorder_node = next((n for n in nodes if hasattr(n, 'message_count')), None)
         if recorder_node is not None:
             result['recorded_messages'] = recorder_node.message_count
@@ -121,6 +130,13 @@ def run_once(duration_s: float, camera: bool, recorder: bool, profile: bool = Fa
 
 
 TARGET_REAL_TIME_FACTOR = 20.0  # the project's target for the full rig (README)
+# Issue 13: the rate controller may cost the rig at most 5 % of its speed.
+MIN_CONTROL_SPEED_RATIO = 0.95
+# The physics costs more per simulated second at a higher frequency (a fixed number of steps
+# per turn): seeking within bounds of one frequency (the driver's default, 35 Hz) does all of
+# the controller's work - subscriptions, fits, state messages - at the rig's frequency of the
+# run without the controller, so the ratio is the controller's cost alone.
+SAME_FREQUENCY = ('min_frequency_hz:=35.0', 'max_frequency_hz:=35.0')
 # Issue 4: the camera must not slow the rig "by more than a third". Read strictly: the run may
 # take at most 4/3 of its time without the camera, a speed ratio of at least 0.75 (the
 # lenient reading, a third less speed, would allow 2/3).
@@ -188,7 +204,12 @@ def main() -> int:
                         help='rounds of all configurations, interleaved (default: 3 with '
                              '--compare, else 1); the summary gives medians')
     parser.add_argument('--profile', action='store_true', help='cProfile the full rig')
+    parser.add_argument('--control', action='store_true',
+                        help='only the full rig with the rate controller off and seeking, '
+                             'alternated; the median speed ratio seek / off')
     args = parser.parse_args()
+    if args.control:
+        return control_cost(args.duration_s, args.repeat or 3)
     repeat = args.repeat or (3 if args.compare else 1)
     # (camera, recorder, where the camera processes its frames)
     configs = [(True, True, WORKER)]
@@ -223,6 +244,50 @@ def main() -> int:
               f'{verdict})', file=sys.stderr)
     print(json.dumps({'benchmark': 'sim_node', 'summary': summary, 'results': results},
                      indent=1))
+    return 0
+
+
+def control_cost(duration_s: float, repeat: int) -> int:
+    """Run the full rig with control_mode off and seek, ``repeat`` rounds, order alternated."""
+    run_once(2.0, True, True)  # warm-up
+    results, ratios, cpu_ratios = [], [], []
+    for index in range(repeat):
+        print(f'round {index + 1} of {repeat}', file=sys.stderr)
+        pair = {}
+        # Alternate the order, so that a load that drifts over the run favours neither.
+        for mode in (('off', 'seek') if index % 2 == 0 else ('seek', 'off')):
+            result = run_once(duration_s, True, True, control_mode=mode,
+                              extra=SAME_FREQUENCY if mode == 'seek' else ())
+            result['round'] = index + 1
+            results.append(result)
+            pair[mode] = result
+            print(f"  control_mode {mode:5s} {result['real_time_factor']:6.1f}x real time, "
+                  f"{result['real_time_factor_per_cpu']:6.1f}x per CPU s, "
+                  f"{result.get('recorded_messages', 0)} messages, controller callbacks "
+                  f"{1e3 * result.get('controller_cpu_s', 0.0):.1f} ms CPU "
+                  f"({100 * result.get('controller_cpu_fraction', 0.0):.2f} % of the process)",
+                  file=sys.stderr)
+        ratios.append(pair['seek']['real_time_factor'] / pair['off']['real_time_factor'])
+        cpu_ratios.append(pair['seek']['real_time_factor_per_cpu']
+                          / pair['off']['real_time_factor_per_cpu'])
+    median = statistics.median(ratios)
+    shares = [r['controller_cpu_fraction'] for r in results if r['control_mode'] == 'seek']
+    share = statistics.median(shares)
+    print(f"controller callbacks' share of the process CPU while seeking, median: "
+          f'{100 * share:.2f} % (the cost that load does not blur; target <= '
+          f'{100 * (1 - MIN_CONTROL_SPEED_RATIO):.0f} %: '
+          f"{'met' if share <= 1 - MIN_CONTROL_SPEED_RATIO else 'NOT met'})", file=sys.stderr)
+    verdict = 'met' if median >= MIN_CONTROL_SPEED_RATIO else 'NOT met'
+    cpu_median = statistics.median(cpu_ratios)
+    print(f'speed per CPU second, ratio seek / off, median of {repeat}: {cpu_median:.3f} '
+          '(rounds: ' + ', '.join(f'{r:.3f}' for r in cpu_ratios) + ')', file=sys.stderr)
+    print(f'speed ratio seek / off, median of {repeat}: {median:.3f} (rounds: '
+          + ', '.join(f'{r:.3f}' for r in ratios)
+          + f'; target >= {MIN_CONTROL_SPEED_RATIO}: {verdict})', file=sys.stderr)
+    print(json.dumps({'benchmark': 'sim_node control', 'speed_ratio_seek_over_off': ratios,
+                      'median': median, 'controller_cpu_fraction_median': share,
+                      'speed_per_cpu_ratio_seek_over_off': cpu_ratios,
+                      'results': results}, indent=1))
     return 0
 
 

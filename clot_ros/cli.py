@@ -20,6 +20,7 @@ SUBCOMMANDS = {
     'study': ('clot_ros.commands.study', 'design study over model values (resumable, Dask)'),
     'info': ('clot_ros.commands.info', 'summarise an MCAP run log'),
     'report': ('clot_ros.commands.report', 'plots and a summary of an MCAP run log'),
+    'control': ('clot_ros.commands.control', 'the rate controller against the model, offline'),
 }
 
 

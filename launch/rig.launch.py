@@ -4,10 +4,11 @@
     ros2 launch clot_ros rig.launch.py real_time_factor:=0.0 duration_s:=120.0 camera:=false
     ros2 launch clot_ros rig.launch.py namespace:=rigA    # every rig topic under /rigA
 
-Starts magnet_driver, syringe_pump, robot_sim, virtual_camera and recorder — the nodes that
-sim_node runs in one process — with the default parameters of config/params.yaml (keys
-/**/<node>: any namespace), and with ``protocol:=FILE`` the protocol node (it
-begins at the first /clock). robot_sim owns /clock; every other node runs on simulated time.
+Starts magnet_driver, syringe_pump, robot_sim, virtual_camera, recorder and rate_controller
+(idle unless control_mode:=seek|track) — the nodes that sim_node runs in one process — with
+the default parameters of config/params.yaml (keys /**/<node>: any namespace), and with
+``protocol:=FILE`` the protocol node (it begins at the first /clock). robot_sim owns /clock;
+every other node runs on simulated time.
 robot_sim waits (``wait_for``) until the other nodes run and are matched before its clock
 starts, and when it finishes (``duration_s``) or exits, the whole launch shuts down. One rig per
 ROS_DOMAIN_ID: /clock is domain-wide, and robot_sim refuses to start next to another one.
@@ -27,7 +28,7 @@ from launch import LaunchDescription
 
 # robot_sim's peers: (node, launch argument that starts it, or None: always started).
 PEERS = (('magnet_driver', None), ('syringe_pump', None), ('virtual_camera', 'camera'),
-         ('recorder', 'record'))
+         ('recorder', 'record'), ('rate_controller', None))
 
 
 def robot_sim_and_shutdown(context: LaunchContext) -> list:
@@ -76,6 +77,8 @@ def generate_launch_description() -> LaunchDescription:
         DeclareLaunchArgument('protocol', default_value='',
                               description='protocol file to run (config/protocols/); '
                                           'empty = none'),
+        DeclareLaunchArgument('control_mode', default_value='off',
+                              description='rate_controller: off, seek or track'),
     ]
     nodes = [
         Node(package='clot_ros', executable='magnet_driver', name='magnet_driver',
@@ -94,6 +97,10 @@ def generate_launch_description() -> LaunchDescription:
              namespace=namespace, output='screen',
              parameters=[sim_time, {'protocol': LaunchConfiguration('protocol')}],
              condition=LaunchConfigurationNotEquals('protocol', '')),
+        Node(package='clot_ros', executable='rate_controller', name='rate_controller',
+             namespace=namespace, output='screen',
+             parameters=[params_file, sim_time, {
+                 'control_mode': LaunchConfiguration('control_mode')}]),
         OpaqueFunction(function=robot_sim_and_shutdown),
     ]
     return LaunchDescription(arguments + nodes)

@@ -17,7 +17,7 @@ MAGNETS_FREQUENCY = '/magnets/frequency_hz'
 MAGNETS_JOINT_STATES = '/magnets/joint_states'
 MAGNETS_FIELD = '/magnets/field'
 PUMP_CMD_FLOW_RATE = '/pump/cmd_flow_rate_ml_per_h'
-MAGNETS_CMD_FREQUENCY = '/magnets/cmd_frequency_hz'
+MAGNETS_CMD_FREQUENCY = '/magnets/cmd_frequency_hz'  # rate_controller, Foxglove -> magnet_driver
 PUMP_FLOW_RATE = '/pump/flow_rate_ml_per_h'
 PUMP_LYTIC_CONCENTRATION = '/pump/lytic_concentration_iu_per_ml'
 ROBOT_POSE = '/robot/pose'
@@ -96,6 +96,8 @@ RIG_TOPIC_TYPES: dict[str, str] = {
     TF: 'tf2_msgs/msg/TFMessage',
     TF_STATIC: 'tf2_msgs/msg/TFMessage',
     ROBOT_DESCRIPTION: 'std_msgs/msg/String',
+    MAGNETS_CMD_FREQUENCY: 'std_msgs/msg/Float64',
+    CONTROLLER_STATE: 'diagnostic_msgs/msg/DiagnosticArray',
 }
 
 # The inputs of a run: replaying only these into a fresh robot_sim re-simulates the run.

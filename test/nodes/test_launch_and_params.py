@@ -41,7 +41,7 @@ def test_launch_file_starts_the_rig_executables():
     executables = {kw.value.value for node in ast.walk(tree) if isinstance(node, ast.Call)
                    for kw in node.keywords if kw.arg == 'executable'}
     assert executables == {'magnet_driver', 'syringe_pump', 'robot_sim', 'virtual_camera',
-                           'recorder', 'protocol'}
+                           'recorder', 'protocol', 'rate_controller'}
     setup = (ROOT / 'setup.py').read_text()
     for executable in executables:
         assert f"'{executable}': 'clot_ros.nodes." in setup
@@ -60,7 +60,7 @@ def test_launch_file_waits_for_the_peers_and_ends_with_robot_sim():
     source = (ROOT / 'launch' / 'rig.launch.py').read_text()
     tree = ast.parse(source)
     nodes = _calls(tree, 'Node')
-    assert len(nodes) == 6  # the rig's five, and the protocol node (protocol:=FILE)
+    assert len(nodes) == 7  # the rig's five, rate_controller, the protocol node (protocol:=FILE)
     for node in nodes:  # every node in the launch's namespace
         assert any(kw.arg == 'namespace' for kw in node.keywords), ast.unparse(node)
     robot = next(n for n in nodes if any(kw.arg == 'executable' and kw.value.value == 'robot_sim'

@@ -26,6 +26,7 @@ NODES = {
     'replay': parameters.ReplayParameters,
     'foxglove_bridge': parameters.FoxgloveBridgeParameters,
     'protocol': parameters.ProtocolParameters,
+    'rate_controller': parameters.RateControllerParameters,
 }
 
 
