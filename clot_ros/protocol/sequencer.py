@@ -147,7 +147,12 @@ class Sequencer:
         return []
 
     def on_controller_state(self, t_ns: int, values: Mapping[str, str]) -> list[Output]:
-        self.controller_state = dict(values)
+        # The latest known value of each key: an unknown one (``nan``, as the controller reports
+        # after it is switched off or restarted) keeps the value it had, so that a protocol can
+        # switch the controller off and then hold its estimated optimum.
+        for key, value in values.items():
+            if value.strip().lower() != 'nan' or key not in self.controller_state:
+                self.controller_state[key] = value
         step = self.current
         if step is not None and isinstance(step.action, WaitConverged) and self._in_step:
             self._converged = values.get(CONTROLLER_CONVERGED_KEY) == 'true'

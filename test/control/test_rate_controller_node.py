@@ -32,6 +32,7 @@ from clot_ros.physics.config import load_rig_config
 from clot_ros.rig.parameters import RateControllerParameters
 from clot_ros.ros import topics
 from clot_ros.ros.parameters import ParameterError
+from clot_ros.ros.sim_time import stop_clock_watch
 
 sys.path.insert(0, str(Path(__file__).resolve().parents[1] / 'nodes'))
 import node_procs as procs  # noqa: E402
@@ -55,6 +56,9 @@ def context():
 def test_off_has_no_subscription_and_no_timer_until_a_mode_is_set(context):
     node = RateControllerNode(context=context)
     try:
+        # Standalone, its one timer is the "no /clock" notice (sim_node stops it, as here).
+        assert len(list(node.timers)) == 1
+        stop_clock_watch(node)
         assert list(node.subscriptions) == [] and list(node.timers) == []
         assert node.set_parameters([Parameter('control_mode', value='seek')])[0].successful
         subscribed = {s.topic_name for s in node.subscriptions}

@@ -176,21 +176,33 @@ def test_a_failed_protocol_ends_sim_node_with_exit_1_and_says_why(tmp_path):
         ('2', 'timed_out'), ('2', 'failed'), ('', 'failed')]
 
 
-def test_a_controller_step_without_rate_controller_stops_sim_node_before_it_runs(tmp_path):
+def test_a_closed_loop_protocol_seeks_with_the_rate_controller_then_holds_its_optimum(tmp_path):
+    """Seek in sim_node's rate_controller, wait until converged, hold the found optimum."""
     procs.require_built_package()
     path = _protocol_file(tmp_path, [
         {'kind': 'set_magnets', 'frequency_hz': 25.0},
-        {'kind': 'set_controller', 'name': 'seek', 'control_mode': 'seek'},
-        {'kind': 'wait_converged', 'timeout_s': 60.0}])
+        {'kind': 'set_controller', 'name': 'seek', 'control_mode': 'seek',
+         'min_frequency_hz': 20.0, 'max_frequency_hz': 45.0},
+        {'kind': 'wait_converged', 'name': 'converged', 'timeout_s': 900.0},
+        {'kind': 'set_controller', 'name': 'off', 'control_mode': 'off'},
+        {'kind': 'set_magnets', 'name': 'hold',
+         'frequency_hz': {'controller_state': 'estimated_optimum_hz'}},
+        {'kind': 'wait', 'name': 'hold a while', 'duration_s': 20.0}])
     runs = tmp_path / 'runs'
     result = procs.run(_ros2_run('sim_node', f'protocol:={path}', 'real_time_factor:=0.0',
-                                 f'output_dir:={runs}'), DOMAIN, timeout_s=300.0)
-    assert result.returncode == 2, result.stderr[-3000:]
-    assert result.stderr.strip().splitlines()[-1] == (
-        f'sim_node: error: {path}: step 2 (seek): /rate_controller is not running (sim_node '
-        'has no rate_controller node)')
-    assert 'Traceback' not in result.stderr and result.stdout == ''
-    assert not list(runs.glob('*.mcap')) if runs.exists() else True
+                                 f'output_dir:={runs}'), DOMAIN, timeout_s=480.0)
+    assert result.returncode == 0, result.stderr[-3000:]
+    messages, _parameters = _read(_single_log(runs))
+    records = _steps(messages)
+    converged = [t for t, index, event, _v in records if index == '3' and event == 'done']
+    assert converged, records
+    states = [{kv.key: kv.value for s in a.status for kv in s.values}
+              for _t, a in messages['/controller/state']]
+    optimum = [float(v['estimated_optimum_hz']) for v in states if v['converged'] == 'true']
+    assert optimum and 25.0 < optimum[-1] < 45.0, optimum
+    # Held: the driver's set point after the protocol's last set step is that optimum.
+    held = [m.data for t, m in messages['/magnets/frequency_hz'] if t > converged[0]]
+    assert held[-1] == pytest.approx(optimum[-1], abs=1e-6)
 
 
 def test_a_bad_protocol_file_stops_sim_node_with_one_line(tmp_path):

@@ -136,3 +136,13 @@ def test_a_controller_state_value_is_taken_when_the_step_runs_and_range_checked(
     seq.begin(S)
     assert seq.failure == ('step 1 (set_magnets): frequency_hz: no estimated_optimum_hz on '
                            '/controller/state yet')
+
+
+def test_an_unknown_state_value_after_the_controller_is_switched_off_keeps_the_last_known():
+    """Switched off, the controller reports nan: the hold step still takes the found optimum."""
+    seq = _sequencer({'kind': 'set_magnets',
+                      'frequency_hz': {'controller_state': 'estimated_optimum_hz'}})
+    seq.on_controller_state(0, {'estimated_optimum_hz': '35.75', 'converged': 'true'})
+    seq.on_controller_state(S // 2, {'estimated_optimum_hz': 'nan', 'converged': 'false'})
+    assert _applies(seq.begin(S))[0].values == {'frequency_hz': 35.75}
+    assert seq.controller_state['converged'] == 'false'
