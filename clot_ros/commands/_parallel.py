@@ -107,6 +107,12 @@ class TrialPool:
                                          processes=True, dashboard_address=None,
                                          silence_logs=logging.ERROR)
             self._client = Client(self._cluster)
+            # The embedded scheduler runs in this process and hooks distributed's GC diagnosis
+            # into gc.callbacks: a Ctrl-C that lands during a collection is raised inside that
+            # callback, where Python prints "Exception ignored" and drops it, so the command
+            # would run on. Unhook it (a diagnosis of this process's pauses, nothing else).
+            from distributed.gc import disable_gc_diagnosis
+            disable_gc_diagnosis(force=True)
 
     def __exit__(self, kind: type[BaseException] | None, value: BaseException | None,
                  traceback: TracebackType | None) -> None:
