@@ -76,10 +76,13 @@ CLIENTS_STATUS_NAME = f'{NODE_NAME}: clients'
 PARAMETER_EVENTS = '/parameter_events'  # rclpy's, every node publishes its changes there
 DROPS_HOLD_S = 30.0  # wall seconds a client's drops stay WARN: the SDK reports once per 30 s
 HARDWARE_ID = 'foxglove_websocket'
-TIME_PERIOD_S = 0.1  # server time broadcast: the timer (node clock) and forwarded messages
+# Server time: broadcast with the forwarded messages, at most every TIME_PERIOD_NS of simulated
+# time; the timer (node clock, 1 Hz simulated) also sends it, with the diagnostics, so that a
+# client subscribed to nothing sees time move. A faster timer cost the rig ~6 % at
+# real_time_factor 0 with no client at all (250 callbacks per wall second at 25x).
+TIMER_PERIOD_S = 1.0
 EVENT_POLL_S = 0.02  # wall seconds between looks at the clients' queued events
 TIME_PERIOD_NS = 100_000_000
-DIAGNOSTICS_EVERY = 10  # time broadcasts: 1 Hz
 
 
 class _Topic:
@@ -162,7 +165,7 @@ class FoxgloveBridgeNode(Node):
         self.port = int(self.server.port)
         self.url = f'ws://{self.settings.foxglove_host}:{self.port}'
         self.get_logger().info(f'serving {self.url} ({len(self._topics)} channels)')
-        self._timer = self.create_timer(TIME_PERIOD_S, self._on_timer)
+        self._timer = self.create_timer(TIMER_PERIOD_S, self._on_timer)
         self._events_timer = self.create_timer(
             EVENT_POLL_S, self._on_events, clock=Clock(clock_type=ClockType.STEADY_TIME))
 
@@ -311,8 +314,7 @@ class FoxgloveBridgeNode(Node):
         if self.server is None:
             return
         self._broadcast_time(self.get_clock().now().nanoseconds)
-        if self._ticks % DIAGNOSTICS_EVERY == 0:
-            self._publish_diagnostics()
+        self._publish_diagnostics()
         self._ticks += 1
 
     def drop_reports(self) -> dict[str, tuple[int, float]]:

@@ -43,6 +43,24 @@ async def _recv(ws, accept, timeout_s: float = TIMEOUT_S) -> dict:
                 return msg
 
 
+async def _request_refused(ws, request_id: str, **fields) -> tuple[dict, dict]:
+    """Send a setParameters that is refused: its answer and the warning, in either order.
+
+    The SDK sends the answer and the status on separate paths, so the status may come first.
+    """
+    await ws.send(json.dumps({'op': 'setParameters', 'id': request_id, **fields}))
+    answer: dict | None = None
+    status: dict | None = None
+    while answer is None or status is None:
+        msg = await _recv(ws, lambda m: m.get('op') == 'status' or (
+            m.get('op') == 'parameterValues' and m.get('id') == request_id))
+        if msg['op'] == 'status':
+            status = msg
+        else:
+            answer = msg
+    return answer, status
+
+
 def _values(msg: dict) -> dict:
     return {p['name']: p.get('value') for p in msg['parameters']}
 
@@ -78,14 +96,12 @@ async def _panel_session(port: int) -> dict:
             ws, lambda m: m.get('op') == 'parameterValues' and 'id' not in m
             and any(p['name'] == FREQUENCY and p.get('value') == 20.0
                     for p in m['parameters'])))
-        out['set_bad'] = _values(await _request(
-            ws, 'setParameters', 'bad',
-            parameters=[{'name': FREQUENCY, 'value': 1000.0, 'type': 'float64'}]))
-        out['status_bad'] = await _recv(ws, lambda m: m.get('op') == 'status')
-        out['set_read_only'] = _values(await _request(
-            ws, 'setParameters', 'read_only',
-            parameters=[{'name': DISTANCE, 'value': 0.05, 'type': 'float64'}]))
-        out['status_read_only'] = await _recv(ws, lambda m: m.get('op') == 'status')
+        answer, out['status_bad'] = await _request_refused(
+            ws, 'bad', parameters=[{'name': FREQUENCY, 'value': 1000.0, 'type': 'float64'}])
+        out['set_bad'] = _values(answer)
+        answer, out['status_read_only'] = await _request_refused(
+            ws, 'read_only', parameters=[{'name': DISTANCE, 'value': 0.05, 'type': 'float64'}])
+        out['set_read_only'] = _values(answer)
         out['get_unknown'] = _values(await _request(ws, 'getParameters', 'unknown',
                                                     parameterNames=['/no_such_node.x']))
         out['get_one'] = _values(await _request(ws, 'getParameters', 'one',
