@@ -59,6 +59,8 @@ wall_contact:                     # eqs. 9-10 penalty
   reference_speed_m_per_s: 1.0e-3 # approach speed at which the damper carries (1-w) x weight
 
 clot:
+  contact_model: paper            # paper: the tail tip of eqs. 11-16 (calibrated below);
+                                  # mechanisms (physics v2): config/rig_mechanisms.yaml
   length_m: 7.5e-3                # paper III
   front_x_m: 0.0260115  # clot front position along x (calibrated placement)
   tensile_strength_pa: 1.0e3      # paper III (tau in eqs. 11, 12, 14)
@@ -71,6 +73,20 @@ clot:
   quadrant_weights: [1.0, 1.0, 1.0, 1.0]  # kappa per quadrant of the tip's position
   n_rings: 12                     # clot front grid (area-uniform rings)
   n_sectors: 24                   # multiple of 4 (quadrants)
+  # contact_model mechanisms only (physics v2, docs/model.md); the four "start" values are
+  # where its calibration starts, config/rig_mechanisms.yaml holds the calibrated ones
+  young_modulus_pa: 3.0e3         # start within [1, 10] kPa (docs/model.md: clot moduli)
+  poisson_ratio: 0.45             # nearly incompressible gel (docs/model.md)
+  winkler_factor: 1.0             # Winkler stiffness per wire length k' = factor x E* (docs)
+  retardation_time_s: 0.024       # Kelvin-Voigt: tan(delta) = 0.15 at 1 Hz (clot rheometry)
+  friction_coefficient: 0.1       # start within [0.02, 0.5] (wet soft tissue, hydrogels)
+  strength_stiffening_ratio: 0.0  # rate-dependent strength (SLS E1/E0) off: rejected (docs)
+  strength_relaxation_time_s: 2.0e-3  # SLS t_s (used only with a ratio > 0)
+  removal_energy_j_per_m3: 1.0e4  # start within [1e3, 1e6] (tau ... fracture energy / size)
+  surface_roughness_m: 20.0e-6    # start within [2, 50] um (RBC size ... fibrin bundles)
+  friction_slip_speed_m_per_s: 1.0e-4  # regularisation: << the wire's sliding speed (~30 mm/s)
+  tail_contact_nodes: 48          # along the wire (87 um apart: ~4 in contact while rubbing)
+  head_contact_nodes: 8           # on the head's front face
 
 lysis:                            # Group 1 of paper III
   reference_rate_mm3_per_min: -0.17
@@ -86,6 +102,8 @@ variability:                      # clot-to-clot, lognormal multipliers (mean 1)
   stiffness_cv: 0.1
   damping_cv: 0.03
   removal_cv: 0.3
+  strength_cv: 0.0                # tau: fixed (paper III); mechanisms: rig_mechanisms.yaml
+  surface_roughness_cv: 0.05      # sigma (mechanisms only): assumption
   lysis_cv: 0.188                 # paper: 0.032 / 0.17
   front_roughness_m: 20.0e-6
 
@@ -140,6 +158,11 @@ calibration:
   target_step_out_hz: 67.3
   target_weights: [1.0, 1.0, 1.0, 1.0, 3.0, 3.0, 3.0]  # 40 Hz and "negligible" >= 45 Hz weighted up
   max_contact_stiffness_n_per_m: 20.0  # keeps the clot spring resolved: k / drag << 1 / dt
+  # contact_model mechanisms: the fit of E, mu, sigma, eps_r stays in these physical ranges
+  young_modulus_bounds_pa: [1.0e3, 1.0e4]          # whole-blood clots (docs/model.md)
+  friction_bounds: [0.02, 0.5]                      # wet soft tissue / hydrogels
+  removal_energy_bounds_j_per_m3: [1.0e3, 1.0e6]    # tau (eq. 11's balance) ... Gamma / 10 um
+  surface_roughness_bounds_m: [2.0e-6, 50.0e-6]     # RBC (8 um) ... fibrin/RBC aggregates
   max_evaluations: 200
   negligible_target_mm3_per_min: 0.025  # |rate| above this at the zero targets is penalised
   negligible_weight: 100.0              # (half the validation's "negligible" 0.05)

@@ -1,7 +1,10 @@
 """``clot-ros calibrate``: fit the model's free coefficients to measured data.
 
-Fits ζ_x to a step-out frequency and the clot-contact coefficients (placement, k_bc, χ0, χ1,
-κ) to removal rates at several frequencies (clot_ros.physics.calibration). Targets default to
+Fits ζ_x to a step-out frequency and the clot-contact coefficients to removal rates at several
+frequencies (clot_ros.physics.calibration): under the default ``clot.contact_model: paper``
+the placement, k_bc, χ0, χ1 and κ; under ``mechanisms`` (``--config
+config/rig_mechanisms.yaml``) the clot's E, μ, σ and ε_r inside their physical ranges
+(``calibration.*_bounds``). Targets default to
 the paper's (config ``calibration``); ``--targets FILE`` (YAML or JSON) gives a lab's own:
 
     frequencies_hz: [20, 25, 30, 35, 40, 45]
@@ -22,7 +25,11 @@ The report names them (``seeds``, empty for the nominal clot).
 Prints the fitted values (JSON with ``--json``); ``--output RIG_YAML`` writes a copy of the
 input configuration with them (comments kept; an existing file only with ``--force``). The
 shipped config/rig.yaml is the output of ``clot-ros calibrate --output config/rig.yaml
---force`` on the paper's data. Inputs are bounded and the output checked before the fit
+--force`` on the paper's data; config/rig_mechanisms.yaml's calibrated values are the output
+of ``clot-ros calibrate --config config/rig_mechanisms.yaml --targets
+config/calibration_targets_measured.yaml --trials 6 --output config/rig_mechanisms.yaml
+--force`` (docs/model.md). An overlay input (``extends``) gives an overlay output: fitted keys
+it lacks are added, its base stays the same file. Inputs are bounded and the output checked before the fit
 starts; if the output cannot be written after all, the fitted values are still printed and
 the configuration is saved to a file in the temporary directory (named in the error, exit 2).
 """
@@ -163,8 +170,8 @@ def run(args: argparse.Namespace) -> int:
     import sys
 
     from clot_ros.physics import calibration
-    from clot_ros.physics.config import default_config_path, load_rig_config
-    from clot_ros.schema import ConfigError
+    from clot_ros.physics.config import EXTENDS_KEY, default_config_path, load_rig_config
+    from clot_ros.schema import ConfigError, read_yaml_mapping
 
     # Every input and output is checked before the first simulation.
     try:
@@ -191,18 +198,23 @@ def run(args: argparse.Namespace) -> int:
     limits.check_at_most('--search', search, limits.MAX_SEARCH_POINTS)
     limits.check_trials('--trials', args.trials, minimum=0)
     clots = _fitted_clots(config, args.trials)
-    output, source_text = None, ''
+    output, source, source_text, original_text, overlay = None, Path(), '', '', False
     if args.output is not None:
         output = outputs.check_output_file('--output', args.output, args.force,
                                            outputs.YAML_SUFFIXES)
         source = Path(args.config) if args.config else default_config_path()
-        source_text = source.read_text()
-        keys = [k for k in calibration.fitted_keys()
+        source_text = original_text = source.read_text()
+        # an overlay (``extends``) holds only the keys that differ: fitted keys it lacks are
+        # added, and its base stays the same file from the output's folder
+        overlay = EXTENDS_KEY in read_yaml_mapping(source)
+        if overlay:
+            source_text = calibration.rebase_overlay(source_text, source, output)
+        keys = [k for k in calibration.fitted_keys(config)
                 if (fit_step_out or k != 'hydrodynamics.zeta_x')
                 and (targets is not None or k == calibration.SYNERGY_KEY)
                 and (combined or k != calibration.SYNERGY_KEY)]
         try:  # the copy must hold every fitted key: find out now, not after the fit
-            calibration.write_values(source_text, dict.fromkeys(keys, 0.0))
+            calibration.write_values(source_text, dict.fromkeys(keys, 0.0), overlay)
         except KeyError as exc:
             raise UserError(f'--output: {source}: {exc.args[0]}') from None
     total = evaluations + search + 1
@@ -254,12 +266,16 @@ def run(args: argparse.Namespace) -> int:
     }
     error = None
     if output is not None:
-        text = calibration.write_values(source_text, result.values)
+        text = calibration.write_values(source_text, result.values, overlay)
         try:
             outputs.write_text_atomically(output, text, args.force)
             report['output'] = args.output
         except OSError as exc:
             error = outputs.write_error(output, exc)
+            if overlay:  # the copy in the temporary directory names its base absolutely
+                text = calibration.write_values(
+                    calibration.rebase_overlay(original_text, source, None), result.values,
+                    overlay)
             fallback = outputs.fallback_file('clot-ros-calibrate-', '.yaml', text)
             if fallback is not None:
                 report['fallback_output'] = str(fallback)

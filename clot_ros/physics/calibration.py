@@ -18,19 +18,31 @@ Two independent fits, both on the paper's mechanisms (docs/model.md, "Calibratio
    An optional global stage (``search_points``) evaluates a scrambled Halton set of
    starting points in SEARCH_BOX before the simplex.
 
+   Under ``clot.contact_model: mechanisms`` (physics v2, config/rig_mechanisms.yaml) the
+   fitted coefficients are instead the clot's material coefficients of the contact and
+   fretting-wear mechanisms, each inside its documented physical range
+   (``calibration.*_bounds``; the simplex works in coordinates that map the real line onto
+   the range, so no value can leave it): the clot's Young's modulus E, the friction
+   coefficient μ and the surface roughness σ (mixed lubrication: the roll-off); the specific
+   removal energy ε_r enters the worn volume as 1/ε_r (rates proportional to it) and is
+   solved in closed form at each step, clipped to its range. The clot's position is
+   configuration (paper Fig. 1a), not fitted. The objective is the same.
+
 Nothing is laid over the output: the rates are always those of the full simulation.
 """
 
 from collections.abc import Callable, Sequence
 from dataclasses import dataclass
 import math
+import os
+from pathlib import Path
 
 import numpy as np
 from scipy import optimize
 
 from clot_ros.physics import experiments
 from clot_ros.physics.averaging import Integration
-from clot_ros.physics.config import RigConfig
+from clot_ros.physics.config import EXTENDS_KEY, RigConfig
 
 # Bracket of ζ_x searched for the step-out fit.
 ZETA_BRACKET = (0.05, 20.0)
@@ -49,7 +61,7 @@ ONSET_SCALES = (1e-3, 1.0, 0.3, 2.0)
 SEARCH_BOX = ((-1.5e-3, 1.5e-3), (math.log(4.0), None), (math.log(4e-3), math.log(4e-2)),
               (28.0, 42.0))
 SEARCH_SEED = 0
-KAPPA_ITERATIONS = 3
+KAPPA_ITERATIONS = 3      # fixed-point rescalings of the linear coefficient (κ or 1/ε_r)
 SHAPE_STEP_HZ = 1.0
 # Combined therapy: the synergy coefficient γ of lysis on rubbed front and its search range
 # (the schema allows [-1, 100]; a γ of 20 already makes rubbed clot lyse 21x faster).
@@ -58,6 +70,13 @@ SYNERGY_BOUNDS = (-1.0, 20.0)
 SYNERGY_XATOL = 1e-3
 KEYS = ('clot.front_x_m', 'clot.contact_stiffness_n_per_m', 'clot.damping_chi0',
         'clot.damping_chi1_s')
+KAPPA_KEY = 'clot.removal_kappa'
+# contact_model mechanisms: the fitted keys, their bounds (calibration.<name>) and ε_r
+MECHANISMS_KEYS = ('clot.young_modulus_pa', 'clot.friction_coefficient',
+                   'clot.surface_roughness_m')
+MECHANISMS_BOUND_NAMES = ('young_modulus_bounds_pa', 'friction_bounds',
+                          'surface_roughness_bounds_m')
+ENERGY_KEY = 'clot.removal_energy_j_per_m3'
 
 
 @dataclass(frozen=True)
@@ -210,9 +229,17 @@ def negligible_penalty(targets: CalibrationTargets, scaled_rates: np.ndarray) ->
 
 
 class _Coordinates:
-    """Map between the simplex's scaled coordinates z and the fitted clot values."""
+    """Map between the simplex's scaled coordinates z and the fitted clot values (paper model).
+
+    The removal weight κ (``linear_key``) multiplies the rates: :meth:`rescaled` applies a
+    least-squares scale to it.
+    """
+
+    keys = KEYS
+    linear_key = KAPPA_KEY
 
     def __init__(self, config: RigConfig) -> None:
+        self.max_stiffness = config.calibration.max_contact_stiffness_n_per_m
         c = config.clot
         self.onset = c.damping_chi0 < -1.0 and c.damping_chi1_s > 0.0
         if self.onset:
@@ -244,18 +271,100 @@ class _Coordinates:
             x[3] = chi1
         return (x - self.x0) / self.scales
 
+    def admissible(self, values: dict[str, float]) -> bool:
+        """False for an unresolved (too stiff) clot spring: numerics, not physics."""
+        return values[KEYS[1]] <= self.max_stiffness
 
-def search_starts(coords: _Coordinates, count: int, max_stiffness: float) -> list[np.ndarray]:
-    """``count`` scrambled-Halton starting points (as z) in SEARCH_BOX."""
-    from scipy.stats import qmc
+    def starts(self, count: int) -> list[np.ndarray]:
+        """``count`` scrambled-Halton starting points (as z) in SEARCH_BOX."""
+        from scipy.stats import qmc
 
-    if count <= 0:
-        return []
-    low = np.array([b[0] for b in SEARCH_BOX])
-    high = np.array([b[1] if b[1] is not None else math.log(max_stiffness)
-                     for b in SEARCH_BOX])
-    sample = qmc.Halton(d=len(SEARCH_BOX), scramble=True, seed=SEARCH_SEED).random(count)
-    return [coords.from_onset(low + u * (high - low)) for u in sample]
+        if count <= 0:
+            return []
+        low = np.array([b[0] for b in SEARCH_BOX])
+        high = np.array([b[1] if b[1] is not None else math.log(self.max_stiffness)
+                         for b in SEARCH_BOX])
+        sample = qmc.Halton(d=len(SEARCH_BOX), scramble=True, seed=SEARCH_SEED).random(count)
+        return [self.from_onset(low + u * (high - low)) for u in sample]
+
+    def clip(self, scale: float, linear: float) -> float:
+        """The rate scale allowed with the linear coefficient at ``linear``: any (κ >= 0)."""
+        return scale
+
+    def rescaled(self, linear: float, scale: float) -> float:
+        """The linear coefficient that multiplies the rates by ``scale``: κ scale."""
+        return linear * scale
+
+
+class _BoundedCoordinates:
+    """The mechanisms model's: z and MECHANISMS_KEYS' values inside their physical bounds.
+
+    value = low (high / low)^s(z), s the logistic function: every z is inside the range. The
+    rates are proportional to 1 / ε_r (``linear_key``), kept in its bounds.
+    """
+
+    keys = MECHANISMS_KEYS
+    linear_key = ENERGY_KEY
+
+    def __init__(self, config: RigConfig) -> None:
+        self.bounds = [_ordered(getattr(config.calibration, name))
+                       for name in MECHANISMS_BOUND_NAMES]
+        self.energy_bounds = _ordered(config.calibration.removal_energy_bounds_j_per_m3)
+        c = config.clot
+        start = (c.young_modulus_pa, c.friction_coefficient, c.surface_roughness_m)
+        self.x0 = np.array([self._to_z(v, b) for v, b in zip(start, self.bounds)])
+
+    @staticmethod
+    def _to_z(value: float, bound: tuple[float, float]) -> float:
+        low, high = bound
+        if high <= low:
+            return 0.0
+        u = math.log(min(max(value, low), high) / low) / math.log(high / low)
+        u = min(max(u, 1e-6), 1.0 - 1e-6)
+        return math.log(u / (1.0 - u))
+
+    def values(self, z: np.ndarray) -> dict[str, float]:
+        out = {}
+        for key, zi, (low, high) in zip(self.keys, self.x0 + z, self.bounds):
+            u = 1.0 / (1.0 + math.exp(-float(zi)))
+            out[key] = float(low * (high / low) ** u)
+        return out
+
+    def admissible(self, values: dict[str, float]) -> bool:
+        return True
+
+    def starts(self, count: int) -> list[np.ndarray]:
+        """``count`` scrambled-Halton starting points (as z), uniform in log over the bounds."""
+        from scipy.stats import qmc
+
+        if count <= 0:
+            return []
+        sample = qmc.Halton(d=len(self.keys), scramble=True, seed=SEARCH_SEED).random(count)
+        u = np.clip(sample, 1e-6, 1.0 - 1e-6)
+        return list(np.log(u / (1.0 - u)) - self.x0)
+
+    def clip(self, scale: float, linear: float) -> float:
+        """The rate scale (1/ε_r multiplier) keeping ε_r = linear / scale inside its bounds."""
+        low, high = self.energy_bounds
+        if scale <= 0.0:
+            return linear / high
+        return min(max(scale, linear / high), linear / low)
+
+    def rescaled(self, linear: float, scale: float) -> float:
+        """ε_r that multiplies the rates by ``scale``: ε_r / scale."""
+        return linear / scale
+
+
+def _ordered(bound: Sequence[float]) -> tuple[float, float]:
+    low, high = bound
+    return float(min(low, high)), float(max(low, high))
+
+
+def fit_coordinates(config: RigConfig) -> '_Coordinates | _BoundedCoordinates':
+    """The fitted coefficients of the configured clot-contact model (``clot.contact_model``)."""
+    if config.clot.contact_model == 'mechanisms':
+        return _BoundedCoordinates(config)
+    return _Coordinates(config)
 
 
 def fit_removal(config: RigConfig, targets: CalibrationTargets, duration_s: float,
@@ -264,30 +373,34 @@ def fit_removal(config: RigConfig, targets: CalibrationTargets, duration_s: floa
                 search_points: int = 0, runner: experiments.TrialRunner | None = None,
                 integration: Integration = 'full'
                 ) -> tuple[dict[str, float], np.ndarray, float, int]:
-    """Fit KEYS (and κ) to the target removal rates; returns values, rates, residual, nfev.
+    """Fit the clot-contact coefficients to the target removal rates.
+
+    Paper model: KEYS and κ; mechanisms model: MECHANISMS_KEYS and ε_r, in their bounds.
+    Returns values, rates, residual, nfev.
 
     ``trials`` = 0 fits the nominal clot; N > 0 fits the mean of the N validation trials.
     ``search_points`` > 0 first evaluates that many starting points (global stage) and starts
     the simplex from the best of them and the configured values.
     """
-    coords = _Coordinates(config)
+    coords = fit_coordinates(config)
     w = np.asarray(targets.weights)
     t = np.asarray(targets.removal_rate_mm3_per_min)
     count = [0]
-    kappa0 = config.clot.removal_kappa
+    linear0 = float(getattr(config.clot, coords.linear_key.split('.', 1)[1]))
     peak_index = int(np.argmin(t))
 
     shape = shape_frequencies(targets)
 
     def objective(z: np.ndarray) -> float:
         values = coords.values(z)
-        if values[KEYS[1]] > config.calibration.max_contact_stiffness_n_per_m:
-            return math.inf  # an unresolved (too stiff) clot spring: numerics, not physics
+        if not coords.admissible(values):
+            return math.inf
         try:
             trial = config.replace_values(values)
         except ValueError:
             return math.inf
         rates, scale = _scaled_rates(trial, targets, duration_s, trials, runner, integration)
+        scale = coords.clip(scale, linear0)
         scaled = scale * rates
         value = float(np.sum(w * (scaled - t) ** 2))
         value += negligible_penalty(targets, scaled)
@@ -299,25 +412,26 @@ def fit_removal(config: RigConfig, targets: CalibrationTargets, duration_s: floa
             progress(count[0], value)
         return value
 
-    start = np.zeros(4)
+    n = len(coords.keys)
+    start = np.zeros(n)
     best = objective(start)
-    for z in search_starts(coords, search_points,
-                           config.calibration.max_contact_stiffness_n_per_m):
+    for z in coords.starts(search_points):
         value = objective(z)
         if value < best:
             start, best = z, value
-    simplex = np.vstack([start, start + SIMPLEX_STEP * np.eye(4)])
+    simplex = np.vstack([start, start + SIMPLEX_STEP * np.eye(n)])
     result = optimize.minimize(objective, start, method='Nelder-Mead',
                                options={'maxfev': max_evaluations, 'initial_simplex': simplex,
                                         'xatol': SIMPLEX_XATOL, 'fatol': SIMPLEX_FATOL})
     values = coords.values(result.x if result.fun <= best else start)
-    values['clot.removal_kappa'] = kappa0
-    # κ enters the rates almost linearly (the eroded front feeds back weakly): a few
+    values[coords.linear_key] = linear0
+    # κ (1/ε_r) enters the rates almost linearly (the eroded front feeds back weakly): a few
     # fixed-point rescalings make the final, unscaled rates the least-squares fit.
     for _ in range(KAPPA_ITERATIONS):
         rates, scale = _scaled_rates(config.replace_values(values), targets, duration_s,
                                      trials, runner, integration)
-        values['clot.removal_kappa'] *= scale
+        scale = coords.clip(scale, values[coords.linear_key])
+        values[coords.linear_key] = coords.rescaled(values[coords.linear_key], scale)
     final = config.replace_values(values)
     final_rates = model_rates(final, targets.frequencies_hz, duration_s, trials, runner,
                               integration)
@@ -408,17 +522,27 @@ def fit_synergy(config: RigConfig, combined: Sequence[CombinedTarget], duration_
     return gamma, fitted, float(np.sum(w * (fitted - t) ** 2))
 
 
-def write_values(text: str, values: dict[str, float]) -> str:
-    """Replace ``section.key: value`` lines of a rig.yaml text, keeping comments and layout."""
+def write_values(text: str, values: dict[str, float], add_missing: bool = False) -> str:
+    """Replace ``section.key: value`` lines of a rig.yaml text, keeping comments and layout.
+
+    A key the text lacks is a KeyError, unless ``add_missing`` (an overlay, which holds only
+    the keys that differ from its base): then it is added at the end of its section (the
+    section at the end of the text if it has none), marked calibrated.
+    """
     lines = text.splitlines(keepends=True)
     for dotted, value in values.items():
         section, key = dotted.split('.')
         in_section = False
+        section_end = -1
         for i, line in enumerate(lines):
             stripped = line.strip()
             if line and not line[0].isspace() and stripped.endswith(':'):
                 in_section = stripped[:-1] == section
+                if in_section:
+                    section_end = i + 1
                 continue
+            if in_section and stripped and line[0].isspace():
+                section_end = i + 1
             if in_section and stripped.startswith(f'{key}:'):
                 indent = line[:len(line) - len(line.lstrip())]
                 comment = ''
@@ -427,9 +551,40 @@ def write_values(text: str, values: dict[str, float]) -> str:
                 lines[i] = f'{indent}{key}: {value:.6g}{comment}\n'
                 break
         else:
-            raise KeyError(f'{dotted} not found in the configuration text')
+            if not add_missing:
+                raise KeyError(f'{dotted} not found in the configuration text')
+            entry = f'  {key}: {value:.6g}  # calibrated\n'
+            if section_end < 0:
+                if lines and not lines[-1].endswith('\n'):
+                    lines[-1] += '\n'
+                lines.extend(['\n', f'{section}:\n', entry])
+            else:
+                lines.insert(section_end, entry)
     return ''.join(lines)
 
 
-def fitted_keys() -> Sequence[str]:
-    return ('hydrodynamics.zeta_x', *KEYS, 'clot.removal_kappa', SYNERGY_KEY)
+def rebase_overlay(text: str, source: Path, output: Path | None) -> str:
+    """Return an overlay's text with its ``extends`` path valid from ``output``'s folder.
+
+    ``extends`` is resolved relative to the file that holds it: a copy written elsewhere
+    names the same base, relative to the copy's folder (absolute for ``output`` None).
+    """
+    lines = text.splitlines(keepends=True)
+    for i, line in enumerate(lines):
+        if line.startswith(f'{EXTENDS_KEY}:'):
+            base = line.split(':', 1)[1].split('#', 1)[0].strip().strip('\'"')
+            target = (source.parent / base).resolve()
+            new = str(target)
+            if output is not None:
+                try:
+                    new = os.path.relpath(target, output.resolve().parent)
+                except ValueError:  # another drive (Windows)
+                    pass
+            lines[i] = f'{EXTENDS_KEY}: {new}\n'
+    return ''.join(lines)
+
+
+def fitted_keys(config: RigConfig) -> Sequence[str]:
+    """Every key ``calibrate`` may fit under the configured clot-contact model."""
+    coords = fit_coordinates(config)
+    return ('hydrodynamics.zeta_x', *coords.keys, coords.linear_key, SYNERGY_KEY)

@@ -6,7 +6,9 @@ settings schema (:mod:`clot_ros.schema`). :func:`load_rig_config` turns the file
 frozen dataclasses and rejects, with a one-line :class:`ConfigError` naming the key, unknown
 keys, missing keys, values of the wrong type, non-finite numbers and values out of their range
 (negative lengths, for example). Overrides are a nested dict (or dotted keys) applied on top
-of the file.
+of the file. A file may be an overlay of another (top-level ``extends: rig.yaml``, resolved
+relative to it) holding only the keys that differ: ``config/rig_mechanisms.yaml`` selects the
+mechanisms model of the clot contact (physics v2, docs/model.md) that way.
 """
 
 from dataclasses import dataclass
@@ -27,6 +29,8 @@ from clot_ros.schema import (
 )
 
 CONFIG_FILE_NAME = 'rig.yaml'
+# top-level key of an overlay file: the base file it is merged over (relative to the overlay)
+EXTENDS_KEY = 'extends'
 
 
 def _positive() -> Any:
@@ -127,9 +131,13 @@ class WallContactConfig:
 
 @dataclass(frozen=True)
 class ClotConfig:
+    # the clot-contact model: 'paper' (the tail tip, eqs. 11-16: contact_stiffness ..
+    # removal_kappa) or 'mechanisms' (physics v2: contact nodes, fretting wear; young_modulus
+    # .. head_contact_nodes); docs/model.md
+    contact_model: str = _choice('paper', 'mechanisms')
     length_m: float = _positive()
     front_x_m: float = _free()
-    tensile_strength_pa: float = _positive()
+    tensile_strength_pa: float = _positive()        # τ (mechanisms: the fretting-wear threshold)
     contact_stiffness_n_per_m: float = _positive()
     damping_chi0: float = _free()
     damping_chi1_s: float = _non_negative()
@@ -139,6 +147,23 @@ class ClotConfig:
     quadrant_weights: tuple[float, float, float, float] = _non_negative()
     n_rings: int = _at_least(1)
     n_sectors: int = _at_least(4)
+    young_modulus_pa: float = _positive()           # E of the clot (calibrated in its range)
+    poisson_ratio: float = _within(0.0, 0.5)
+    winkler_factor: float = _positive()             # k' = factor x E* per unit wire length
+    retardation_time_s: float = _non_negative()     # Kelvin-Voigt t_r (damper k t_r)
+    friction_coefficient: float = _non_negative()   # μ of solid (asperity) contact
+    strength_stiffening_ratio: float = _non_negative()  # β = E1/E0: fast strength (1 + β) τ
+    strength_relaxation_time_s: float = _positive()     # t_s of the SLS's Maxwell arm
+    removal_energy_j_per_m3: float = _positive()    # ε_r: frictional work per worn volume
+    surface_roughness_m: float = _positive()        # σ: RMS roughness, mixed lubrication
+    friction_slip_speed_m_per_s: float = _positive()  # regularisation of the friction direction
+    tail_contact_nodes: int = _at_least(1)          # contact nodes along the helix wire
+    head_contact_nodes: int = _at_least(1)          # contact nodes on the head's front face
+
+    @property
+    def reduced_modulus_pa(self) -> float:
+        """E* = E / (1 - ν²) (the clot against a rigid wire)."""
+        return self.young_modulus_pa / (1.0 - self.poisson_ratio ** 2)
 
 
 @dataclass(frozen=True)
@@ -161,9 +186,11 @@ class LysisConfig:
 
 @dataclass(frozen=True)
 class VariabilityConfig:
-    stiffness_cv: float = _non_negative()
-    damping_cv: float = _non_negative()
-    removal_cv: float = _non_negative()
+    stiffness_cv: float = _non_negative()          # k_bc (paper) or E (mechanisms)
+    damping_cv: float = _non_negative()            # χ1 (paper) or t_r, t_s (mechanisms)
+    removal_cv: float = _non_negative()            # κ (paper) or 1 / ε_r (mechanisms)
+    strength_cv: float = _non_negative()           # τ
+    surface_roughness_cv: float = _non_negative()  # σ (mechanisms)
     lysis_cv: float = _non_negative()
     front_roughness_m: float = _non_negative()
 
@@ -226,6 +253,11 @@ class CalibrationConfig:
     target_step_out_hz: float = _positive()
     target_weights: tuple[float, ...] = _non_negative()
     max_contact_stiffness_n_per_m: float = _positive()
+    # mechanisms: physical ranges of the fitted clot coefficients (docs/model.md gives sources)
+    young_modulus_bounds_pa: tuple[float, float] = _positive()
+    friction_bounds: tuple[float, float] = _positive()
+    removal_energy_bounds_j_per_m3: tuple[float, float] = _positive()
+    surface_roughness_bounds_m: tuple[float, float] = _positive()
     max_evaluations: int = _at_least(1)
     negligible_target_mm3_per_min: float = _non_negative()
     negligible_weight: float = _non_negative()
@@ -260,14 +292,49 @@ def default_config_path() -> Path:
     return find_config_file(CONFIG_FILE_NAME)
 
 
+def read_config_mapping(config_path: Path) -> dict[str, Any]:
+    """Read a rig configuration file, resolving ``extends`` (an overlay) into one mapping.
+
+    A file with a top-level ``extends: BASE.yaml`` (resolved relative to the file) holds only
+    the keys that differ from BASE: they are merged over it (BASE may extend another file).
+    ConfigError (one line) for a missing or circular base or an ``extends`` that is not a
+    file name.
+    """
+    seen: list[Path] = []
+    layers = []
+    path = config_path
+    while True:
+        resolved = path.resolve()
+        if resolved in seen:
+            raise ConfigError(f'{config_path}: extends: circular ({path} again)')
+        seen.append(resolved)
+        raw = read_yaml_mapping(path)
+        base = raw.pop(EXTENDS_KEY, None)
+        layers.append(raw)
+        if base is None:
+            break
+        if not isinstance(base, str) or not base.strip():
+            raise ConfigError(f'{path}: {EXTENDS_KEY}: expected the base file name, got {base!r}')
+        path = path.parent / base
+    merged: dict[str, Any] = {}
+    for layer in reversed(layers):
+        merged = merge(merged, layer)
+    return merged
+
+
 def load_rig_config(path: str | os.PathLike[str] | None = None,
                     overrides: dict[str, Any] | None = None) -> RigConfig:
-    """Load and validate the rig configuration (default file: ``config/rig.yaml``)."""
+    """Load and validate the rig configuration (default file: ``config/rig.yaml``).
+
+    ``path`` may be an overlay (``extends``, :func:`read_config_mapping`), e.g.
+    ``config/rig_mechanisms.yaml``.
+    """
     config_path = Path(path) if path is not None else default_config_path()
-    raw = read_yaml_mapping(config_path)
+    raw = read_config_mapping(config_path)
     if overrides:
         raw = merge(raw, nest(overrides))
     return build(RigConfig, raw)
 
 
-__all__ = ['ConfigError', 'RigConfig', 'default_config_path', 'load_rig_config']
+__all__ = ['ConfigError', 'RigConfig', 'default_config_path', 'load_rig_config',
+           'read_config_mapping']

@@ -12,24 +12,33 @@ step (paper eqs. 3-18, docs/model.md):
   the exact field and gradient (see :func:`refresh_field_cache`);
 - gravity and buoyancy at the centres of mass and volume (eq. 5);
 - penalty wall contact on four capsule end points (eqs. 9-10);
-- tail-tip fretting (eqs. 11-16) and clot removal (eqs. 17-18) on the front grid, updated
-  every ``front_update_interval_steps`` steps (multi-rate; the integral of eq. 17 is
-  accumulated every step, so no removal is lost between updates).
+- clot contact, one of two models (``P_CONTACT_MODEL``, config ``clot.contact_model``):
+  ``paper``: tail-tip fretting (eqs. 11-16), :func:`clot_contact`; ``mechanisms`` (physics
+  v2, docs/model.md): contact nodes along the helix wire and on the head's face (Winkler
+  springs from the clot's modulus, Kelvin-Voigt dampers, Coulomb friction with a
+  mixed-lubrication load share) and fretting wear above the clot's strength,
+  :func:`node_contact`;
+- clot removal (eqs. 17-18) on the front grid, updated every
+  ``front_update_interval_steps`` steps (multi-rate; the integral of eq. 17, or the worn
+  volume, is accumulated every step, so no removal is lost between updates).
 
 Time integration: Heun's method (explicit trapezoidal rule, 2nd order) for the position and
 the quaternion (exponential map with the averaged lab angular velocity, renormalised). Its
 stability interval on the real axis equals forward Euler's, its error is second order; the
 one-sided dampers are implicit (they enter K). The penalty springs are explicit and must stay
-resolved (k / drag well below 1 / dt; the calibration bounds k_bc accordingly). The step is
+resolved (k / drag well below 1 / dt; the calibration bounds k_bc accordingly); the
+mechanisms' clot springs, from its modulus, are soft (k dt / drag <= 0.2 even with every
+node in contact; docs/model.md). The step is
 ``min(1 / (|f| steps_per_revolution), max_time_step_s)``.
 
 Code map of one stage, :func:`rates`: :func:`magnetic_wrench` (eq. 3), :func:`gravity_buoyancy`
 (eq. 5), :func:`resistance_matrix` (eqs. 6-8, with :func:`head_drag_lab` and
 :func:`wall_factors`), :func:`flow_load` (eq. 4's flow term), :func:`wall_contact` (eqs. 9-10),
 :func:`clot_contact` (eqs. 11-16: :func:`tip_penetration`, :func:`clot_damping`,
-:func:`spare_torque`, :func:`cut_depth`, :func:`friction_force`) and :func:`solve_velocity`
-(eq. 4). The field at the stage comes from :func:`cached_field`; :func:`update_front` applies
-eqs. 17-18.
+:func:`spare_torque`, :func:`cut_depth`, :func:`friction_force`) or :func:`node_contact`
+(the mechanisms' nodes, with :func:`film_solid_fraction` and :func:`strength_factor`) and
+:func:`solve_velocity` (eq. 4). The field at the stage comes from :func:`cached_field`;
+:func:`update_front` applies eqs. 17-18.
 """
 
 import math
@@ -83,9 +92,9 @@ P_COV_X = 32                 # body x of the centre of volume (m)
 # wall contact (eqs. 9-10)
 P_WALL_K = 33                # (N/m)
 P_WALL_B = 34                # (N·s/m)
-# clot contact and fretting (eqs. 11-16)
+# clot contact and fretting (eqs. 11-16; the mechanisms model's slots follow P_LYSIS_SYNERGY)
 P_CLOT_ENABLED = 35          # 1: clot present
-P_TENSILE = 36               # tensile strength τ (Pa)
+P_TENSILE = 36               # tensile strength τ (Pa); mechanisms: the wear threshold
 P_CLOT_K = 37                # k_bc (N/m)
 P_CHI0 = 38                  # χ = χ0 + exp(χ1 Ω), eq. 16
 P_CHI1 = 39                  # (s)
@@ -105,7 +114,21 @@ P_STEPOUT_TAU = 53           # time constant of the |Ω_x| EMA (s)
 P_HARMONICS = 54             # harmonics K of the field cache
 # combined therapy
 P_LYSIS_SYNERGY = 55         # γ: lysis of a front cell that is being rubbed is (1 + γ) x
-N_PARAMS = 56
+# clot contact model: 0 the paper's tail tip (eqs. 11-16), 1 the mechanisms (physics v2)
+P_CONTACT_MODEL = 56
+# mechanisms: contact nodes and fretting wear (replace eqs. 11-16, docs/model.md)
+P_CLOT_MODULUS = 57          # E* = E / (1 - ν²) of the clot (Pa)
+P_RETARDATION_TIME = 58      # Kelvin-Voigt retardation time t_r of the clot (s)
+P_FRICTION = 59              # Coulomb friction coefficient μ of solid contact
+P_REMOVAL_ENERGY = 60        # specific removal energy ε_r (J/m³): frictional work per volume
+P_ROUGHNESS = 61             # RMS roughness σ of the clot surface (m), mixed lubrication
+P_SLIP_SPEED = 62            # regularisation speed of the friction direction (m/s)
+# mechanisms: rate dependence of the clot's strength (standard linear solid)
+P_STRENGTH_RATIO = 63        # β = E1 / E0: strength at fast loading is (1 + β) τ
+P_STRENGTH_TIME = 64         # relaxation time t_s of the SLS's Maxwell arm (s)
+N_PARAMS = 65
+CONTACT_PAPER = 0.0          # values of P_CONTACT_MODEL
+CONTACT_MECHANISMS = 1.0
 
 # Goldman, Cox & Brenner (1967): F / (6πμaU) = -(8/15) ln(gap/a) + 0.9588 for a sphere
 # translating parallel to a plane wall, gap << a.
@@ -117,6 +140,7 @@ GCB_PARALLEL_CONSTANT = 0.9588
 A_TIME = 0                   # S  t (s)
 A_OMEGA_EMA = 1              # B  smoothed |Ω_x| (rad/s), step-out detection
 A_PREV_TIP_DELTA = 2         # S  tail-tip penetration of the last step (m), eq. 13's damper
+#                                  (mechanisms: B, the deepest contact node's)
 A_PREV_WALL_DELTA = 3        # S  .. 6, wall penetrations of the last step (m), eq. 9's damper
 A_CACHE_VALID = 7            # S  1 once the field cache holds coefficients
 A_CACHE_P0 = 8               # S  .. 10, position of the field cache (m)
@@ -126,6 +150,7 @@ A_RATE_EMA = 13              # B  smoothed removal rate (m³/s)
 A_STEP_COUNT = 14            # S  steps so far
 A_PENDING_TIME = 15          # S  time since the last front update (s)
 A_REMOVAL_INTEGRAL = 16      # S  .. 19, per quadrant (m³/s · s) of eq. 17's integral
+#                                  (mechanisms: the worn volume (m³) since the last update)
 A_RUBBED_M3 = 20             # B  volume removed by rubbing (m³)
 A_LYSED_M3 = 21              # B  volume removed by lysis (m³)
 A_FORCE_MAG = 22             # L  .. 24, magnetic force (N)
@@ -138,8 +163,10 @@ A_OMEGA = 40                 # B  .. 42, step-averaged angular velocity (rad/s)
 A_PREV_OMEGA_X = 43          # S  step-averaged body Ω_x (rad/s), read by the fretting
 A_CUT_DEPTH = 44             # B  cut depth of the last step (m)
 A_ORBIT_INTEGRAL = 45        # B  .. 48, per quadrant: eq. 17's integral since t = 0 (never
-#                                  reset; the averaged integrator differences it over an orbit)
-N_AUX = 49
+#                                  reset; the averaged integrator differences it over an orbit;
+#                                  mechanisms: the worn volume (m³))
+A_FRONT_MIN = 49             # S  mechanisms: smallest front x (m); nodes behind it skip the lookup
+N_AUX = 50
 
 N_WALL_POINTS = 4
 FIELD_VALUES = 12  # B (3) and G (9)
@@ -603,6 +630,141 @@ def clot_contact(p: np.ndarray, rot: np.ndarray, params: np.ndarray, field: np.n
 
 
 @njit(cache=True, inline='always')
+def film_solid_fraction(load_per_length: float, entrainment_m_per_s: float,
+                        params: np.ndarray) -> float:
+    """Share of a wire node's load carried by solid (asperity) contact: mixed lubrication.
+
+    The viscous medium entrained into the wire-clot contact builds a film of minimum thickness
+    h (Hamrock & Jacobson 1984, isoviscous-elastic line contact:
+    h / a = 2.922 W^-0.166 U^0.692, W = w / (E' a), U = η u / (E' a), E' = 2 E*, u the
+    entrainment speed, a the wire radius); the asperities of the clot (RMS roughness σ) carry
+    the Greenwood-Tripp share F_5/2(Λ) / F_5/2(0) of the load, Λ = h / σ, with the usual fit
+    F_5/2 ∝ (4 - Λ)^6.804 (zero for Λ >= 4).
+    """
+    e_red = 2.0 * params[P_CLOT_MODULUS]
+    a = params[P_WIRE_RADIUS]
+    if entrainment_m_per_s <= 0.0 or load_per_length <= 0.0:
+        return 1.0
+    w_dimless = load_per_length / (e_red * a)
+    u_dimless = params[P_VISCOSITY] * entrainment_m_per_s / (e_red * a)
+    # powers as exp/log: one exp and two logs instead of two pow
+    film = a * 2.922 * math.exp(0.692 * math.log(u_dimless) - 0.166 * math.log(w_dimless))
+    lam = film / params[P_ROUGHNESS]
+    if lam >= 4.0:
+        return 0.0
+    return math.exp(6.804 * math.log1p(-0.25 * lam))
+
+
+@njit(cache=True, inline='always')
+def strength_factor(speed: float, length: float, area: float, params: np.ndarray) -> float:
+    """Rate dependence of the clot's strength: τ_eff / τ = 1 + β (1 - e^-x) / x.
+
+    A standard linear solid (relaxed modulus E0, Maxwell arm E1 = β E0 with relaxation time
+    t_s) strained to its failure strain ε_f at a constant rate over the time ℓ / v that a
+    point of the clot spends under the sliding wire (ℓ the contact width: the wire diameter,
+    or the side of a head-face node's area) fails at ε_f (E0 + E1 (1 - e^-x) / x),
+    x = ℓ / (v t_s): the quasi-static strength τ = ε_f E0 when slowly loaded, (1 + β) τ when
+    loaded much faster than t_s.
+    """
+    beta = params[P_STRENGTH_RATIO]
+    if beta <= 0.0 or speed <= 0.0:
+        return 1.0
+    width = 2.0 * params[P_WIRE_RADIUS] if length > 0.0 else math.sqrt(area)
+    x = width / (speed * params[P_STRENGTH_TIME])
+    if x < 1e-6:
+        return 1.0 + beta
+    return 1.0 + beta * (1.0 - math.exp(-x)) / x
+
+
+@njit(cache=True, inline='always')
+def node_contact(p: np.ndarray, rot: np.ndarray, params: np.ndarray, front: np.ndarray,
+                 edges: np.ndarray, nodes: np.ndarray, node_ref: np.ndarray,
+                 node_out: np.ndarray, vel_prev: np.ndarray, front_min: float,
+                 k_body: np.ndarray, loads: np.ndarray, wear: np.ndarray) -> float:
+    """Mechanisms model: press the helix wire's and head face's contact nodes on the clot.
+
+    Node i (``nodes`` row: body x, y, z, stiffness per unit E* (m), contact area (m²), wire
+    length (m, 0 for head-face nodes)) penetrates δ_i = x_i + a - x_front(cell of node i)
+    (a = wire radius; head-face nodes use a = 0). Per node in contact:
+
+    - normal force -k_i δ_i along x (Winkler foundation, k_i = E* c_i) and, while δ_i grows
+      (beyond the previous step's ``node_ref``), the Kelvin-Voigt damper k_i t_r along x
+      (implicit in ``k_body``);
+    - Coulomb friction μ φ_s k_i δ_i against the node's sliding velocity in the front's
+      plane (previous step's ``vel_prev``, regularised at ``P_SLIP_SPEED``), φ_s the solid
+      share of the load (:func:`film_solid_fraction`);
+    - fretting wear: the frictional power above the clot's strength,
+      (μ φ_s f_n - τ_eff A_i)₊ |v_t|, removes clot at the specific removal energy ε_r
+      (J/m³), booked to the quadrant of the node's cell in ``wear`` (m³/s); τ_eff is the
+      rate-dependent strength (:func:`strength_factor`).
+
+    Writes the penetrations to ``node_out`` (-1: no clot there) and returns the largest.
+    """
+    n_nodes = nodes.shape[0]
+    deepest = -1.0
+    if params[P_CLOT_ENABLED] <= 0.5:
+        for i in range(n_nodes):
+            node_out[i] = -1.0
+        return deepest
+    a_wire = params[P_WIRE_RADIUS]
+    modulus = params[P_CLOT_MODULUS]
+    mu = params[P_FRICTION]
+    tau = params[P_TENSILE]
+    slip = params[P_SLIP_SPEED]
+    back_x = params[P_CLOT_BACK_X]
+    vy, vz = vel_prev[1], vel_prev[2]
+    wx, wy, wz = vel_prev[3], vel_prev[4], vel_prev[5]
+    for i in range(n_nodes):
+        bx, by, bz = nodes[i, 0], nodes[i, 1], nodes[i, 2]
+        length = nodes[i, 5]
+        reach = a_wire if length > 0.0 else 0.0
+        rx = rot[0, 0] * bx + rot[0, 1] * by + rot[0, 2] * bz
+        x_node = p[0] + rx + reach
+        if x_node <= front_min:
+            node_out[i] = -1.0
+            continue
+        ry = rot[1, 0] * bx + rot[1, 1] * by + rot[1, 2] * bz
+        rz = rot[2, 0] * bx + rot[2, 1] * by + rot[2, 2] * bz
+        ring, sector, quadrant = cell_of(p[1] + ry, p[2] + rz, edges, front.shape[1])
+        x_front = front[ring, sector]
+        if x_front >= back_x:
+            node_out[i] = -1.0
+            continue
+        delta = x_node - x_front
+        node_out[i] = delta
+        if delta > deepest:
+            deepest = delta
+        if delta <= 0.0:
+            continue
+        k_node = modulus * nodes[i, 3]
+        fn = k_node * delta
+        # sliding velocity of the node in the front's plane (y, z): V + Ω × r
+        sy = vy + wz * rx - wx * rz
+        sz = vz + wx * ry - wy * rx
+        speed = math.sqrt(sy * sy + sz * sz)
+        solid = 1.0
+        if length > 0.0:
+            solid = film_solid_fraction(fn / length, 0.5 * speed, params)
+        friction = mu * solid * fn
+        scale = friction / math.sqrt(speed * speed + slip * slip)
+        fy = -scale * sy
+        fz = -scale * sz
+        loads[LOAD_FORCE_CONTACT, 0] -= fn
+        loads[LOAD_FORCE_CONTACT, 1] += fy
+        loads[LOAD_FORCE_CONTACT, 2] += fz
+        loads[LOAD_TORQUE_CONTACT, 0] += ry * fz - rz * fy
+        loads[LOAD_TORQUE_CONTACT, 1] += rz * (-fn) - rx * fz
+        loads[LOAD_TORQUE_CONTACT, 2] += rx * fy - ry * (-fn)
+        if delta > node_ref[i]:
+            _add_point_resistance(k_body, k_node * params[P_RETARDATION_TIME], rot, 1.0, 0.0,
+                                  0.0, rx, ry, rz)
+        excess = friction - tau * strength_factor(speed, length, nodes[i, 4], params) * nodes[i, 4]
+        if excess > 0.0:
+            wear[quadrant] += excess * speed / params[P_REMOVAL_ENERGY]
+    return deepest
+
+
+@njit(cache=True, inline='always')
 def solve_velocity(rot: np.ndarray, k_body: np.ndarray, rhs: np.ndarray, wrench: Wrench,
                    out_v: np.ndarray) -> float:
     """Eq. 4: solve K V = rhs + Rᵀ (F, T) in the body frame; lab V into ``out_v``.
@@ -626,7 +788,9 @@ def rates(p: np.ndarray, rot: np.ndarray, field: np.ndarray, flow_mean_m_per_s: 
           drive_rate: float, omega_x_prev: float, params: np.ndarray, k_tail: np.ndarray,
           front: np.ndarray, edges: np.ndarray, ref_wall: np.ndarray, ref_tip: float,
           k_body: np.ndarray, rhs: np.ndarray, out_v: np.ndarray, out_wall: np.ndarray,
-          loads: np.ndarray) -> tuple[float, float, float, int]:
+          loads: np.ndarray, nodes: np.ndarray, node_ref: np.ndarray, node_out: np.ndarray,
+          vel_prev: np.ndarray, front_min: float,
+          wear: np.ndarray) -> tuple[float, float, float, int]:
     """Eq. 4 at one stage: the robot's lab velocity and angular velocity, into ``out_v`` (6,).
 
     Pose: head centre ``p`` (m) and rotation ``rot`` (body -> lab, :func:`quat_to_matrix`);
@@ -636,6 +800,14 @@ def rates(p: np.ndarray, rot: np.ndarray, field: np.ndarray, flow_mean_m_per_s: 
     dampers act; the new wall penetrations go to ``out_wall``. ``k_body`` (6, 6) and ``rhs``
     (6,) hold the linear system (overwritten); ``loads`` (N_LOADS, 3) receives the LOAD_*
     rows. Returns (tip penetration (m), cut depth (m), body Ω_x (rad/s), tip quadrant).
+
+    The mechanisms model (``P_CONTACT_MODEL``) uses the contact nodes instead of the tail tip:
+    ``nodes`` (n_nodes, 6, see :func:`node_contact`; (0, 6) for the paper's model), their
+    previous penetrations ``node_ref`` and new ones ``node_out``, ``vel_prev`` (6,) the
+    previous step's lab velocity (the friction's sliding direction) and ``front_min`` the
+    smallest front x; ``wear`` (4,) receives the worn volume rate per quadrant (m³/s,
+    overwritten). It returns (deepest node penetration (m), 0, body Ω_x (rad/s), 0);
+    ``drive_rate``, ``omega_x_prev`` and ``ref_tip`` are the paper model's only.
     """
     fmx, fmy, fmz, tmx, tmy, tmz = magnetic_wrench(field, rot, params[P_MOMENT])
     weight, buoyancy, tgx, tgy = gravity_buoyancy(rot, params)
@@ -645,8 +817,15 @@ def rates(p: np.ndarray, rot: np.ndarray, field: np.ndarray, flow_mean_m_per_s: 
         loads[LOAD_FORCE_CONTACT, i] = 0.0
         loads[LOAD_TORQUE_CONTACT, i] = 0.0
     wall_contact(p, rot, params, ref_wall, out_wall, k_body, loads)
-    tip_delta, cut, quadrant = clot_contact(p, rot, params, field, front, edges, ref_tip,
-                                            omega_x_prev, drive_rate, k_body, loads)
+    if params[P_CONTACT_MODEL] == CONTACT_MECHANISMS:
+        for qd in range(4):
+            wear[qd] = 0.0
+        tip_delta = node_contact(p, rot, params, front, edges, nodes, node_ref, node_out,
+                                 vel_prev, front_min, k_body, loads, wear)
+        cut, quadrant = 0.0, 0
+    else:
+        tip_delta, cut, quadrant = clot_contact(p, rot, params, field, front, edges, ref_tip,
+                                                omega_x_prev, drive_rate, k_body, loads)
     fc = LOAD_FORCE_CONTACT
     tc = LOAD_TORQUE_CONTACT
     wrench = (fmx + loads[fc, 0], fmy + loads[fc, 1], fmz + weight + buoyancy + loads[fc, 2],
@@ -675,6 +854,12 @@ def store_loads(loads: np.ndarray, aux: np.ndarray) -> None:
 
 
 @njit(cache=True)
+def front_minimum(front: np.ndarray) -> float:
+    """Smallest x of the clot front (m)."""
+    return float(np.min(front))
+
+
+@njit(cache=True)
 def update_front(front: np.ndarray, back_x: float, areas: np.ndarray, radii: np.ndarray,
                  params: np.ndarray, aux: np.ndarray, lysis_speed_m_per_s: float,
                  elapsed_s: float, diameter_m: float) -> None:
@@ -685,10 +870,35 @@ def update_front(front: np.ndarray, back_x: float, areas: np.ndarray, radii: np.
     by the lysis recession ``u_lys Δt`` if it still holds clot, ``(1 + γ) u_lys Δt`` while it
     is being rubbed (γ = P_LYSIS_SYNERGY, 0: rubbing and lysis add); the front never passes
     the rear face.
+
+    Mechanisms model (``P_CONTACT_MODEL``, volume-conserving): the volume V worn since the
+    last update (the sum over the quadrants of the nodes' cells) is spread over the whole
+    front with the radial weight ψ(r) of eq. 18 and the quadrant weights w_q (eq. 17's κ
+    "handling each quadrant separately"): cell (i, j) in quadrant q advances by
+    ``V w_q ψ(r_i) / Σ w ψ A`` (the sum over all cells, so that the front loses exactly V),
+    with the same lysis.
     """
     n_rings, n_sectors = front.shape
     sigma = params[P_SIGMA]
-    norm = params[P_KAPPA] / (sigma * math.sqrt(2.0 * math.pi)) / (diameter_m * diameter_m)
+    mechanisms = params[P_CONTACT_MODEL] == CONTACT_MECHANISMS
+    if mechanisms:
+        ring_sum = 0.0
+        for i in range(n_rings):
+            u = 2.0 * radii[i] / diameter_m - params[P_ETA]
+            ring_sum += math.exp(-u * u / (2.0 * sigma * sigma)) * areas[i]
+        weight_sum = 0.0
+        worn = 0.0
+        for qd in range(4):
+            weight_sum += params[P_QUAD_W0 + qd] * ring_sum * (n_sectors // 4)
+            worn += aux[A_REMOVAL_INTEGRAL + qd]
+        # the loop below moves a cell by 4 w_q norm ψ(r_i) I_q: with norm = V / Σ w ψ A and
+        # I_q = 1/4 in every quadrant that is V w_q ψ(r_i) / Σ w ψ A (the integrals are reset
+        # after the loop)
+        norm = worn / weight_sum if weight_sum > 0.0 else 0.0
+        for qd in range(4):
+            aux[A_REMOVAL_INTEGRAL + qd] = 0.25
+    else:
+        norm = params[P_KAPPA] / (sigma * math.sqrt(2.0 * math.pi)) / (diameter_m * diameter_m)
     removed_total = 0.0
     rubbed_total = 0.0
     for i in range(n_rings):
@@ -714,6 +924,8 @@ def update_front(front: np.ndarray, back_x: float, areas: np.ndarray, radii: np.
     aux[A_VOLUME_M3] -= removed_total
     aux[A_RUBBED_M3] += rubbed_total
     aux[A_LYSED_M3] += removed_total - rubbed_total
+    if mechanisms:
+        aux[A_FRONT_MIN] = front_minimum(front)
     if elapsed_s > 0.0:
         rate = -removed_total / elapsed_s
         alpha = 1.0 - math.exp(-elapsed_s / params[P_RATE_TAU])
@@ -725,7 +937,8 @@ def run_steps(n_steps: int, dt: float, phi_in: float, omega_in: float, t_in: flo
               flow_mean_m_per_s: float, lysis_speed_m_per_s: float, pose: np.ndarray,
               aux: np.ndarray, params: np.ndarray, k_tail: np.ndarray, coef: np.ndarray,
               front: np.ndarray, edges: np.ndarray, areas: np.ndarray, radii: np.ndarray,
-              diameter_m: float, trace: np.ndarray, trace_every: int) -> None:
+              diameter_m: float, nodes: np.ndarray, node_prev: np.ndarray,
+              trace: np.ndarray, trace_every: int) -> None:
     """Advance the rig by ``n_steps`` steps of ``dt`` seconds (state arrays updated in place).
 
     Parameters
@@ -737,8 +950,12 @@ def run_steps(n_steps: int, dt: float, phi_in: float, omega_in: float, t_in: flo
     coef : (2 K + 1, 12) field cache (see :func:`refresh_field_cache`).
     front : (n_rings, n_sectors) clot front x (m), updated in place.
     edges, areas, radii : ring edges (m), cell areas per ring (m²), ring centre radii (m).
+    nodes : (n_nodes, 6) the mechanisms model's clot-contact nodes (see :func:`node_contact`;
+        (0, 6) for the paper's model).
+    node_prev : (n_nodes,) the nodes' penetrations of the last step (m), updated in place.
     trace : (n_trace, 8) optional record [t, x, y, z, vx, vy, vz, tip penetration] every
-        ``trace_every`` steps (pass an empty (0, 8) array for none).
+        ``trace_every`` steps (pass an empty (0, 8) array for none); the mechanisms model
+        records the deepest node penetration.
     """
     p = pose[0:3].copy()
     q = pose[3:7].copy()
@@ -754,6 +971,13 @@ def run_steps(n_steps: int, dt: float, phi_in: float, omega_in: float, t_in: flo
     k_body = np.empty((6, 6))
     rhs = np.empty(6)
     loads = np.empty((N_LOADS, 3))
+    mechanisms = params[P_CONTACT_MODEL] == CONTACT_MECHANISMS
+    n_nodes = nodes.shape[0]
+    node1 = np.empty(n_nodes)
+    node2 = np.empty(n_nodes)
+    vel_prev = np.zeros(6)
+    wear1 = np.zeros(4)
+    wear2 = np.zeros(4)
     drive_rate = abs(omega_in)
     interval = int(params[P_FRONT_INTERVAL])
     tol = params[P_CACHE_TOL]
@@ -767,13 +991,19 @@ def run_steps(n_steps: int, dt: float, phi_in: float, omega_in: float, t_in: flo
             refresh_field_cache(p[0], p[1], p[2], params, coef)
             aux[A_CACHE_P0:A_CACHE_P0 + 3] = p
             aux[A_CACHE_VALID] = 1.0
+        if mechanisms:
+            for i in range(3):
+                vel_prev[i] = aux[A_VELOCITY + i]
+                vel_prev[3 + i] = aux[A_OMEGA + i]
+        front_min = aux[A_FRONT_MIN]
         # Heun: stage 1 at the step's start, stage 2 at the Euler predictor
         omega_x_prev = aux[A_PREV_OMEGA_X]
         quat_to_matrix(q, rot)
         cached_field(p[0], p[1], p[2], phi, params, coef, aux, field)
         tip1, cut1, omega_x1, quadrant1 = rates(
             p, rot, field, flow_mean_m_per_s, drive_rate, omega_x_prev, params, k_tail, front,
-            edges, wall_prev, aux[A_PREV_TIP_DELTA], k_body, rhs, v1, wall1, loads)
+            edges, wall_prev, aux[A_PREV_TIP_DELTA], k_body, rhs, v1, wall1, loads, nodes,
+            node_prev, node1, vel_prev, front_min, wear1)
         for i in range(3):
             p2[i] = p[i] + dt * v1[i]
         quat_rotate_lab(q, v1[3], v1[4], v1[5], dt, q2)
@@ -781,7 +1011,8 @@ def run_steps(n_steps: int, dt: float, phi_in: float, omega_in: float, t_in: flo
         cached_field(p2[0], p2[1], p2[2], phi + omega_in * dt, params, coef, aux, field)
         _, cut2, omega_x2, _ = rates(
             p2, rot, field, flow_mean_m_per_s, drive_rate, omega_x_prev, params, k_tail, front,
-            edges, wall1, tip1, k_body, rhs, v2, wall2, loads)
+            edges, wall1, tip1, k_body, rhs, v2, wall2, loads, nodes, node1, node2, vel_prev,
+            front_min, wear2)
         store_loads(loads, aux)
         for i in range(3):
             p[i] += 0.5 * dt * (v1[i] + v2[i])
@@ -789,10 +1020,19 @@ def run_steps(n_steps: int, dt: float, phi_in: float, omega_in: float, t_in: flo
                         0.5 * (v1[5] + v2[5]), dt, q2)
         for i in range(4):
             q[i] = q2[i]
-        # eq. 17 integrand r_h δ² |Ω_x|, trapezoidal in time, booked to the tip's quadrant
-        integrand = 0.5 * (cut1 ** 2 * abs(omega_x1) + cut2 ** 2 * abs(omega_x2))
-        aux[A_REMOVAL_INTEGRAL + quadrant1] += params[P_HELIX_RADIUS] * integrand * dt
-        aux[A_ORBIT_INTEGRAL + quadrant1] += params[P_HELIX_RADIUS] * integrand * dt
+        if mechanisms:
+            # worn volume, trapezoidal in time, booked per quadrant of the nodes' cells
+            for qd in range(4):
+                worn = 0.5 * (wear1[qd] + wear2[qd]) * dt
+                aux[A_REMOVAL_INTEGRAL + qd] += worn
+                aux[A_ORBIT_INTEGRAL + qd] += worn
+            for i in range(n_nodes):
+                node_prev[i] = node1[i]
+        else:
+            # eq. 17 integrand r_h δ² |Ω_x|, trapezoidal in time, booked to the tip's quadrant
+            integrand = 0.5 * (cut1 ** 2 * abs(omega_x1) + cut2 ** 2 * abs(omega_x2))
+            aux[A_REMOVAL_INTEGRAL + quadrant1] += params[P_HELIX_RADIUS] * integrand * dt
+            aux[A_ORBIT_INTEGRAL + quadrant1] += params[P_HELIX_RADIUS] * integrand * dt
         for i in range(N_WALL_POINTS):
             aux[A_PREV_WALL_DELTA + i] = wall1[i]
             wall_prev[i] = wall1[i]

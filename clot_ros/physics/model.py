@@ -26,11 +26,13 @@ FloatArray = npt.NDArray[np.float64]
 class ClotSample:
     """Clot-to-clot variability of one trial: multipliers of the nominal clot (mean 1)."""
 
-    stiffness: float = 1.0
-    damping: float = 1.0
-    removal: float = 1.0
+    stiffness: float = 1.0          # k_bc (paper) or E (mechanisms)
+    damping: float = 1.0            # χ1 (paper) or the retardation times t_r, t_s (mechanisms)
+    removal: float = 1.0            # κ (paper) or the wear coefficient 1 / ε_r (mechanisms)
     lysis: float = 1.0
-    roughness_seed: int = 0
+    roughness_seed: int = 0         # initial front roughness
+    strength: float = 1.0           # τ
+    surface_roughness: float = 1.0  # σ (mechanisms)
 
 
 def lognormal_multiplier(rng: np.random.Generator, cv: float) -> float:
@@ -49,7 +51,9 @@ def draw_clot(config: RigConfig, seed: int) -> ClotSample:
                       damping=lognormal_multiplier(rng, v.damping_cv),
                       removal=lognormal_multiplier(rng, v.removal_cv),
                       lysis=lognormal_multiplier(rng, v.lysis_cv),
-                      roughness_seed=int(rng.integers(0, 2 ** 31 - 1)))
+                      roughness_seed=int(rng.integers(0, 2 ** 31 - 1)),
+                      strength=lognormal_multiplier(rng, v.strength_cv),
+                      surface_roughness=lognormal_multiplier(rng, v.surface_roughness_cv))
 
 
 def magnet_pair(config: RigConfig, distance_m: float | None = None) -> MagnetPairConfig:
@@ -223,7 +227,7 @@ def kernel_parameter_values(config: RigConfig, sample: ClotSample | None = None,
         'wall_b': wall_b,
         # clot contact and fretting
         'clot_enabled': 1.0 if clot_enabled else 0.0,
-        'tensile': c.tensile_strength_pa,
+        'tensile': c.tensile_strength_pa * sample.strength,
         'clot_k': c.contact_stiffness_n_per_m * sample.stiffness,
         'chi0': c.damping_chi0,
         # clot-to-clot variability of the rate dependence: χ1 scaled per clot (the frequency
@@ -245,6 +249,18 @@ def kernel_parameter_values(config: RigConfig, sample: ClotSample | None = None,
         'harmonics': s.field_harmonics,
         # combined therapy
         'lysis_synergy': config.lysis.rubbing_synergy,
+        # clot contact model, and the mechanisms model's contact and fretting wear
+        'contact_model': (kn.CONTACT_MECHANISMS if c.contact_model == 'mechanisms'
+                          else kn.CONTACT_PAPER),
+        'clot_modulus': c.reduced_modulus_pa * sample.stiffness,
+        'retardation_time': c.retardation_time_s * sample.damping,
+        'friction': c.friction_coefficient,
+        'removal_energy': c.removal_energy_j_per_m3 / sample.removal,
+        'roughness': c.surface_roughness_m * sample.surface_roughness,
+        'slip_speed': c.friction_slip_speed_m_per_s,
+        # rate dependence of the clot's strength
+        'strength_ratio': c.strength_stiffening_ratio,
+        'strength_time': c.strength_relaxation_time_s * sample.damping,
     }
 
 
@@ -283,6 +299,44 @@ def kernel_parameters(config: RigConfig, sample: ClotSample | None = None,
                       distance_m: float | None = None, clot_enabled: bool = True) -> FloatArray:
     """Flat parameter vector (``kernels.N_PARAMS``,) for :func:`kernels.run_steps`."""
     return parameter_vector(kernel_parameter_values(config, sample, distance_m, clot_enabled))
+
+
+def contact_nodes(config: RigConfig) -> FloatArray:
+    """Return the clot-contact nodes (n, 6) of the robot's body: the mechanisms model's.
+
+    The paper's model (``clot.contact_model: paper``) has none: (0, 6).
+
+    Columns: body x, y, z (m), stiffness per unit E* (m), area (m²), wire length (m; 0 on
+    the head's face).
+
+    Tail: ``clot.tail_contact_nodes`` nodes on the wire's centre line, equally spaced in arc
+    length and ending at the tip, each the end of a segment ds: Winkler stiffness
+    ``winkler_factor E* ds`` and projected area 2 a ds. Head: ``clot.head_contact_nodes`` on
+    the front face (body x = +head length / 2) on the ring of radius a_h/√2 (the face's
+    equal-area ring), sharing the flat-punch stiffness 2 E* a_h (Sneddon) and the face area.
+    """
+    c = config.clot
+    if c.contact_model != 'mechanisms':
+        return np.zeros((0, 6))
+    geometry = helix(config)
+    n_tail = c.tail_contact_nodes
+    ds = geometry.wire_length_m / n_tail
+    u = 2.0 * math.pi * geometry.turns * np.arange(1, n_tail + 1) / n_tail
+    tail = np.zeros((n_tail, 6))
+    tail[:, 0:3] = geometry.point(u)
+    tail[:, 3] = c.winkler_factor * ds
+    tail[:, 4] = 2.0 * geometry.wire_radius_m * ds
+    tail[:, 5] = ds
+    n_head = c.head_contact_nodes
+    a_head = 0.5 * config.robot.head_diameter_m
+    angles = 2.0 * math.pi * np.arange(n_head) / n_head
+    head = np.zeros((n_head, 6))
+    head[:, 0] = 0.5 * config.robot.head_length_m
+    head[:, 1] = a_head / math.sqrt(2.0) * np.cos(angles)
+    head[:, 2] = a_head / math.sqrt(2.0) * np.sin(angles)
+    head[:, 3] = 2.0 * a_head / n_head
+    head[:, 4] = math.pi * a_head ** 2 / n_head
+    return np.vstack([tail, head])
 
 
 def poiseuille_mean_speed_m_per_s(config: RigConfig, flow_rate_ml_per_h: float) -> float:
