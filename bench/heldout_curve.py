@@ -6,6 +6,8 @@ trials, and compares the trial-mean curve and the clot-dependent checks with the
 
     python bench/heldout_curve.py            # compare today's model with the stored curve
     python bench/heldout_curve.py --write    # regenerate test/physics/data/heldout_curve.json
+    python bench/heldout_curve.py --config config/rig_mechanisms.yaml [--write]
+                                             # the mechanisms model: heldout_curve_mechanisms.json
 
 Regenerate after a change of the physics or of the calibration that moves the curve on
 purpose (docs/model.md, "Validation"), and commit the file with the change: its diff shows
@@ -21,18 +23,25 @@ import time
 from clot_ros.commands.validate import heldout_curve_record
 from clot_ros.physics.config import load_rig_config
 
-STORED = (Path(__file__).resolve().parent.parent / 'test' / 'physics' / 'data'
-          / 'heldout_curve.json')
+DATA = Path(__file__).resolve().parent.parent / 'test' / 'physics' / 'data'
+# the stored curve of each clot-contact model (clot.contact_model)
+STORED = {'paper': DATA / 'heldout_curve.json', 'mechanisms': DATA / 'heldout_curve_mechanisms.json'}
 
 
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument('--write', action='store_true', help=f'write {STORED}')
+    parser.add_argument('--config', default=None, metavar='RIG_YAML',
+                        help='configuration (default: config/rig.yaml)')
+    parser.add_argument('--write', action='store_true',
+                        help="write the model's file (" + ', '.join(
+                            f'{k}: {v.name}' for k, v in STORED.items()) + ')')
     args = parser.parse_args()
+    config = load_rig_config(args.config)
+    path = STORED[config.clot.contact_model]
     start = time.perf_counter()
-    record = heldout_curve_record(load_rig_config())
+    record = heldout_curve_record(config)
     elapsed = time.perf_counter() - start
-    stored = json.loads(STORED.read_text()) if STORED.exists() else None
+    stored = json.loads(path.read_text()) if path.exists() else None
     print(f'held-out clots {record["heldout_clots"]}, {elapsed:.1f} s in process')
     old = {p['frequency_hz']: p['removal_rate_mm3_per_min'] for p in stored['curve']} \
         if stored else {}
@@ -45,8 +54,8 @@ def main() -> int:
             if stored and name in stored['checks'] else ''
         print(f'{"ok  " if check["ok"] else "FAIL"} {name:40s} {check["model"]:.4g}{before}')
     if args.write:
-        STORED.write_text(json.dumps(record, indent=1) + '\n')
-        print(f'wrote {STORED}')
+        path.write_text(json.dumps(record, indent=1) + '\n')
+        print(f'wrote {path}')
     return 0
 
 

@@ -65,3 +65,46 @@ def test_override_errors_name_the_key():
         load_rig_config(overrides={'catheter.inner_diameter_m': 0.0})
     with pytest.raises(ConfigError, match='simulation.nonsense'):
         load_rig_config(overrides={'simulation.nonsense': 1})
+
+
+def test_an_overlay_holds_only_what_differs_from_its_base(tmp_path):
+    base = default_config_path()
+    overlay = tmp_path / 'overlay.yaml'
+    overlay.write_text(f'extends: {base}\nclot:\n  contact_model: mechanisms\n'
+                       '  young_modulus_pa: 4.0e3\n')
+    config = load_rig_config(overlay)
+    default = load_rig_config()
+    assert config.clot.contact_model == 'mechanisms'
+    assert config.clot.young_modulus_pa == 4.0e3
+    # everything else is the base's, the rest of its section included
+    assert config.clot.length_m == default.clot.length_m
+    assert config.fluid == default.fluid
+    assert config.replace_values({'clot.contact_model': 'paper',
+                                  'clot.young_modulus_pa': default.clot.young_modulus_pa}
+                                 ) == default
+
+
+def test_the_shipped_mechanisms_overlay_selects_physics_v2_over_the_default():
+    config = load_rig_config(default_config_path().parent / 'rig_mechanisms.yaml')
+    default = load_rig_config()
+    assert default.clot.contact_model == 'paper'  # the first model stays the default
+    assert config.clot.contact_model == 'mechanisms'
+    assert config.hydrodynamics == default.hydrodynamics
+
+
+@pytest.mark.parametrize(('text', 'fragment'), [
+    ('extends: rig.yaml\nclot:\n  colour: red\n', 'clot.colour: unknown key'),
+    ('extends: no_such_base.yaml\n', 'no_such_base.yaml: cannot read'),
+    ('extends: [rig.yaml]\n', 'extends: expected the base file name'),
+    ('extends: overlay.yaml\n', 'extends: circular'),
+    ('extends: rig.yaml\nclot:\n  contact_model: tip\n',
+     'clot.contact_model must be one of paper, mechanisms'),
+])
+def test_bad_overlays_are_refused_in_one_line(tmp_path, text, fragment):
+    (tmp_path / 'rig.yaml').write_text(default_config_path().read_text())
+    overlay = tmp_path / 'overlay.yaml'
+    overlay.write_text(text)
+    with pytest.raises(ConfigError) as info:
+        load_rig_config(overlay)
+    assert fragment in str(info.value)
+    assert '\n' not in str(info.value)

@@ -2,9 +2,11 @@
 
 The held-out clots (config ``validation.heldout_seed``, ``heldout_trials``) at the pinned
 frequencies, their lysis trials and the clot-dependent checks, against the stored file
-test/physics/data/heldout_curve.json. A change of the physics that moves the curve on purpose
-regenerates the file with one command, ``python bench/heldout_curve.py --write``
-(docs/model.md, "Validation"), and commits it with the change.
+test/physics/data/heldout_curve.json, and those of the mechanisms model (physics v2,
+config/rig_mechanisms.yaml) against heldout_curve_mechanisms.json. A change of the physics that
+moves a curve on purpose regenerates its file with one command, ``python
+bench/heldout_curve.py --write`` (``--config config/rig_mechanisms.yaml --write`` for the
+mechanisms; docs/model.md, "Validation"), and commits it with the change.
 """
 
 import json
@@ -14,7 +16,9 @@ import pytest
 
 from clot_ros.commands.validate import heldout_curve_record
 
-STORED = Path(__file__).parent / 'data' / 'heldout_curve.json'
+# the stored curve of each clot-contact model (clot.contact_model)
+STORED = {'paper': Path(__file__).parent / 'data' / 'heldout_curve.json',
+          'mechanisms': Path(__file__).parent / 'data' / 'heldout_curve_mechanisms.json'}
 # Trial-mean removal rate within this of the stored curve (mm³/min): a fifth of the
 # validation's removal tolerance (0.1). The trials are deterministic: any change of the
 # physics or of the defaults that moves the curve by more is noticed.
@@ -24,9 +28,17 @@ CURVE_TOLERANCE_MM3_PER_MIN = 0.02
 CHECK_RELATIVE_TOLERANCE = 0.02
 
 
+@pytest.fixture(scope='module', params=sorted(STORED))
+def config(request, config, mechanisms_config):
+    """Each model in turn: the default (paper) and the mechanisms overlay."""
+    chosen = mechanisms_config if request.param == 'mechanisms' else config
+    assert chosen.clot.contact_model == request.param
+    return chosen
+
+
 @pytest.fixture(scope='module')
-def stored():
-    return json.loads(STORED.read_text())
+def stored(config):
+    return json.loads(STORED[config.clot.contact_model].read_text())
 
 
 @pytest.fixture(scope='module')

@@ -29,8 +29,11 @@ def test_index_constants_tile_the_vectors():
 
 
 @pytest.mark.parametrize('clot_enabled', [True, False])
-def test_every_parameter_slot_is_filled_exactly_once(config, clot_enabled):
-    values = model.kernel_parameter_values(config, model.ClotSample(1.2, 0.8, 1.1, 0.9, 3),
+@pytest.mark.parametrize('configuration', ['config', 'mechanisms_config'])
+def test_every_parameter_slot_is_filled_exactly_once(request, configuration, clot_enabled):
+    config = request.getfixturevalue(configuration)  # both clot-contact models
+    values = model.kernel_parameter_values(config, model.ClotSample(1.2, 0.8, 1.1, 0.9, 3,
+                                                                    1.05, 0.95),
                                            0.03, clot_enabled)
     count = np.zeros(kn.N_PARAMS, dtype=int)
     for name, value in values.items():
@@ -41,6 +44,9 @@ def test_every_parameter_slot_is_filled_exactly_once(config, clot_enabled):
     assert params.shape == (kn.N_PARAMS,)
     assert np.all(np.isfinite(params))
     assert params[kn.P_CLOT_ENABLED] == (1.0 if clot_enabled else 0.0)
+    mechanisms = config.clot.contact_model == 'mechanisms'
+    assert params[kn.P_CONTACT_MODEL] == (kn.CONTACT_MECHANISMS if mechanisms
+                                          else kn.CONTACT_PAPER)
 
 
 def test_parameter_vector_rejects_missing_doubled_and_unknown_slots(config):
