@@ -25,7 +25,8 @@ from clot_ros.physics.config import load_rig_config
 
 DATA = Path(__file__).resolve().parent.parent / 'test' / 'physics' / 'data'
 # the stored curve of each clot-contact model (clot.contact_model)
-STORED = {'paper': DATA / 'heldout_curve.json', 'mechanisms': DATA / 'heldout_curve_mechanisms.json'}
+STORED = {'paper': DATA / 'heldout_curve.json',
+          'mechanisms': DATA / 'heldout_curve_mechanisms.json'}
 
 
 def main() -> int:

@@ -29,9 +29,10 @@ shipped config/rig.yaml is the output of ``clot-ros calibrate --output config/ri
 of ``clot-ros calibrate --config config/rig_mechanisms.yaml --targets
 config/calibration_targets_measured.yaml --trials 6 --output config/rig_mechanisms.yaml
 --force`` (docs/model.md). An overlay input (``extends``) gives an overlay output: fitted keys
-it lacks are added, its base stays the same file. Inputs are bounded and the output checked before the fit
-starts; if the output cannot be written after all, the fitted values are still printed and
-the configuration is saved to a file in the temporary directory (named in the error, exit 2).
+it lacks are added, its base stays the same file. Inputs are bounded and the output checked
+before the fit starts; if the output cannot be written after all, the fitted values are still
+printed and the configuration is saved to a file in the temporary directory (named in the
+error, exit 2).
 """
 
 import argparse

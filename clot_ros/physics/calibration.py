@@ -272,7 +272,7 @@ class _Coordinates:
         return (x - self.x0) / self.scales
 
     def admissible(self, values: dict[str, float]) -> bool:
-        """False for an unresolved (too stiff) clot spring: numerics, not physics."""
+        """Refuse an unresolved (too stiff) clot spring: numerics, not physics."""
         return values[KEYS[1]] <= self.max_stiffness
 
     def starts(self, count: int) -> list[np.ndarray]:
@@ -288,11 +288,11 @@ class _Coordinates:
         return [self.from_onset(low + u * (high - low)) for u in sample]
 
     def clip(self, scale: float, linear: float) -> float:
-        """The rate scale allowed with the linear coefficient at ``linear``: any (κ >= 0)."""
+        """Return the rate scale allowed with the linear coefficient at ``linear``: any."""
         return scale
 
     def rescaled(self, linear: float, scale: float) -> float:
-        """The linear coefficient that multiplies the rates by ``scale``: κ scale."""
+        """Return the linear coefficient that multiplies the rates by ``scale``: κ scale."""
         return linear * scale
 
 
@@ -344,14 +344,14 @@ class _BoundedCoordinates:
         return list(np.log(u / (1.0 - u)) - self.x0)
 
     def clip(self, scale: float, linear: float) -> float:
-        """The rate scale (1/ε_r multiplier) keeping ε_r = linear / scale inside its bounds."""
+        """Return the rate scale (1/ε_r multiplier) keeping ε_r = linear / scale in bounds."""
         low, high = self.energy_bounds
         if scale <= 0.0:
             return linear / high
         return min(max(scale, linear / high), linear / low)
 
     def rescaled(self, linear: float, scale: float) -> float:
-        """ε_r that multiplies the rates by ``scale``: ε_r / scale."""
+        """Return the ε_r that multiplies the rates by ``scale``: ε_r / scale."""
         return linear / scale
 
 
@@ -361,7 +361,7 @@ def _ordered(bound: Sequence[float]) -> tuple[float, float]:
 
 
 def fit_coordinates(config: RigConfig) -> '_Coordinates | _BoundedCoordinates':
-    """The fitted coefficients of the configured clot-contact model (``clot.contact_model``)."""
+    """Return the fitted coefficients of the configured model (``clot.contact_model``)."""
     if config.clot.contact_model == 'mechanisms':
         return _BoundedCoordinates(config)
     return _Coordinates(config)

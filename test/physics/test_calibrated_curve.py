@@ -1,8 +1,11 @@
-"""Regression: the shipped calibration reproduces the paper's removal curve and step-out.
+"""Regression: the shipped calibrations reproduce the paper's removal curve and step-out.
 
-These pin the calibrated default model to the paper's figures (Fig. 9, Section III) within
-the validation tolerances of config/rig.yaml; a change of the physics that moves the curve
-must come with a new calibration (``clot-ros calibrate``).
+These pin the calibrated default model (``clot.contact_model: paper``, config/rig.yaml) to the
+paper's figures (Fig. 9, Section III) within the validation tolerances of config/rig.yaml; a
+change of the physics that moves the curve must come with a new calibration (``clot-ros
+calibrate``). The mechanisms model (physics v2, config/rig_mechanisms.yaml: E, μ, σ, ε_r
+calibrated inside their physical ranges) has its curve pinned too; the paper's figures that
+it does not reach are strict xfails, so that a model that meets them is noticed.
 """
 
 import numpy as np
@@ -11,48 +14,81 @@ import pytest
 from clot_ros.physics import calibration, experiments
 
 PAPER = {30.0: -0.230, 35.0: -0.834, 40.0: -0.315}
-# The shipped calibration's trial-mean curve (mm³/min; docs/model.md, "Calibration"), pinned
-# so that a change of the physics or of the defaults that moves it is noticed.
-PINNED = {20.0: 0.0, 25.0: 0.0, 30.0: -0.2423, 33.0: -0.6020, 35.0: -0.8700, 36.0: -0.9761,
-          37.0: -0.9514, 40.0: -0.2693, 45.0: -0.0284, 50.0: -0.0081}
+# Each shipped calibration's trial-mean curve (mm³/min; docs/model.md, "Calibration" and
+# "Physics v2"), pinned so that a change of the physics or of the defaults that moves it is
+# noticed.
+PINNED = {
+    'paper': {20.0: 0.0, 25.0: 0.0, 30.0: -0.2423, 33.0: -0.6020, 35.0: -0.8700,
+              36.0: -0.9761, 37.0: -0.9514, 40.0: -0.2693, 45.0: -0.0284, 50.0: -0.0081},
+    'mechanisms': {20.0: -0.2851, 25.0: -0.4036, 30.0: -0.4672, 33.0: -0.4803, 34.0: -0.4807,
+                   35.0: -0.4797, 36.0: -0.4771, 37.0: -0.4733, 40.0: -0.4472,
+                   45.0: -0.3695, 50.0: -0.2702},
+}
 PIN_TOLERANCE = 0.02
+# The mechanisms with parameters in their physical ranges give a wider curve than the
+# paper's (docs/model.md, "Where the paper's mechanisms cannot reach its numbers"): these
+# checks of the paper's figures fail for them, and are kept, strictly, to notice a model that
+# meets them.
+NOT_REACHED = ("the fretting-wear curve is wider than the paper's (docs/model.md): "
+               '30/35/40 Hz and the negligible tails are not reached')
+BOTH = pytest.mark.parametrize('model', sorted(PINNED), scope='module')
+REACHES_THE_PAPER = pytest.mark.parametrize('model', [
+    'paper', pytest.param('mechanisms', marks=pytest.mark.xfail(strict=True, reason=NOT_REACHED))
+], scope='module')
 
 
 @pytest.fixture(scope='module')
-def trial_mean_curve(config):
+def model_config(model, config, mechanisms_config):
+    chosen = mechanisms_config if model == 'mechanisms' else config
+    assert chosen.clot.contact_model == model
+    return chosen
+
+
+@pytest.fixture(scope='module')
+def trial_mean_curve(model, model_config):
     """Mean over the validation trials (the quantity calibrated and validated)."""
-    frequencies = [20.0, 25.0, 30.0, 33.0, 35.0, 36.0, 37.0, 40.0, 45.0, 50.0]
-    rates = calibration.model_rates(config, frequencies, config.calibration.duration_s,
-                                    config.validation.trials)
+    frequencies = list(PINNED[model])
+    rates = calibration.model_rates(model_config, frequencies,
+                                    model_config.calibration.duration_s,
+                                    model_config.validation.trials)
     return dict(zip(frequencies, rates))
 
 
 @pytest.mark.slow
-def test_removal_at_30_35_40_hz_matches_the_paper(config, trial_mean_curve):
-    tolerance = config.validation.removal_tolerance_mm3_per_min
+@REACHES_THE_PAPER
+def test_removal_at_30_35_40_hz_matches_the_paper(model_config, trial_mean_curve):
+    tolerance = model_config.validation.removal_tolerance_mm3_per_min
     for frequency, paper in PAPER.items():
         assert trial_mean_curve[frequency] == pytest.approx(paper, abs=tolerance)
 
 
 @pytest.mark.slow
-def test_removal_peaks_near_35_hz_and_vanishes_outside_20_to_45_hz(config, trial_mean_curve):
+@BOTH
+def test_removal_peaks_near_35_hz(model_config, trial_mean_curve):
     peak = min(trial_mean_curve, key=trial_mean_curve.get)
-    assert abs(peak - 35.0) <= config.validation.peak_tolerance_hz
-    negligible = config.validation.negligible_removal_mm3_per_min
-    for frequency in (20.0, 25.0, 45.0, 50.0):
-        assert abs(trial_mean_curve[frequency]) <= negligible
-    # at 45 Hz the paper finds rubbing not significantly different from lysis (Section III):
-    # the calibrated model stays well below the lysis rate there
-    assert abs(trial_mean_curve[45.0]) < 0.5 * abs(config.lysis.reference_rate_mm3_per_min)
+    assert abs(peak - 35.0) <= model_config.validation.peak_tolerance_hz
     assert np.all(np.array(list(trial_mean_curve.values())) <= 0.0)
 
 
 @pytest.mark.slow
-def test_trial_mean_curve_is_the_shipped_calibration(trial_mean_curve):
-    for frequency, pinned in PINNED.items():
+@REACHES_THE_PAPER
+def test_removal_vanishes_outside_20_to_45_hz(model_config, trial_mean_curve):
+    negligible = model_config.validation.negligible_removal_mm3_per_min
+    for frequency in (20.0, 25.0, 45.0, 50.0):
+        assert abs(trial_mean_curve[frequency]) <= negligible
+    # at 45 Hz the paper finds rubbing not significantly different from lysis (Section III):
+    # the calibrated model stays well below the lysis rate there
+    assert abs(trial_mean_curve[45.0]) < 0.5 * abs(model_config.lysis.reference_rate_mm3_per_min)
+
+
+@pytest.mark.slow
+@BOTH
+def test_trial_mean_curve_is_the_shipped_calibration(model, trial_mean_curve):
+    for frequency, pinned in PINNED[model].items():
         assert trial_mean_curve[frequency] == pytest.approx(pinned, abs=PIN_TOLERANCE), frequency
 
 
-def test_step_out_is_the_measured_67_3_hz(config):
-    assert experiments.step_out_frequency_hz(config) == pytest.approx(
-        67.3, abs=config.validation.step_out_tolerance_hz)
+@BOTH
+def test_step_out_is_the_measured_67_3_hz(model_config):
+    assert experiments.step_out_frequency_hz(model_config) == pytest.approx(
+        67.3, abs=model_config.validation.step_out_tolerance_hz)

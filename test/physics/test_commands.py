@@ -160,6 +160,50 @@ def test_calibrate_refits_to_a_labs_targets(capsys, tmp_path):
     assert '# clot front position' in output.read_text()  # comments kept
 
 
+@pytest.mark.slow  # the step-out fit of zeta_x
+def test_calibrate_under_the_mechanisms_fits_their_coefficients_in_their_ranges(capsys,
+                                                                               tmp_path):
+    overlay = default_config_path().parent / 'rig_mechanisms.yaml'
+    targets = tmp_path / 'lab.yaml'
+    targets.write_text(yaml.safe_dump({'frequencies_hz': [30.0, 35.0],
+                                       'removal_rate_mm3_per_min': [-0.1, -0.5],
+                                       'step_out_hz': 67.3}))
+    output = tmp_path / 'sub' / 'fitted.yaml'
+    output.parent.mkdir()
+    code = main(['calibrate', '--config', str(overlay), '--targets', str(targets),
+                 '--duration-s', '0.5', '--max-evaluations', '3', '--json', '--quiet',
+                 '--output', str(output)])
+    assert code == 0
+    values = json.loads(capsys.readouterr().out)['values']
+    assert 'clot.removal_kappa' not in values and 'clot.front_x_m' not in values
+    base = load_rig_config(overlay)
+    bounds = {'clot.young_modulus_pa': base.calibration.young_modulus_bounds_pa,
+              'clot.friction_coefficient': base.calibration.friction_bounds,
+              'clot.surface_roughness_m': base.calibration.surface_roughness_bounds_m,
+              'clot.removal_energy_j_per_m3': base.calibration.removal_energy_bounds_j_per_m3}
+    for key, (low, high) in bounds.items():
+        assert low <= values[key] <= high, key
+    # the output is an overlay of the same base, with the fitted keys (zeta_x added to it)
+    text = output.read_text()
+    assert 'extends: ' in text and '# paper Fig. 1a' in text
+    fitted = load_rig_config(output)
+    assert fitted.clot.contact_model == 'mechanisms'
+    assert fitted.hydrodynamics.zeta_x == pytest.approx(values['hydrodynamics.zeta_x'],
+                                                        rel=1e-5)
+    assert fitted.clot.removal_energy_j_per_m3 == pytest.approx(
+        values['clot.removal_energy_j_per_m3'], rel=1e-5)
+    assert fitted.fluid == base.fluid
+
+
+def test_write_values_adds_what_an_overlay_lacks_only_when_asked():
+    text = 'extends: rig.yaml\nclot:\n  a_m: 1.0  # note\n\nother:\n  b: 2.0\n'
+    new = write_values(text, {'clot.c_m': 1.5, 'fluid.d': 3.0}, add_missing=True)
+    assert new == ('extends: rig.yaml\nclot:\n  a_m: 1.0  # note\n  c_m: 1.5  # calibrated\n'
+                   '\nother:\n  b: 2.0\n\nfluid:\n  d: 3  # calibrated\n')
+    with pytest.raises(KeyError):
+        write_values(text, {'clot.c_m': 1.0})
+
+
 def test_write_values_replaces_only_the_named_key():
     text = 'clot:\n  a_m: 1.0  # note\n  b_m: 2.0\nother:\n  a_m: 3.0\n'
     new = write_values(text, {'clot.a_m': 5.5})

@@ -19,7 +19,7 @@ NOMINAL = model.ClotSample()
 
 @pytest.fixture(scope='module')
 def config(mechanisms_config):
-    """These tests' model: the mechanisms (config/rig_mechanisms.yaml), not the default."""
+    """Return these tests' model: the mechanisms (config/rig_mechanisms.yaml)."""
     return mechanisms_config
 
 
