@@ -166,7 +166,15 @@ A_ORBIT_INTEGRAL = 45        # B  .. 48, per quadrant: eq. 17's integral since t
 #                                  reset; the averaged integrator differences it over an orbit;
 #                                  mechanisms: the worn volume (m³))
 A_FRONT_MIN = 49             # S  mechanisms: smallest front x (m); nodes behind it skip the lookup
-N_AUX = 50
+A_STAGE_WEAR = 50            # L  .. 53, mechanisms: the last stage's worn volume rate per
+#                                  quadrant (m³/s), rates' output
+N_AUX = 54
+
+# ---- the mechanisms model's contact nodes (n_nodes, NODE_COLUMNS) -------------------------
+# geometry (model.contact_nodes) and penetration memory, one array so that rates() takes one
+NODE_GEOMETRY_COLUMNS = 6    # body x, y, z (m), stiffness per unit E* (m), area (m²), length (m)
+NODE_DELTA = 6               # .. 8: penetration (m) of the last step, of stage 1, of stage 2
+NODE_COLUMNS = 9
 
 N_WALL_POINTS = 4
 FIELD_VALUES = 12  # B (3) and G (9)
@@ -676,35 +684,43 @@ def strength_factor(speed: float, length: float, area: float, params: np.ndarray
     return 1.0 + beta * (1.0 - math.exp(-x)) / x
 
 
-@njit(cache=True, inline='always')
+@njit(cache=True)
 def node_contact(p: np.ndarray, rot: np.ndarray, params: np.ndarray, front: np.ndarray,
-                 edges: np.ndarray, nodes: np.ndarray, node_ref: np.ndarray,
-                 node_out: np.ndarray, vel_prev: np.ndarray, front_min: float,
-                 k_body: np.ndarray, loads: np.ndarray, wear: np.ndarray) -> float:
+                 edges: np.ndarray, nodes: np.ndarray, stage: int, aux: np.ndarray,
+                 k_body: np.ndarray, loads: np.ndarray) -> float:
     """Mechanisms model: press the helix wire's and head face's contact nodes on the clot.
 
-    Node i (``nodes`` row: body x, y, z, stiffness per unit E* (m), contact area (m²), wire
-    length (m, 0 for head-face nodes)) penetrates δ_i = x_i + a - x_front(cell of node i)
-    (a = wire radius; head-face nodes use a = 0). Per node in contact:
+    Node i (``nodes`` row, NODE_COLUMNS: body x, y, z, stiffness per unit E* (m), contact
+    area (m²), wire length (m, 0 for head-face nodes), then its penetrations) penetrates
+    δ_i = x_i + a - x_front(cell of node i) (a = wire radius; head-face nodes use a = 0).
+    Stage ``stage`` (1 or 2 of the step) compares with column NODE_DELTA + stage - 1 (the
+    previous step's or stage 1's penetration) and writes column NODE_DELTA + stage. Per node
+    in contact:
 
     - normal force -k_i δ_i along x (Winkler foundation, k_i = E* c_i) and, while δ_i grows
-      (beyond the previous step's ``node_ref``), the Kelvin-Voigt damper k_i t_r along x
+      (beyond the compared penetration), the Kelvin-Voigt damper k_i t_r along x
       (implicit in ``k_body``);
     - Coulomb friction μ φ_s k_i δ_i against the node's sliding velocity in the front's
-      plane (previous step's ``vel_prev``, regularised at ``P_SLIP_SPEED``), φ_s the solid
+      plane (the previous step's velocity, ``aux`` A_VELOCITY and A_OMEGA, regularised at
+      ``P_SLIP_SPEED``), φ_s the solid
       share of the load (:func:`film_solid_fraction`);
     - fretting wear: the frictional power above the clot's strength,
       (μ φ_s f_n - τ_eff A_i)₊ |v_t|, removes clot at the specific removal energy ε_r
-      (J/m³), booked to the quadrant of the node's cell in ``wear`` (m³/s); τ_eff is the
-      rate-dependent strength (:func:`strength_factor`).
+      (J/m³), booked to the quadrant of the node's cell in ``aux`` A_STAGE_WEAR (m³/s,
+      overwritten); τ_eff is the rate-dependent strength (:func:`strength_factor`).
 
-    Writes the penetrations to ``node_out`` (-1: no clot there) and returns the largest.
+    Nodes at or behind the front's smallest x (``aux`` A_FRONT_MIN) skip the cell lookup.
+    Writes the penetrations (-1: no clot there) and returns the largest.
     """
     n_nodes = nodes.shape[0]
+    ref = NODE_DELTA + stage - 1
+    out = NODE_DELTA + stage
+    for qd in range(4):
+        aux[A_STAGE_WEAR + qd] = 0.0
     deepest = -1.0
     if params[P_CLOT_ENABLED] <= 0.5:
         for i in range(n_nodes):
-            node_out[i] = -1.0
+            nodes[i, out] = -1.0
         return deepest
     a_wire = params[P_WIRE_RADIUS]
     modulus = params[P_CLOT_MODULUS]
@@ -712,8 +728,9 @@ def node_contact(p: np.ndarray, rot: np.ndarray, params: np.ndarray, front: np.n
     tau = params[P_TENSILE]
     slip = params[P_SLIP_SPEED]
     back_x = params[P_CLOT_BACK_X]
-    vy, vz = vel_prev[1], vel_prev[2]
-    wx, wy, wz = vel_prev[3], vel_prev[4], vel_prev[5]
+    front_min = aux[A_FRONT_MIN]
+    vy, vz = aux[A_VELOCITY + 1], aux[A_VELOCITY + 2]
+    wx, wy, wz = aux[A_OMEGA], aux[A_OMEGA + 1], aux[A_OMEGA + 2]
     for i in range(n_nodes):
         bx, by, bz = nodes[i, 0], nodes[i, 1], nodes[i, 2]
         length = nodes[i, 5]
@@ -721,17 +738,17 @@ def node_contact(p: np.ndarray, rot: np.ndarray, params: np.ndarray, front: np.n
         rx = rot[0, 0] * bx + rot[0, 1] * by + rot[0, 2] * bz
         x_node = p[0] + rx + reach
         if x_node <= front_min:
-            node_out[i] = -1.0
+            nodes[i, out] = -1.0
             continue
         ry = rot[1, 0] * bx + rot[1, 1] * by + rot[1, 2] * bz
         rz = rot[2, 0] * bx + rot[2, 1] * by + rot[2, 2] * bz
         ring, sector, quadrant = cell_of(p[1] + ry, p[2] + rz, edges, front.shape[1])
         x_front = front[ring, sector]
         if x_front >= back_x:
-            node_out[i] = -1.0
+            nodes[i, out] = -1.0
             continue
         delta = x_node - x_front
-        node_out[i] = delta
+        nodes[i, out] = delta
         if delta > deepest:
             deepest = delta
         if delta <= 0.0:
@@ -755,12 +772,12 @@ def node_contact(p: np.ndarray, rot: np.ndarray, params: np.ndarray, front: np.n
         loads[LOAD_TORQUE_CONTACT, 0] += ry * fz - rz * fy
         loads[LOAD_TORQUE_CONTACT, 1] += rz * (-fn) - rx * fz
         loads[LOAD_TORQUE_CONTACT, 2] += rx * fy - ry * (-fn)
-        if delta > node_ref[i]:
+        if delta > nodes[i, ref]:
             _add_point_resistance(k_body, k_node * params[P_RETARDATION_TIME], rot, 1.0, 0.0,
                                   0.0, rx, ry, rz)
         excess = friction - tau * strength_factor(speed, length, nodes[i, 4], params) * nodes[i, 4]
         if excess > 0.0:
-            wear[quadrant] += excess * speed / params[P_REMOVAL_ENERGY]
+            aux[A_STAGE_WEAR + quadrant] += excess * speed / params[P_REMOVAL_ENERGY]
     return deepest
 
 
@@ -788,9 +805,8 @@ def rates(p: np.ndarray, rot: np.ndarray, field: np.ndarray, flow_mean_m_per_s: 
           drive_rate: float, omega_x_prev: float, params: np.ndarray, k_tail: np.ndarray,
           front: np.ndarray, edges: np.ndarray, ref_wall: np.ndarray, ref_tip: float,
           k_body: np.ndarray, rhs: np.ndarray, out_v: np.ndarray, out_wall: np.ndarray,
-          loads: np.ndarray, nodes: np.ndarray, node_ref: np.ndarray, node_out: np.ndarray,
-          vel_prev: np.ndarray, front_min: float,
-          wear: np.ndarray) -> tuple[float, float, float, int]:
+          loads: np.ndarray, nodes: np.ndarray, stage: int,
+          aux: np.ndarray) -> tuple[float, float, float, int]:
     """Eq. 4 at one stage: the robot's lab velocity and angular velocity, into ``out_v`` (6,).
 
     Pose: head centre ``p`` (m) and rotation ``rot`` (body -> lab, :func:`quat_to_matrix`);
@@ -802,12 +818,13 @@ def rates(p: np.ndarray, rot: np.ndarray, field: np.ndarray, flow_mean_m_per_s: 
     rows. Returns (tip penetration (m), cut depth (m), body Ω_x (rad/s), tip quadrant).
 
     The mechanisms model (``P_CONTACT_MODEL``) uses the contact nodes instead of the tail tip:
-    ``nodes`` (n_nodes, 6, see :func:`node_contact`; (0, 6) for the paper's model), their
-    previous penetrations ``node_ref`` and new ones ``node_out``, ``vel_prev`` (6,) the
-    previous step's lab velocity (the friction's sliding direction) and ``front_min`` the
-    smallest front x; ``wear`` (4,) receives the worn volume rate per quadrant (m³/s,
-    overwritten). It returns (deepest node penetration (m), 0, body Ω_x (rad/s), 0);
-    ``drive_rate``, ``omega_x_prev`` and ``ref_tip`` are the paper model's only.
+    ``nodes`` (n_nodes, NODE_COLUMNS, geometry and penetrations of the Heun ``stage`` 1 or 2,
+    see :func:`node_contact`; (0, NODE_COLUMNS) for the paper's model); it reads the previous
+    step's velocity and the front's smallest x from ``aux`` and writes the stage's worn
+    volume rate per quadrant to ``aux`` A_STAGE_WEAR. It returns (deepest node penetration
+    (m), 0, body Ω_x (rad/s), 0); ``drive_rate``, ``omega_x_prev`` and ``ref_tip`` are the
+    paper model's only. (Few arrays on purpose: each array argument costs the paper model's
+    call too.)
     """
     fmx, fmy, fmz, tmx, tmy, tmz = magnetic_wrench(field, rot, params[P_MOMENT])
     weight, buoyancy, tgx, tgy = gravity_buoyancy(rot, params)
@@ -818,10 +835,7 @@ def rates(p: np.ndarray, rot: np.ndarray, field: np.ndarray, flow_mean_m_per_s: 
         loads[LOAD_TORQUE_CONTACT, i] = 0.0
     wall_contact(p, rot, params, ref_wall, out_wall, k_body, loads)
     if params[P_CONTACT_MODEL] == CONTACT_MECHANISMS:
-        for qd in range(4):
-            wear[qd] = 0.0
-        tip_delta = node_contact(p, rot, params, front, edges, nodes, node_ref, node_out,
-                                 vel_prev, front_min, k_body, loads, wear)
+        tip_delta = node_contact(p, rot, params, front, edges, nodes, stage, aux, k_body, loads)
         cut, quadrant = 0.0, 0
     else:
         tip_delta, cut, quadrant = clot_contact(p, rot, params, field, front, edges, ref_tip,
@@ -937,8 +951,8 @@ def run_steps(n_steps: int, dt: float, phi_in: float, omega_in: float, t_in: flo
               flow_mean_m_per_s: float, lysis_speed_m_per_s: float, pose: np.ndarray,
               aux: np.ndarray, params: np.ndarray, k_tail: np.ndarray, coef: np.ndarray,
               front: np.ndarray, edges: np.ndarray, areas: np.ndarray, radii: np.ndarray,
-              diameter_m: float, nodes: np.ndarray, node_prev: np.ndarray,
-              trace: np.ndarray, trace_every: int) -> None:
+              diameter_m: float, nodes: np.ndarray, trace: np.ndarray,
+              trace_every: int) -> None:
     """Advance the rig by ``n_steps`` steps of ``dt`` seconds (state arrays updated in place).
 
     Parameters
@@ -950,9 +964,9 @@ def run_steps(n_steps: int, dt: float, phi_in: float, omega_in: float, t_in: flo
     coef : (2 K + 1, 12) field cache (see :func:`refresh_field_cache`).
     front : (n_rings, n_sectors) clot front x (m), updated in place.
     edges, areas, radii : ring edges (m), cell areas per ring (m²), ring centre radii (m).
-    nodes : (n_nodes, 6) the mechanisms model's clot-contact nodes (see :func:`node_contact`;
-        (0, 6) for the paper's model).
-    node_prev : (n_nodes,) the nodes' penetrations of the last step (m), updated in place.
+    nodes : (n_nodes, NODE_COLUMNS) the mechanisms model's clot-contact nodes and their
+        penetrations (see :func:`node_contact`; column NODE_DELTA, the last step's, updated in
+        place); (0, NODE_COLUMNS) for the paper's model.
     trace : (n_trace, 8) optional record [t, x, y, z, vx, vy, vz, tip penetration] every
         ``trace_every`` steps (pass an empty (0, 8) array for none); the mechanisms model
         records the deepest node penetration.
@@ -973,11 +987,7 @@ def run_steps(n_steps: int, dt: float, phi_in: float, omega_in: float, t_in: flo
     loads = np.empty((N_LOADS, 3))
     mechanisms = params[P_CONTACT_MODEL] == CONTACT_MECHANISMS
     n_nodes = nodes.shape[0]
-    node1 = np.empty(n_nodes)
-    node2 = np.empty(n_nodes)
-    vel_prev = np.zeros(6)
     wear1 = np.zeros(4)
-    wear2 = np.zeros(4)
     drive_rate = abs(omega_in)
     interval = int(params[P_FRONT_INTERVAL])
     tol = params[P_CACHE_TOL]
@@ -991,19 +1001,17 @@ def run_steps(n_steps: int, dt: float, phi_in: float, omega_in: float, t_in: flo
             refresh_field_cache(p[0], p[1], p[2], params, coef)
             aux[A_CACHE_P0:A_CACHE_P0 + 3] = p
             aux[A_CACHE_VALID] = 1.0
-        if mechanisms:
-            for i in range(3):
-                vel_prev[i] = aux[A_VELOCITY + i]
-                vel_prev[3 + i] = aux[A_OMEGA + i]
-        front_min = aux[A_FRONT_MIN]
         # Heun: stage 1 at the step's start, stage 2 at the Euler predictor
         omega_x_prev = aux[A_PREV_OMEGA_X]
         quat_to_matrix(q, rot)
         cached_field(p[0], p[1], p[2], phi, params, coef, aux, field)
         tip1, cut1, omega_x1, quadrant1 = rates(
             p, rot, field, flow_mean_m_per_s, drive_rate, omega_x_prev, params, k_tail, front,
-            edges, wall_prev, aux[A_PREV_TIP_DELTA], k_body, rhs, v1, wall1, loads, nodes,
-            node_prev, node1, vel_prev, front_min, wear1)
+            edges, wall_prev, aux[A_PREV_TIP_DELTA], k_body, rhs, v1, wall1, loads, nodes, 1,
+            aux)
+        if mechanisms:
+            for qd in range(4):
+                wear1[qd] = aux[A_STAGE_WEAR + qd]
         for i in range(3):
             p2[i] = p[i] + dt * v1[i]
         quat_rotate_lab(q, v1[3], v1[4], v1[5], dt, q2)
@@ -1011,8 +1019,7 @@ def run_steps(n_steps: int, dt: float, phi_in: float, omega_in: float, t_in: flo
         cached_field(p2[0], p2[1], p2[2], phi + omega_in * dt, params, coef, aux, field)
         _, cut2, omega_x2, _ = rates(
             p2, rot, field, flow_mean_m_per_s, drive_rate, omega_x_prev, params, k_tail, front,
-            edges, wall1, tip1, k_body, rhs, v2, wall2, loads, nodes, node1, node2, vel_prev,
-            front_min, wear2)
+            edges, wall1, tip1, k_body, rhs, v2, wall2, loads, nodes, 2, aux)
         store_loads(loads, aux)
         for i in range(3):
             p[i] += 0.5 * dt * (v1[i] + v2[i])
@@ -1023,11 +1030,11 @@ def run_steps(n_steps: int, dt: float, phi_in: float, omega_in: float, t_in: flo
         if mechanisms:
             # worn volume, trapezoidal in time, booked per quadrant of the nodes' cells
             for qd in range(4):
-                worn = 0.5 * (wear1[qd] + wear2[qd]) * dt
+                worn = 0.5 * (wear1[qd] + aux[A_STAGE_WEAR + qd]) * dt
                 aux[A_REMOVAL_INTEGRAL + qd] += worn
                 aux[A_ORBIT_INTEGRAL + qd] += worn
             for i in range(n_nodes):
-                node_prev[i] = node1[i]
+                nodes[i, NODE_DELTA] = nodes[i, NODE_DELTA + 1]
         else:
             # eq. 17 integrand r_h δ² |Ω_x|, trapezoidal in time, booked to the tip's quadrant
             integrand = 0.5 * (cut1 ** 2 * abs(omega_x1) + cut2 ** 2 * abs(omega_x2))

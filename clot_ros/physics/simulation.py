@@ -104,8 +104,9 @@ class RigSimulation:
         self._aux[kn.A_VOLUME_M3] = self.clot_shape().volume_mm3() / MM3_PER_M3
         self._aux[kn.A_PREV_TIP_DELTA] = -1.0
         self._aux[kn.A_FRONT_MIN] = float(np.min(self._front))
-        self._nodes = model.contact_nodes(config)
-        self._node_prev = np.full(self._nodes.shape[0], -1.0)
+        geometry = model.contact_nodes(config)  # (0, 6) for the paper's model
+        self._nodes = np.full((geometry.shape[0], kn.NODE_COLUMNS), -1.0)
+        self._nodes[:, :kn.NODE_GEOMETRY_COLUMNS] = geometry
         self._aux[kn.A_LAST_CONTACT_TIME] = -math.inf
         self._coef = np.zeros((2 * config.simulation.field_harmonics + 1, kn.FIELD_VALUES))
         self._no_trace = np.zeros((0, TRACE_COLUMNS))
@@ -180,7 +181,7 @@ class RigSimulation:
                      inputs.magnet_angular_velocity_rad_per_s, inputs.input_time_s, flow, lysis,
                      self._pose, self._aux, self._params, self._k_tail, self._coef,
                      self._front, self._edges, self._areas, self._radii, self._diameter,
-                     self._nodes, self._node_prev, trace, every_steps)
+                     self._nodes, trace, every_steps)
         if self._aux[kn.A_PENDING_TIME] > 0.0:
             kn.update_front(self._front, self._back_x, self._areas, self._radii, self._params,
                             self._aux, lysis, self._aux[kn.A_PENDING_TIME], self._diameter)

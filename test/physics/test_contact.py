@@ -28,22 +28,24 @@ def _contact(config, penetration_m, omega_rad_per_s=0.0, overrides=None):
     params = model.kernel_parameters(config, NOMINAL)
     for slot, value in (overrides or {}).items():
         params[slot] = value
-    nodes = model.contact_nodes(config)
+    geometry = model.contact_nodes(config)
     c = config.clot
     shape = ClotShape.cylinder(config.catheter.radius_m, c.front_x_m, c.length_m, c.n_rings,
                                c.n_sectors)
-    tip_reach = nodes[:, 0].max() + params[kn.P_WIRE_RADIUS]
+    tip_reach = geometry[:, 0].max() + params[kn.P_WIRE_RADIUS]
     p = np.array([c.front_x_m - tip_reach + penetration_m, 0.0, 0.0])
-    n = nodes.shape[0]
-    node_out = np.empty(n)
+    nodes = np.zeros((geometry.shape[0], kn.NODE_COLUMNS))
+    nodes[:, :kn.NODE_GEOMETRY_COLUMNS] = geometry
+    nodes[:, kn.NODE_DELTA] = 1.0  # deeper than now: no damper
     k_body = np.zeros((6, 6))
     loads = np.zeros((kn.N_LOADS, 3))
-    wear = np.zeros(4)
-    vel = np.array([0.0, 0.0, 0.0, omega_rad_per_s, 0.0, 0.0])
+    aux = np.zeros(kn.N_AUX)
+    aux[kn.A_OMEGA] = omega_rad_per_s  # the previous step's velocity: turning about x
+    aux[kn.A_FRONT_MIN] = float(shape.x_front_m.min())
     deepest = kn.node_contact(p, np.eye(3), params, shape.x_front_m.copy(),
-                              shape.ring_edges_m.copy(), nodes, np.full(n, 1.0), node_out, vel,
-                              float(shape.x_front_m.min()), k_body, loads, wear)
-    return deepest, node_out, loads, wear, params, nodes
+                              shape.ring_edges_m.copy(), nodes, 1, aux, k_body, loads)
+    wear = aux[kn.A_STAGE_WEAR:kn.A_STAGE_WEAR + 4]
+    return deepest, nodes[:, kn.NODE_DELTA + 1], loads, wear, params, geometry
 
 
 def test_a_node_pressed_into_a_flat_front_pushes_back_with_k_prime_delta_per_length(config):

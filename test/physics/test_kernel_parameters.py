@@ -10,7 +10,8 @@ from clot_ros.physics import model
 PARAM_WIDTHS = {'P_QUAD_W0': 4}
 AUX_WIDTHS = {'A_PREV_WALL_DELTA': kn.N_WALL_POINTS, 'A_CACHE_P0': 3, 'A_REMOVAL_INTEGRAL': 4,
               'A_FORCE_MAG': 3, 'A_TORQUE_MAG': 3, 'A_FORCE_CONTACT': 3, 'A_TORQUE_CONTACT': 3,
-              'A_FIELD': 3, 'A_VELOCITY': 3, 'A_OMEGA': 3, 'A_ORBIT_INTEGRAL': 4}
+              'A_FIELD': 3, 'A_VELOCITY': 3, 'A_OMEGA': 3, 'A_ORBIT_INTEGRAL': 4,
+              'A_STAGE_WEAR': 4}
 
 
 def _coverage(prefix: str, size: int, widths: dict[str, int]) -> np.ndarray:

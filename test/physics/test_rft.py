@@ -63,8 +63,8 @@ def _rates(params, k_tail, p, q=(0.0, 0.0, 0.0, 1.0)):
     kn.rates(np.asarray(p, float), rot, np.zeros(kn.FIELD_VALUES), 0.0, 0.0, 0.0, params,
              k_tail, np.zeros((1, 4)), np.array([0.0, 2e-3]), np.zeros(4), 0.0,
              np.empty((6, 6)), np.empty(6), out, np.empty(kn.N_WALL_POINTS),
-             np.empty((kn.N_LOADS, 3)), np.zeros((0, 6)), np.zeros(0), np.zeros(0),
-             np.zeros(6), 0.0, np.zeros(4))  # no contact nodes (the paper's model)
+             np.empty((kn.N_LOADS, 3)), np.zeros((0, kn.NODE_COLUMNS)), 1,
+             np.zeros(kn.N_AUX))  # no contact nodes (the paper's model)
     return out
 
 
