@@ -199,7 +199,8 @@ def wall_resting_height_m(config: RigConfig) -> float:
     return -(config.catheter.radius_m - 0.5 * config.robot.head_diameter_m)
 
 
-def settle_on_wall(sim: RigSimulation, config: RigConfig, frequency_hz: float) -> float:
+def settle_on_wall(sim: RigSimulation, config: RigConfig, frequency_hz: float,
+                   flow_rate_ml_per_h: float = 0.0) -> float:
     """Advance turn by turn until the robot has settled; return the settling time (s).
 
     Settled: at least SETTLE_TURNS turns (to lock to the field) and the head's mean vertical
@@ -208,7 +209,7 @@ def settle_on_wall(sim: RigSimulation, config: RigConfig, frequency_hz: float) -
     """
     v = config.validation
     turn = 1.0 / frequency_hz
-    inputs = RigInputs.constant(frequency_hz)
+    inputs = RigInputs.constant(frequency_hz, flow_rate_ml_per_h)
     elapsed, turns = 0.0, 0
     while elapsed < v.swim_settle_max_s:
         z0 = sim.state.position_m[2]
@@ -221,19 +222,21 @@ def settle_on_wall(sim: RigSimulation, config: RigConfig, frequency_hz: float) -
     return elapsed
 
 
-def swimming_speed_m_per_s(config: RigConfig, frequency_hz: float) -> float:
-    """Mean axial speed in still fluid of the robot settled on the catheter's bottom.
+def swimming_speed_m_per_s(config: RigConfig, frequency_hz: float,
+                           flow_rate_ml_per_h: float = 0.0) -> float:
+    """Mean axial speed of the robot settled on the catheter's bottom (still fluid by default).
 
     The robot starts resting on the wall under the rig centre (where gravity puts it, and
     where the magnets' gradient force vanishes), settles (:func:`settle_on_wall`), then its
     axial displacement is timed over the whole turns that fit in ``validation.swim_duration_s``
-    (at least one).
+    (at least one). With ``flow_rate_ml_per_h`` the syringe pump's flow runs against it (-x),
+    as in every trial of the paper.
     """
     sim = _free_swimmer(config, wall_resting_height_m(config))
-    settle_on_wall(sim, config, frequency_hz)
+    settle_on_wall(sim, config, frequency_hz, flow_rate_ml_per_h)
     duration = max(1, round(config.validation.swim_duration_s * frequency_hz)) / frequency_hz
     start = sim.state.position_m[0]
-    sim.advance(duration, RigInputs.constant(frequency_hz))
+    sim.advance(duration, RigInputs.constant(frequency_hz, flow_rate_ml_per_h))
     return float((sim.state.position_m[0] - start) / duration)
 
 

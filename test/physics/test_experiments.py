@@ -43,3 +43,16 @@ def test_swimming_speed_does_not_depend_on_a_tighter_settle_criterion(config):
     stricter = config.replace_values({'validation.swim_settle_speed_m_per_s': 1e-6})
     assert experiments.swimming_speed_m_per_s(stricter, 35.0) == pytest.approx(speed, rel=0.02)
     assert speed > 0.0
+
+
+def test_pump_flow_slows_the_settled_robot_linearly_and_stops_it_only_at_low_frequency(config):
+    # Stokes flow: the settled robot's speed is a f - b Q. The paper's explanation of its
+    # 20 Hz cut-off (flow against the robot) needs b Q / a near 20 Hz at 10 ml/h; here the
+    # 10 ml/h flow takes off a few percent of the speed at 35 Hz (docs/model.md).
+    still = experiments.swimming_speed_m_per_s(config, 35.0)
+    speeds = [experiments.swimming_speed_m_per_s(config, 35.0, q) for q in (10.0, 20.0)]
+    loss_10, loss_20 = still - speeds[0], still - speeds[1]
+    assert loss_10 > 0.0
+    assert loss_20 == pytest.approx(2.0 * loss_10, rel=0.05)
+    stops_below_hz = 35.0 * loss_10 / still
+    assert 0.5 < stops_below_hz < 10.0
