@@ -156,9 +156,12 @@ def test_official_npm_client_matches_the_recorders_log(tmp_path):
     # Each misbehaviour: the rig ran on (exit 0 above) and one WARN line on /diagnostics.
     warnings = [s.message for _, a in log[topics.DIAGNOSTICS] for s in a.status
                 if s.name == STATUS_NAME and s.level == DiagnosticStatus.WARN]
-    for what in ('Invalid message', 'unknown channel: 987654',
-                 'flow_rate_ml_per_h = 1000000000.0 is out of range',
-                 'Connection reset without closing handshake'):
-        assert len([m for m in warnings if what in m]) == 1, (what, warnings)
+    # The drop is read as an EOF without a close frame or, when the client's socket still held
+    # unread data as it was destroyed (the kernel then answers with a TCP reset: seen under
+    # load), as a reset by peer: one of the two, once.
+    for what in (('Invalid message',), ('unknown channel: 987654',),
+                 ('flow_rate_ml_per_h = 1000000000.0 is out of range',),
+                 ('Connection reset without closing handshake', 'Connection reset by peer')):
+        assert len([m for m in warnings if any(w in m for w in what)]) == 1, (what, warnings)
     # The good command went through to the pump.
     assert [m.data for _, m in log[topics.PUMP_CMD_FLOW_RATE]] == [12.5]
