@@ -10,7 +10,8 @@ from clot_ros.physics import model
 PARAM_WIDTHS = {'P_QUAD_W0': 4}
 AUX_WIDTHS = {'A_PREV_WALL_DELTA': kn.N_WALL_POINTS, 'A_CACHE_P0': 3, 'A_REMOVAL_INTEGRAL': 4,
               'A_FORCE_MAG': 3, 'A_TORQUE_MAG': 3, 'A_FORCE_CONTACT': 3, 'A_TORQUE_CONTACT': 3,
-              'A_FIELD': 3, 'A_VELOCITY': 3, 'A_OMEGA': 3, 'A_ORBIT_INTEGRAL': 4}
+              'A_FIELD': 3, 'A_VELOCITY': 3, 'A_OMEGA': 3, 'A_ORBIT_INTEGRAL': 4,
+              'A_STAGE_WEAR': 4}
 
 
 def _coverage(prefix: str, size: int, widths: dict[str, int]) -> np.ndarray:
@@ -29,8 +30,11 @@ def test_index_constants_tile_the_vectors():
 
 
 @pytest.mark.parametrize('clot_enabled', [True, False])
-def test_every_parameter_slot_is_filled_exactly_once(config, clot_enabled):
-    values = model.kernel_parameter_values(config, model.ClotSample(1.2, 0.8, 1.1, 0.9, 3),
+@pytest.mark.parametrize('configuration', ['config', 'mechanisms_config'])
+def test_every_parameter_slot_is_filled_exactly_once(request, configuration, clot_enabled):
+    config = request.getfixturevalue(configuration)  # both clot-contact models
+    values = model.kernel_parameter_values(config, model.ClotSample(1.2, 0.8, 1.1, 0.9, 3,
+                                                                    1.05, 0.95),
                                            0.03, clot_enabled)
     count = np.zeros(kn.N_PARAMS, dtype=int)
     for name, value in values.items():
@@ -41,6 +45,9 @@ def test_every_parameter_slot_is_filled_exactly_once(config, clot_enabled):
     assert params.shape == (kn.N_PARAMS,)
     assert np.all(np.isfinite(params))
     assert params[kn.P_CLOT_ENABLED] == (1.0 if clot_enabled else 0.0)
+    mechanisms = config.clot.contact_model == 'mechanisms'
+    assert params[kn.P_CONTACT_MODEL] == (kn.CONTACT_MECHANISMS if mechanisms
+                                          else kn.CONTACT_PAPER)
 
 
 def test_parameter_vector_rejects_missing_doubled_and_unknown_slots(config):
