@@ -85,13 +85,15 @@ def test_two_sim_nodes_in_two_namespaces_on_one_domain(tmp_path):
         assert procs.wait_for_text(a_err, 'running: real_time_factor', 240.0, rig_a), \
             a_err.read_text()[-3000:]
         probe = Node('test_probe', context=context)
+        # discovery is incremental: wait for every expected name, not only the first
+        expected = {'/rigA/robot/pose', '/rigA/magnets/joint_states',
+                    '/rigA/pump/flow_rate_ml_per_h', '/clock', '/diagnostics'}
         end = time.monotonic() + 30.0
         names: set[str] = set()
-        while time.monotonic() < end and '/rigA/robot/pose' not in names:
+        while time.monotonic() < end and not expected <= names:
             names = {n for n, _ in probe.get_topic_names_and_types()}
             time.sleep(0.2)
-        assert {'/rigA/robot/pose', '/rigA/magnets/joint_states', '/rigA/pump/flow_rate_ml_per_h',
-                '/clock', '/diagnostics'} <= names, sorted(names)
+        assert expected <= names, sorted(names)
         assert '/robot/pose' not in names and '/rigA/clock' not in names
         probe.destroy_node()
 
