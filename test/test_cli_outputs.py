@@ -368,6 +368,18 @@ def test_validate_missing_camera_config_is_one_line(tmp_path):
     assert 'nope.yaml' in assert_one_error_line(result, 'validate')
 
 
+# -- progress written to a file (CI, a pipe): whole lines, about one per step of the bar ----
+
+def test_progress_to_a_file_is_lines_not_a_redraw_per_trial():
+    result = clot_ros('sweep', '--freqs', '20:45:0.25', '--duration-s', '0.5', '--json')
+    assert result.returncode == 0, result.stderr
+    bars = [line for line in result.stderr.splitlines() if line.startswith('sweep [')]
+    assert '\r' not in result.stderr
+    assert 2 <= len(bars) <= 32  # 101 trials: a line per bar step (30), not 101
+    assert bars[-1].split('] ')[1].startswith('101/101')
+    assert len(json.loads(result.stdout)['points']) == 101
+
+
 # -- item 7: Ctrl-C stops every long loop within a second, without a traceback ------------
 
 def test_ctrl_c_stops_a_sweep_and_prints_the_finished_points():
