@@ -221,11 +221,13 @@ def run(args: argparse.Namespace) -> int:
     total = evaluations + search + 1
     best = [0, math.inf]  # evaluations so far, best objective
 
+    redraw = sys.stderr.isatty()  # else (a file, a pipe): a line per evaluation
+
     def progress(count: int, value: float) -> None:
         best[0], best[1] = count, min(best[1], value)
         if not args.quiet:
-            sys.stderr.write(f'\rcalibrate: evaluation {count}/{total}, '
-                             f'objective {value:.4g}   ')
+            text = f'calibrate: evaluation {count}/{total}, objective {value:.4g}'
+            sys.stderr.write(f'\r{text}   ' if redraw else text + '\n')
             sys.stderr.flush()
 
     # Ctrl-C takes effect when the simulation under way returns (at most about a second:
@@ -238,12 +240,12 @@ def run(args: argparse.Namespace) -> int:
                 runner=pool.trial_runner(progress=False), integration=args.integration,
                 combined=combined)
     except KeyboardInterrupt:
-        if not args.quiet:
+        if not args.quiet and redraw:
             sys.stderr.write('\n')
         raise KeyboardInterrupt(f'after {best[0]} evaluations, best objective {best[1]:.4g}; '
                                 'nothing fitted' + (', nothing written' if output else '')
                                 ) from None
-    if not args.quiet:
+    if not args.quiet and redraw:
         sys.stderr.write('\n')
     report: dict[str, Any] = {
         'seeds': [] if clots is None else list(range(clots.seed, clots.last_seed + 1)),
