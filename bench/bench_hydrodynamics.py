@@ -22,13 +22,13 @@ import time
 
 import numpy as np
 
+from clot_ros.commands.validate import PAPER_SWIM_FREQUENCY_HZ, PAPER_SWIM_SPEED_M_PER_S
 from clot_ros.physics import experiments, model, propulsion, stokeslet
 from clot_ros.physics.config import RigConfig, load_rig_config
 from clot_ros.physics.simulation import RigInputs, RigSimulation
 
 WIRE_DIAMETERS_M = (20e-6, 30e-6, 50e-6, 70e-6, 100e-6)
-PAPER_SPEED_M_PER_S = 15e-3
-FREQUENCY_HZ = 35.0
+FREQUENCY_HZ = PAPER_SWIM_FREQUENCY_HZ
 SETTLE_S = 3.0
 MEASURE_S = 1.0
 TAIL_METHODS = ('lighthill', 'gray_hancock', 'stokeslet', 'stokeslet_with_head')
@@ -38,7 +38,7 @@ def bounds(config: RigConfig) -> None:
     template = model.helix(config)
     diameter = config.robot.tail_outer_diameter_m
     mu = config.fluid.viscosity_pa_s
-    fraction_needed = PAPER_SPEED_M_PER_S / (template.pitch_m * FREQUENCY_HZ)
+    fraction_needed = PAPER_SWIM_SPEED_M_PER_S / (template.pitch_m * FREQUENCY_HZ)
     print(f'helix alone, U/(lambda f) (speed at {FREQUENCY_HZ:g} Hz, mm/s); '
           f'paper: {fraction_needed:.2f}')
     header = 'wire um  reading ' + ''.join(f'{m:>22}' for m in propulsion.METHODS)

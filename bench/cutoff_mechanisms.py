@@ -31,55 +31,51 @@ Run: ``python bench/cutoff_mechanisms.py`` (~5 s).
 import argparse
 import math
 
+from clot_ros.commands.validate import (
+    HIGH_FREQUENCIES_HZ,
+    LOW_FREQUENCIES_HZ,
+    PAPER_STEP_OUT_HZ,
+    PAPER_SWIM_FREQUENCY_HZ,
+    PAPER_SWIM_SPEED_M_PER_S,
+)
 from clot_ros.physics import experiments, model, propulsion
 from clot_ros.physics.config import RigConfig, load_rig_config
 
-PAPER_SPEED_M_PER_S = 15e-3       # paper III: linear speed at 35 Hz
-PAPER_SPEED_FREQUENCY_HZ = 35.0
-PAPER_FLOW_RATE_ML_PER_H = 10.0   # paper III: every trial
-PAPER_LOW_CUTOFF_HZ = 20.0        # paper III: negligible removal below 20 Hz
-PAPER_HIGH_CUTOFF_HZ = 45.0       # paper III: negligible removal at and above 45 Hz
-PAPER_STEP_OUT_HZ = 67.3          # paper III: free step-out, measured
-ML_PER_H_IN_M3_PER_S = 1e-6 / 3600.0
+PAPER_LOW_CUTOFF_HZ = max(LOW_FREQUENCIES_HZ)     # paper III: negligible at and below 20 Hz
+PAPER_HIGH_CUTOFF_HZ = min(HIGH_FREQUENCIES_HZ)   # paper III: negligible at and above 45 Hz
 TAIL_METHODS = ('lighthill', 'gray_hancock', 'stokeslet', 'stokeslet_with_head')
 MODEL_FREQUENCY_HZ = 35.0
-FRICTION_UPPER_BOUND = 0.5        # wet soft tissue / hydrogels: physics v2's calibration bound
-
-
-def mean_flow_speed_m_per_s(config: RigConfig, flow_rate_ml_per_h: float) -> float:
-    """Mean speed of ``flow_rate_ml_per_h`` through the catheter's bore."""
-    area = math.pi * config.catheter.radius_m ** 2
-    return flow_rate_ml_per_h * ML_PER_H_IN_M3_PER_S / area
 
 
 def flow_from_paper(config: RigConfig) -> None:
-    mean = mean_flow_speed_m_per_s(config, PAPER_FLOW_RATE_ML_PER_H)
+    flow_rate = config.validation.flow_rate_ml_per_h
+    mean = model.poiseuille_mean_speed_m_per_s(config, flow_rate)
     axis = 2.0 * mean                                   # Poiseuille: axis speed = 2 x mean
-    per_hz = PAPER_SPEED_M_PER_S / PAPER_SPEED_FREQUENCY_HZ
+    per_hz = PAPER_SWIM_SPEED_M_PER_S / PAPER_SWIM_FREQUENCY_HZ
     print("1. Flow against the robot, from the paper's numbers")
-    print(f'   10 ml/h in a {2e3 * config.catheter.radius_m:.1f} mm bore: mean '
+    print(f'   {flow_rate:g} ml/h in a {2e3 * config.catheter.radius_m:.1f} mm bore: mean '
           f'{1e3 * mean:.3f} mm/s, on the axis {1e3 * axis:.3f} mm/s')
     print(f"   paper's robot: {1e3 * per_hz:.3f} mm/s per Hz; at {PAPER_LOW_CUTOFF_HZ:g} Hz "
           f'{1e3 * per_hz * PAPER_LOW_CUTOFF_HZ:.2f} mm/s = '
           f'{per_hz * PAPER_LOW_CUTOFF_HZ / axis:.0f} x the fastest flow')
     print(f'   the flow on the axis outruns it only below {axis / per_hz:.2f} Hz; a cut-off at '
           f'{PAPER_LOW_CUTOFF_HZ:g} Hz needs '
-          f'{PAPER_FLOW_RATE_ML_PER_H * per_hz * PAPER_LOW_CUTOFF_HZ / axis:.0f} ml/h')
+          f'{flow_rate * per_hz * PAPER_LOW_CUTOFF_HZ / axis:.0f} ml/h')
 
 
 def flow_in_model(config: RigConfig) -> None:
+    flow_rate = config.validation.flow_rate_ml_per_h
     print(f'2. Flow against the settled robot in the rig model ({MODEL_FREQUENCY_HZ:g} Hz, '
-          f'{PAPER_FLOW_RATE_ML_PER_H:g} ml/h)')
+          f'{flow_rate:g} ml/h)')
     print('   tail method           still (mm/s)  vs flow (mm/s)  stops below (Hz)  '
           f'flow for {PAPER_LOW_CUTOFF_HZ:g} Hz (ml/h)')
     for method in TAIL_METHODS:
         cfg = config.replace_values({'hydrodynamics.tail_coefficients': method})
         still = experiments.swimming_speed_m_per_s(cfg, MODEL_FREQUENCY_HZ)
-        against = experiments.swimming_speed_m_per_s(cfg, MODEL_FREQUENCY_HZ,
-                                                     PAPER_FLOW_RATE_ML_PER_H)
+        against = experiments.swimming_speed_m_per_s(cfg, MODEL_FREQUENCY_HZ, flow_rate)
         per_hz = still / MODEL_FREQUENCY_HZ                   # a
-        per_ml_per_h = (still - against) / PAPER_FLOW_RATE_ML_PER_H   # b
-        stops = PAPER_FLOW_RATE_ML_PER_H * per_ml_per_h / per_hz
+        per_ml_per_h = (still - against) / flow_rate          # b
+        stops = flow_rate * per_ml_per_h / per_hz
         needed = PAPER_LOW_CUTOFF_HZ * per_hz / per_ml_per_h
         print(f'   {method:<22}{1e3 * still:>12.3f}{1e3 * against:>16.3f}{stops:>18.2f}'
               f'{needed:>24.0f}', flush=True)
@@ -89,7 +85,7 @@ def damping_budget(config: RigConfig) -> None:
     props = model.robot_properties(config)
     torque_max = props.moment_a_m2 * config.magnets.target_mean_field_t
     needed = 1.0 - PAPER_HIGH_CUTOFF_HZ / PAPER_STEP_OUT_HZ
-    mu_max = FRICTION_UPPER_BOUND
+    mu_max = max(config.calibration.friction_bounds)  # the mechanisms' physical range
     radius = 0.5 * config.robot.tail_outer_diameter_m
     helix = model.helix(config)
     print(f'3. Torque budget of a step-out at {PAPER_HIGH_CUTOFF_HZ:g} Hz while rubbing '
