@@ -91,6 +91,10 @@ def test_official_npm_client_matches_the_recorders_log(tmp_path):
             env={**procs.env(DOMAIN), 'NODE_PATH': str(modules)}, capture_output=True,
             text=True, timeout=120)
         assert client.returncode == 0, client.stderr[-3000:]
+        # the bridge reports the drop when its timer next runs: let it before the rig stops
+        # (under two suites at once the Ctrl-C came first and the warning was never logged)
+        assert procs.wait_for_text(tmp_path / 'stderr.txt', 'Connection reset', 30.0), (
+            (tmp_path / 'stderr.txt').read_text()[-3000:])
 
     code, _, err = with_serving_sim_node(tmp_path, DOMAIN, 1.0, session)
     assert code == 0, err[-3000:]
