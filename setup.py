@@ -6,19 +6,20 @@ from setuptools import find_packages, setup
 
 PACKAGE_NAME = 'clot_ros'
 
-# One console script per executable of ../shared/INTERFACE.md; colcon installs them in
-# lib/clot_ros/ (setup.cfg) so that `ros2 run clot_ros <name>` finds them.
+# One console script per executable of ../shared/INTERFACE.md (name: module of clot_ros.nodes);
+# colcon installs them in lib/clot_ros/ (setup.cfg) so that `ros2 run clot_ros <name>` finds
+# them. Each goes through clot_ros.ros.entry, which catches Ctrl-C before the imports.
 NODE_EXECUTABLES = {
-    'sim_node': 'clot_ros.nodes.sim_node:main',
-    'magnet_driver': 'clot_ros.nodes.magnet_driver_node:main',
-    'syringe_pump': 'clot_ros.nodes.syringe_pump_node:main',
-    'robot_sim': 'clot_ros.nodes.robot_sim_node:main',
-    'virtual_camera': 'clot_ros.nodes.virtual_camera_node:main',
-    'recorder': 'clot_ros.nodes.recorder_node:main',
-    'replay': 'clot_ros.nodes.replay_node:main',
-    'foxglove_bridge': 'clot_ros.nodes.foxglove_bridge_node:main',
-    'protocol': 'clot_ros.nodes.protocol_node:main',
-    'rate_controller': 'clot_ros.nodes.rate_controller_node:main',
+    'sim_node': 'sim_node',
+    'magnet_driver': 'magnet_driver_node',
+    'syringe_pump': 'syringe_pump_node',
+    'robot_sim': 'robot_sim_node',
+    'virtual_camera': 'virtual_camera_node',
+    'recorder': 'recorder_node',
+    'replay': 'replay_node',
+    'foxglove_bridge': 'foxglove_bridge_node',
+    'protocol': 'protocol_node',
+    'rate_controller': 'rate_controller_node',
 }
 
 setup(
@@ -44,7 +45,8 @@ setup(
     license='Apache-2.0',
     extras_require={'test': ['pytest', 'hypothesis']},
     entry_points={
-        'console_scripts': [f'{name} = {target}' for name, target in NODE_EXECUTABLES.items()]
+        'console_scripts': [f'{name} = clot_ros.ros.entry:{module}'
+                            for name, module in NODE_EXECUTABLES.items()]
         + ['clot-ros = clot_ros.cli:main'],
     },
 )

@@ -77,7 +77,7 @@ class ParamSpec:
 
     name: str
     hint: Any
-    default: Any  # None: an array parameter declared without a value (unset)
+    default: Any  # None: an array parameter whose default is empty ([])
     setting: Setting
 
     @property
@@ -183,8 +183,13 @@ class NodeParameters:
                     raise ParameterError(f'{node.get_name()}: invalid parameter: {reason}')
                 rclpy_internals.set_parameter_override(node, override)
             try:
-                if spec.default is None or spec.default == []:
-                    # An array without a value: declared by type (rclpy cannot type []).
+                if (spec.default is None or spec.default == []) and override is None:
+                    # An empty array (rclpy's public API cannot type []). Declared by type
+                    # instead it would stay unset, and GetParameters answers nothing for any
+                    # request naming it: `ros2 param dump` and the run log lose the node.
+                    declared = rclpy_internals.declare_empty_array(
+                        node, spec.name, spec.type_, spec.descriptor())
+                elif spec.default is None or spec.default == []:
                     declared = node.declare_parameter(spec.name, spec.type_, spec.descriptor())
                 else:
                     declared = node.declare_parameter(spec.name, spec.default,

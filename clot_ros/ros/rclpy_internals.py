@@ -10,6 +10,11 @@ other module of clot_ros touches a private rclpy attribute (``make lint`` greps 
   We read them to validate start-up values before declaring (so that a bad one stops the node
   with one line instead of being refused or silently replaced) and to coerce an integer given
   for a double parameter.
+- :func:`declare_empty_array`: rclpy's public ``declare_parameter`` cannot give an array
+  parameter the value ``[]`` (an empty list reads as a byte array; declared by type it stays
+  unset, and ``GetParameters`` then answers an empty list for any request that names it, so
+  ``ros2 param dump`` and the run log lose every parameter of the node). It declares through
+  ``Node._declare_parameter_common``, what ``declare_parameter`` itself calls.
 - :func:`time_source`: ``Node._time_source`` is the node's TimeSource (the ``/clock``
   subscription that drives its ROS clock); sim_node shares one among its nodes.
 - :func:`init_error`: rclpy raises the C extension's ``RCLError`` / ``UnknownROSArgsError``
@@ -23,6 +28,7 @@ other module of clot_ros touches a private rclpy attribute (``make lint`` greps 
 
 from typing import Any
 
+from rcl_interfaces.msg import ParameterDescriptor
 from rclpy.executors import Executor
 from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 from rclpy.node import Node
@@ -47,6 +53,18 @@ def has_parameter_override(node: Node, name: str) -> bool:
 def set_parameter_override(node: Node, parameter: Parameter) -> None:
     """Replace the start-up value of ``parameter.name`` (before it is declared)."""
     parameter_overrides(node)[parameter.name] = parameter
+
+
+def declare_empty_array(node: Node, name: str, type_: Parameter.Type,
+                        descriptor: ParameterDescriptor) -> Parameter:
+    """Declare the array parameter ``name`` of ``type_`` with the value ``[]`` (no override)."""
+    declare = getattr(node, '_declare_parameter_common', None)  # rclpy 7.1
+    if declare is None:
+        raise RuntimeError('rclpy changed Node._declare_parameter_common '
+                           '(see clot_ros.ros.rclpy_internals)')
+    descriptor.type = type_.value
+    declare([Parameter(name, type_, [])], {name: descriptor})
+    return node.get_parameter(name)
 
 
 def time_source(node: Node) -> TimeSource:

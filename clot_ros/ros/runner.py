@@ -17,10 +17,8 @@
 """
 
 from collections.abc import Callable, Sequence
-import signal
 import sys
 import time
-from types import FrameType
 
 import rclpy
 from rclpy.clock import Clock, ClockType
@@ -32,7 +30,7 @@ from rclpy.node import Node
 from rclpy.signals import SignalHandlerOptions
 from rclpy.task import Future
 
-from clot_ros.ros import rclpy_internals
+from clot_ros.ros import rclpy_internals, stop_signals
 from clot_ros.ros.parameters import ParameterError
 from clot_ros.schema import ConfigError
 
@@ -55,22 +53,18 @@ class StopRequested(Exception):
     """SIGINT or SIGTERM arrived: end the run normally."""
 
 
-_stop_signal: list[int] = []
-
-
-def _on_signal(signum: int, frame: FrameType | None) -> None:
-    _stop_signal.append(signum)
-
-
 def install_signal_handlers() -> None:
-    """Route SIGINT and SIGTERM to a flag that :func:`spin_until` checks."""
-    _stop_signal.clear()
-    signal.signal(signal.SIGINT, _on_signal)
-    signal.signal(signal.SIGTERM, _on_signal)
+    """Route SIGINT and SIGTERM to a flag that :func:`spin_until` checks.
+
+    A signal recorded since the entry point caught them (during the imports) is kept.
+    """
+    if not stop_signals.caught():
+        stop_signals.received.clear()
+        stop_signals.catch()
 
 
 def stop_requested() -> bool:
-    return bool(_stop_signal)
+    return stop_signals.requested()
 
 
 def spin_until(executor: Executor, context: Context, done: Future | None = None) -> None:
@@ -92,11 +86,11 @@ def spin_until(executor: Executor, context: Context, done: Future | None = None)
         done.add_done_callback(wake)
     nodes = executor.get_nodes()
     watch = nodes[0].create_timer(
-        SPIN_PERIOD_S, lambda: wake() if _stop_signal else None,
+        SPIN_PERIOD_S, lambda: wake() if stop_requested() else None,
         clock=Clock(clock_type=ClockType.STEADY_TIME)) if nodes else None
     try:
         while context.ok() and not (done is not None and done.done()):
-            if _stop_signal:
+            if stop_requested():
                 raise StopRequested()
             executor.spin_until_future_complete(waiter, timeout_sec=SPIN_PERIOD_S)
     finally:
@@ -164,6 +158,8 @@ def run_nodes(program: str, build: Callable[[Context], Sequence[Node]],
     code = 0
     completed = False
     try:
+        if stop_requested():  # Ctrl-C during the imports: stop before starting anything
+            raise StopRequested()
         nodes = list(build(context))
         wait_until_ready(nodes)
         executor = make_executor(context)

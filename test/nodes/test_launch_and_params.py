@@ -1,6 +1,7 @@
 """config/params.yaml and launch/rig.launch.py agree with the nodes (launch is not installed)."""
 
 import ast
+import importlib.util
 from pathlib import Path
 
 import pytest
@@ -42,9 +43,12 @@ def test_launch_file_starts_the_rig_executables():
                    for kw in node.keywords if kw.arg == 'executable'}
     assert executables == {'magnet_driver', 'syringe_pump', 'robot_sim', 'virtual_camera',
                            'recorder', 'protocol', 'rate_controller'}
-    setup = (ROOT / 'setup.py').read_text()
+    setup = ast.parse((ROOT / 'setup.py').read_text())
+    table = next(n.value for n in ast.walk(setup) if isinstance(n, ast.Assign)
+                 and getattr(n.targets[0], 'id', '') == 'NODE_EXECUTABLES')
+    modules = ast.literal_eval(table)
     for executable in executables:
-        assert f"'{executable}': 'clot_ros.nodes." in setup
+        assert importlib.util.find_spec(f'clot_ros.nodes.{modules[executable]}'), executable
 
 
 def _calls(tree, name):
