@@ -55,8 +55,15 @@ from clot_ros.log.writer import INFO_RECORD, PARAMETERS_RECORD
 
 MAGIC = b'\x89MCAP0\r\n'
 ROS2_SCHEMA_ENCODINGS = ('ros2msg', 'ros2idl')
+try:
+    from zstandard import ZstdError
+except ImportError:  # pragma: no cover - zstandard is a dependency; without it zstd is unreadable
+    class ZstdError(Exception):  # type: ignore[no-redef]
+        pass
+# lz4.frame raises RuntimeError ('LZ4F_decompress failed ...') on damaged frames.
+_DECOMPRESSION_ERRORS = (ZstdError, RuntimeError, ImportError)
 _READ_ERRORS = (McapError, ValueError, struct.error, EOFError, MemoryError, OSError,
-                UnicodeDecodeError, IndexError, KeyError, OverflowError)
+                UnicodeDecodeError, IndexError, KeyError, OverflowError, *_DECOMPRESSION_ERRORS)
 _RECORD = struct.Struct('<BQ')  # opcode, body length
 _CHUNK_HEAD = struct.Struct('<BQQQQII')  # + start, end, uncompressed size, CRC, compression len
 _MESSAGE_HEAD = struct.Struct('<HIQQ')  # channel id, sequence, log time, publish time
@@ -238,53 +245,86 @@ def _chunk_head(buf: bytes, i: int = 0) -> _ChunkHead | None:
     return _ChunkHead(length, start, end, usize, crc, compression, data_offset)
 
 
-def _chunk_records(head: _ChunkHead, data: bytes
-                   ) -> tuple[list[Any], dict[int, list[tuple[int, int]]]]:
-    """Decompress and CRC-check a chunk's records.
-
-    Return its messages, schemas and channels, and per channel the (log time, offset) pairs
-    its message index records should list.
-    """
+def _decompress(head: _ChunkHead, data: bytes) -> bytes:
+    """Return a chunk's records, uncompressed; raise a _DECOMPRESSION_ERRORS on damage."""
     if head.compression == 'zstd':
         import zstandard
-        records = zstandard.ZstdDecompressor().decompress(
-            data, max_output_size=head.uncompressed_size)
-    elif head.compression == 'lz4':
+        return zstandard.ZstdDecompressor().decompress(data,
+                                                      max_output_size=head.uncompressed_size)
+    if head.compression == 'lz4':
         import lz4.frame
-        records = lz4.frame.decompress(data)
-    else:
-        records = data
+        return lz4.frame.decompress(data)
+    return data
+
+
+@dataclass
+class _Salvage:
+    """A chunk read although its CRC (or its records' framing) failed."""
+
+    reason: str
+    whole: bool  # every record's framing held up to the chunk's end
+
+
+def _chunk_records(head: _ChunkHead, data: bytes, salvage: bool = False,
+                   hints: Iterable[int] = ()
+                   ) -> tuple[list[Any], dict[int, list[tuple[int, int]]], _Salvage | None]:
+    """Decompress and CRC-check a chunk's records.
+
+    Return its messages, schemas and channels, per channel the (log time, offset) pairs its
+    message index records should list, and None. With ``salvage``, a chunk whose CRC fails (or
+    whose records stop framing) is not given up: the records are walked one by one (opcode,
+    length) for as long as their framing holds, as the ``mcap`` library reads them, and the
+    third item says so. Where a record stops framing, ``hints`` (the message offsets its message
+    index records list) say where the next message starts: the broken record ends there.
+    """
+    records = _decompress(head, data)
     if len(records) != head.uncompressed_size:
         raise _Damage('chunk size mismatch')
+    note: _Salvage | None = None
     if head.crc and zlib.crc32(records) != head.crc:
-        raise _Damage('chunk CRC mismatch')
+        if not salvage:
+            raise _Damage('chunk CRC mismatch')
+        note = _Salvage('chunk CRC mismatch', True)
     out: list[Any] = []
     index: dict[int, list[tuple[int, int]]] = {}
     i, n = 0, len(records)
     while i < n:
-        if n - i < 9:
-            raise _Damage('chunk records unreadable')
-        op, length = _RECORD.unpack_from(records, i)
+        op, length = _RECORD.unpack_from(records, i) if n - i >= 9 else (0, 0)
         start, end = i + 9, i + 9 + length
-        if end > n:
-            raise _Damage('chunk records unreadable')
-        if op == Opcode.MESSAGE:
-            if length < _MESSAGE_HEAD.size:
+        # Records of other opcodes are skipped by their length (as the mcap library does).
+        framed = n - i >= 9 and end <= n and (op != Opcode.MESSAGE
+                                              or length >= _MESSAGE_HEAD.size)
+        record: Any = None
+        if framed and op in (Opcode.SCHEMA, Opcode.CHANNEL):
+            try:
+                record = _parse(Schema.read if op == Opcode.SCHEMA else Channel.read,
+                                records[start:end])
+            except _READ_ERRORS:
+                framed = False
+        if not framed:
+            if not salvage:
                 raise _Damage('chunk records unreadable')
+            note = _Salvage(note.reason if note else 'chunk records unreadable', False)
+            marks = sorted(o for o in hints if o > i)
+            if not marks or marks[0] >= n:
+                break
+            if i in hints and n - i >= 9 and op == Opcode.MESSAGE and \
+                    marks[0] - i - 9 >= _MESSAGE_HEAD.size:  # a message with a damaged length
+                start, end = i + 9, marks[0]
+            else:
+                i = marks[0]
+                continue
+        if op == Opcode.MESSAGE:
             channel_id, sequence, log_time, publish_time = _MESSAGE_HEAD.unpack_from(records,
                                                                                      start)
             out.append(Message(channel_id=channel_id, sequence=sequence, log_time=log_time,
                                publish_time=publish_time,
                                data=records[start + _MESSAGE_HEAD.size:end]))
             index.setdefault(channel_id, []).append((log_time, i))
-        elif op in (Opcode.SCHEMA, Opcode.CHANNEL):
-            try:
-                out.append(_parse(Schema.read if op == Opcode.SCHEMA else Channel.read,
-                                  records[start:end]))
-            except _READ_ERRORS:
-                raise _Damage('chunk records unreadable') from None
+        elif record is not None:
+            out.append(record)
         i = end
-    return out, index
+    return out, index, note
 
 
 @dataclass
@@ -316,6 +356,75 @@ class _Summary:
 _SUMMARY_READERS: dict[int, Any] = {
     Opcode.SCHEMA: Schema.read, Opcode.CHANNEL: Channel.read, Opcode.STATISTICS: Statistics.read,
     Opcode.CHUNK_INDEX: ChunkIndex.read, Opcode.METADATA_INDEX: MetadataIndex.read}
+
+
+class _LazyHints:
+    """The message offsets listed by the message index records that follow a chunk.
+
+    Read only when asked (a chunk whose records stop framing); their CRC is not checked, so
+    they are hints: a record still has to frame where they point.
+    """
+
+    def __init__(self, f: BinaryIO, pos: int, limit: int) -> None:
+        self._f, self._pos, self._limit = f, pos, limit
+        self._offsets: set[int] | None = None
+
+    def _read(self) -> set[int]:
+        if self._offsets is None:
+            self._offsets = set()
+            pos = self._pos
+            while pos + 15 <= self._limit:
+                self._f.seek(pos)
+                head = self._f.read(15)
+                if len(head) < 15:
+                    break
+                op, length, _channel, records_length = struct.unpack('<BQHI', head)
+                if op != Opcode.MESSAGE_INDEX or records_length % 16 or \
+                        6 + records_length > length or pos + 9 + length > self._limit:
+                    break
+                entries = self._f.read(records_length)
+                self._offsets.update(o for _t, o in struct.iter_unpack('<QQ', entries))
+                pos += 9 + length
+        return self._offsets
+
+    def __iter__(self) -> Iterator[int]:
+        return iter(self._read())
+
+    def __contains__(self, offset: object) -> bool:
+        return offset in self._read()
+
+
+def _next_file(f: BinaryIO, pos: int, size: int) -> int | None:
+    """Return where a second MCAP's magic and header start at or after ``pos`` (None if not)."""
+    overlap = len(MAGIC) + 1
+    while pos < size - overlap:
+        f.seek(pos)
+        buf = f.read(_SCAN_BLOCK + overlap)
+        at = buf.find(MAGIC + bytes([Opcode.HEADER]))
+        if at >= 0:
+            return pos + at
+        pos += _SCAN_BLOCK
+    return None
+
+
+def _renumber(item: Any, segment: int) -> Any:
+    """Give a concatenated file's schema and channel ids a range of their own."""
+    base = segment << 16
+    if isinstance(item, tuple) and len(item) == 4:  # a chunk
+        for record in item[1]:
+            _renumber(record, segment)
+        return (item[0], item[1], None, item[3])
+    if isinstance(item, tuple) and isinstance(item[0], int):  # a message index
+        return (item[0] + base, item[1])
+    if isinstance(item, Message):
+        item.channel_id += base
+    elif isinstance(item, Channel):
+        item.id += base
+        if item.schema_id:
+            item.schema_id += base
+    elif isinstance(item, Schema):
+        item.id += base
+    return item
 
 
 def _message_index_entries(f: BinaryIO, offset: int, channel_id: int) -> int | None:
@@ -442,14 +551,23 @@ class LogReader:
             raise _Damage('truncated record', past_eof=True)
         op, length = _RECORD.unpack_from(head)
         end = pos + 9 + length
+        index_read = ''  # the record's opcode or length was damaged, its index's taken
         if expect is not None:
             expected_end = pos + expect.chunk_length
             known = expected_end if expected_end <= limit else None
+            reason = ''
             if op != Opcode.CHUNK:
-                raise _Damage(f'damaged chunk opcode (0x{op:02x})', known)
-            if end != expected_end:
-                raise _Damage(f'damaged chunk length ({length}, the index says '
-                              f'{expect.chunk_length - 9})', known)
+                reason = f'damaged chunk opcode (0x{op:02x})'
+            elif end != expected_end:
+                reason = f'damaged chunk length ({length}, the index says ' \
+                    f'{expect.chunk_length - 9})'
+            if reason:
+                if known is None or expect.chunk_length < 9:
+                    raise _Damage(reason, known)
+                # The (CRC-checked) index says what the record's first bytes should be.
+                head = _RECORD.pack(Opcode.CHUNK, expect.chunk_length - 9) + head[9:]
+                op, length, end = Opcode.CHUNK, expect.chunk_length - 9, expected_end
+                index_read = reason
         elif op == 0 or Opcode.DATA_END < op < 0x80 or op == Opcode.FOOTER:
             raise _Damage(f'bad record opcode 0x{op:02x}')
         if end > limit:
@@ -466,19 +584,32 @@ class LogReader:
                 raise _Damage('damaged chunk header', end if expect else None)
             if expect is not None and (
                     chunk.start_time, chunk.end_time, chunk.uncompressed_size,
-                    chunk.compression, chunk.length - chunk.data_offset + 9) != (
+                    chunk.compression) != (
                     expect.message_start_time, expect.message_end_time,
-                    expect.uncompressed_size, expect.compression, expect.compressed_size):
-                raise _Damage('chunk header disagrees with its index', end)
+                    expect.uncompressed_size, expect.compression):
+                if chunk.length - chunk.data_offset + 9 != expect.compressed_size:
+                    raise _Damage('chunk header disagrees with its index', end)
+                # Only fields the index repeats differ: the index's are taken (its CRC holds).
+                index_read = index_read or 'chunk header disagrees with its index'
+                chunk.start_time, chunk.end_time = expect.message_start_time, \
+                    expect.message_end_time
+                chunk.uncompressed_size, chunk.compression = expect.uncompressed_size, \
+                    expect.compression
             f.seek(pos + chunk.data_offset)
             data = f.read(chunk.record_length - chunk.data_offset)
             if len(data) != chunk.record_length - chunk.data_offset:
                 raise _Damage('truncated chunk', past_eof=True)
             try:
-                return end, (chunk, *_chunk_records(chunk, data))
+                records, index, note = _chunk_records(chunk, data, salvage=True,
+                                                      hints=_LazyHints(f, end, limit))
+                if index_read:
+                    note = _Salvage(f'{index_read}; read where its index says'
+                                    + (f', {note.reason}' if note else ''),
+                                    note.whole if note else True)
+                return end, (chunk, records, index, note)
             except _Damage as exc:
                 raise _Damage(exc.reason, end) from None
-            except (ImportError, *_READ_ERRORS) as exc:
+            except _READ_ERRORS as exc:
                 raise _Damage(f'chunk does not decompress ({type(exc).__name__})', end) from None
         if op == Opcode.MESSAGE_INDEX:
             if length < 6 or len(head) < 15:
@@ -527,7 +658,7 @@ class LogReader:
         f.seek(pos + chunk.data_offset)
         try:
             _chunk_records(chunk, f.read(chunk.record_length - chunk.data_offset))
-        except (_Damage, ImportError, *_READ_ERRORS):
+        except (_Damage, *_READ_ERRORS):
             return False
         return True
 
@@ -586,10 +717,13 @@ class LogReader:
         bad_past_eof = False
         last_index: dict[int, list[tuple[int, int]]] | None = None  # of the last good chunk
         pos = len(MAGIC)
+        segment = 0  # files concatenated: which one is being read
         while pos < limit:
             boundary = boundaries[bisect_right(boundaries, pos)]  # limit is the last one
             try:
                 end, item = self._read_record(f, pos, limit, boundary, size, chunks.get(pos))
+                if segment:
+                    item = _renumber(item, segment)
             except _Damage as exc:
                 last_index = None
                 if exc.end is not None:
@@ -618,10 +752,14 @@ class LogReader:
                 continue
             last_index = None
             if isinstance(item, tuple):  # a chunk
-                chunk, records, last_index = item
+                chunk, records, last_index, salvage = item
                 ids = set()
+                dropped = 0
                 for record in records:
                     if isinstance(record, Message):
+                        if salvage and record.channel_id not in self.channels:
+                            dropped += 1  # a damaged channel id
+                            continue
                         ids.add(record.channel_id)
                         counts[record.channel_id] = counts.get(record.channel_id, 0) + 1
                         self.messages_read += 1
@@ -630,6 +768,11 @@ class LogReader:
                         self._define(record)
                 good.append(_GoodChunk(start, end, chunk.start_time,
                                        chunk.end_time, frozenset(ids)))
+                if salvage is not None:
+                    last_index = None  # its message indexes list what the writer wrote
+                    damaged.append(self._salvaged_region(
+                        f, start, end, chunk, salvage, chunks.get(start), ids,
+                        sum(isinstance(r, Message) for r in records) - dropped, dropped))
             elif isinstance(item, Message):
                 counts[item.channel_id] = counts.get(item.channel_id, 0) + 1
                 self.messages_read += 1
@@ -644,7 +787,20 @@ class LogReader:
                 self._define(item)
             elif item == Opcode.DATA_END:
                 data_end = True
-                break
+                second = None if summary.trusted else _next_file(f, pos, size)
+                if second is None:
+                    break
+                # Another MCAP starts after this one's summary (files concatenated, as
+                # `cat a.mcap b.mcap`): read it too; its offsets are its own, so no index.
+                damaged.append(DamagedRegion(
+                    pos, second, f'another MCAP file starts at byte {second} (files '
+                    'concatenated); read on', messages_lost=0))
+                self.problems.append(f'another MCAP file starts at byte {second}: the file is '
+                                     'a concatenation, read as one')
+                segment += 1
+                data_end = False
+                pos, limit, chunks, boundaries = second + len(MAGIC), size, {}, [size]
+                summary = _Summary(footer_at=summary.footer_at)
         if bad_at is not None:
             truncated = bad_past_eof and summary.footer_at is None
             damaged.append(DamagedRegion(bad_at, limit, 'truncated' if truncated
@@ -655,6 +811,33 @@ class LogReader:
             damaged.append(DamagedRegion(size, size, 'truncated (no data end or footer)',
                                          messages_lost=None))
         self._finish(summary, good, counts, damaged, header)
+
+    def _salvaged_region(self, f: BinaryIO, start: int, end: int, chunk: _ChunkHead,
+                         salvage: _Salvage, index: ChunkIndex | None, ids: set[int],
+                         read: int, dropped: int) -> DamagedRegion:
+        """Describe a chunk read record by record: what was read, and what was lost."""
+        listed: int | None = None
+        if index is not None and index.message_index_offsets:
+            listed = 0
+            for channel_id, offset in index.message_index_offsets.items():
+                entries = _message_index_entries(f, offset, channel_id)
+                listed = None if entries is None or listed is None else listed + entries
+        if listed is not None:
+            lost: int | None = max(dropped, listed - read)
+        else:
+            lost = dropped if salvage.whole else None
+        text = f'{salvage.reason}; {read} messages read from the records whose framing holds'
+        if not salvage.whole:
+            text += ' (some records do not frame)'
+        if dropped:
+            text += f', {dropped} with a damaged channel id dropped'
+        if salvage.whole:
+            text += ' (one of them may hold damaged bytes)'
+        return DamagedRegion(start, end, text,
+                             topics=sorted(self.channels[i].topic for i in ids
+                                           if i in self.channels),
+                             start_s=chunk.start_time / 1e9, end_s=chunk.end_time / 1e9,
+                             messages_lost=lost)
 
     def _read_tail_summary(self, f: BinaryIO, pos: int, size: int,
                            damaged: list[DamagedRegion]) -> _Summary:
@@ -731,9 +914,11 @@ class LogReader:
             self.problems.append(
                 f'{sum(counts[c] for c in unknown_channels)} messages on channel(s) '
                 f'{", ".join(map(str, unknown_channels))}, whose definitions were lost')
+        if summary.footer_at is not None and not summary.summary_start:
+            self.problems.append('closed without a summary (the footer points to none)')
         self.complete = bool(header and summary.footer_at is not None and not merged and agree
-                             and (summary.trusted or not summary.summary_start)
-                             and not unknown_channels)
+                             and summary.trusted and summary.summary_start
+                             and stats is not None and not unknown_channels)
 
     def _describe(self, f: BinaryIO, region: DamagedRegion, chunk_index: dict[int, ChunkIndex],
                   good: list[_GoodChunk], read_offsets: set[int]) -> None:

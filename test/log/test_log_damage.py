@@ -1,10 +1,17 @@
 """Damaged and truncated logs: the reader recovers every intact chunk, and says what it lost.
 
-The expected message counts come from an oracle written from the MCAP spec
-(https://mcap.dev/spec), not from the reader under test: it walks the intact original's records
-(opcode u8, length u64 LE, body), finds its chunks (opcode 0x06) and counts the message records
-(opcode 0x05) in each; a damaged copy should yield the messages of exactly those chunks whose
-bytes are unchanged.
+The expected message counts come from two sources independent of the reader under test:
+
+- an oracle written from the MCAP spec (https://mcap.dev/spec): it walks the intact original's
+  records (opcode u8, length u64 LE, body), finds its chunks (opcode 0x06) and counts the
+  message records (opcode 0x05) in each; a damaged copy yields at least the messages of the
+  chunks whose bytes are unchanged, and at most all of them;
+- the ``mcap`` library's own readers (seeking and streaming, without CRC checks): the reader
+  reads at least as many messages as the better of them before it stops or fails.
+
+The cases: truncations, bit flips in data, lengths, opcodes, CRCs and indexes, zeroed tails,
+a power-loss tail (a cut followed by zeros), and concatenated files, on uncompressed, zstd and
+lz4 chunks.
 """
 
 import json
@@ -16,6 +23,8 @@ import subprocess
 import sys
 import zlib
 
+import lz4.frame
+from mcap.reader import NonSeekingReader, SeekingReader
 import pytest
 import zstandard
 
@@ -32,9 +41,9 @@ TOPICS = {'/clock': 'rosgraph_msgs/msg/Clock', '/clot/volume_mm3': 'std_msgs/msg
 CAMERA = '/camera/image_raw'
 
 
-def write_log(path: Path, compression: str = 'none') -> Path:
+def write_log(path: Path, compression: str = 'none', steps: int = STEPS, seed: int = 1) -> Path:
     """Write a rig-like log without DDS: small chunks, a topic that starts late."""
-    rng = random.Random(1)
+    rng = random.Random(seed)
     with open(path, 'wb') as f:
         writer = LogWriter(f, flush_interval_ns=200_000_000, chunk_size=16 * 1024,
                            compression=compression)
@@ -42,7 +51,7 @@ def write_log(path: Path, compression: str = 'none') -> Path:
         write_parameters(writer, {'/magnet_driver': {'frequency_hz': 35.0}})
         for topic, type_name in TOPICS.items():
             writer.add_channel(topic, type_name)
-        for step in range(STEPS):
+        for step in range(steps):
             t = step * 10_000_000
             writer.write('/clock', t, b'\x00\x01\x00\x00' + struct.pack('<Q', t))
             writer.write('/clot/volume_mm3', t, b'\x00\x01\x00\x00' + struct.pack('<d', step))
@@ -74,7 +83,9 @@ def spec_chunks(data: bytes) -> list[tuple[int, int, int]]:
             records = data[body + 40 + clen:body + 40 + clen + rlen]
             if compression == 'zstd':
                 records = zstandard.ZstdDecompressor().decompress(records, usize)
-            assert compression in ('', 'zstd') and zlib.crc32(records) == crc
+            elif compression == 'lz4':
+                records = lz4.frame.decompress(records)
+            assert compression in ('', 'zstd', 'lz4') and zlib.crc32(records) == crc
             count, i = 0, 0
             while i < len(records):
                 inner, inner_length = struct.unpack_from('<BQ', records, i)
@@ -94,6 +105,21 @@ def recoverable(original: bytes, damaged: bytes) -> int:
         _CHUNKS[original] = spec_chunks(original)
     return sum(count for start, end, count in _CHUNKS[original]
                if damaged[start:end] == original[start:end])
+
+
+def mcap_reads(path: Path) -> int:
+    """Count the messages the ``mcap`` library reads from ``path`` before it stops or fails."""
+    best = 0
+    for reader in (SeekingReader, NonSeekingReader):
+        count = 0
+        try:
+            with open(path, 'rb') as f:
+                for _ in reader(f).iter_messages():
+                    count += 1
+        except Exception:  # noqa: BLE001 - any error of the library ends its read
+            pass
+        best = max(best, count)
+    return best
 
 
 # -- fixtures -----------------------------------------------------------------------------------
@@ -129,15 +155,19 @@ def read(path: Path, content: bytes) -> tuple[LogReader, dict]:
 
 
 def check(tmp_path: Path, original: bytes, damaged: bytes, name: str) -> tuple[LogReader, dict]:
-    """Read ``damaged``: as many messages as the oracle recovers, and not complete."""
+    """Read ``damaged``: at least what the oracle and the mcap library read, and not complete."""
     log, summary = read(tmp_path / f'{name}.mcap', damaged)
-    expected = recoverable(original, damaged)
-    assert summary['messages'] == expected, (name, log.problems)
+    intact = recoverable(original, damaged)
+    library = mcap_reads(tmp_path / f'{name}.mcap')
+    total = sum(c for _, _, c in _CHUNKS[original])
+    assert max(intact, library) <= summary['messages'] <= total, \
+        (name, intact, library, log.problems)
     # messages() yields those of known channels: all of them unless the only channel record
     # of one was in damaged data of a file without a summary (then a problem says so)
     known = sum(t['count'] for t in summary['topics'])
     assert sum(1 for _ in log.messages()) == known, name
-    assert known == expected or any('definitions were lost' in p for p in log.problems), name
+    assert known == summary['messages'] or \
+        any('definitions were lost' in p for p in log.problems), name
     assert summary['complete'] is False and log.problems, name
     assert summary['damaged'], name
     return log, summary
@@ -198,7 +228,17 @@ def test_intact_log_is_complete(original, data, chunks):
     assert summary['parameters'] == {'/magnet_driver': {'frequency_hz': 35.0}}
 
 
-def test_every_damage_reads_what_the_oracle_recovers(tmp_path, original, data, chunks):
+@pytest.fixture(scope='module', params=['none', 'zstd', 'lz4'])
+def any_compression(request, tmp_path_factory) -> tuple[bytes, list[tuple[int, int, int]]]:
+    path = write_log(tmp_path_factory.mktemp('damage') / f'{request.param}.mcap',
+                     compression=request.param)
+    data = path.read_bytes()
+    return data, spec_chunks(data)
+
+
+def test_every_damage_reads_what_the_oracle_recovers(tmp_path, any_compression):
+    data, chunks = any_compression
+    assert LogReader(write_to(tmp_path / 'intact.mcap', data)).scan()['complete'] is True
     cases = damage_cases(data, chunks)
     assert len(cases) >= 120
     total = sum(c for _, _, c in chunks)
@@ -214,6 +254,59 @@ def test_every_damage_reads_what_the_oracle_recovers(tmp_path, original, data, c
             assert {t['topic'] for t in summary['topics']} == set(TOPICS) | {CAMERA}, name
 
 
+def write_to(path: Path, data: bytes) -> Path:
+    path.write_bytes(data)
+    return path
+
+
+def test_power_loss_tail_reads_what_the_mcap_library_reads(tmp_path):
+    # The first 2 MB of a log followed by 64 KiB of zeros (a file system that kept the size
+    # after a power loss, not the data): every chunk before the cut is read.
+    for compression in ('zstd', 'lz4', 'none'):
+        data = write_log(tmp_path / f'big_{compression}.mcap', compression,
+                         steps=9000).read_bytes()
+        assert len(data) > 2_200_000
+        chunks = spec_chunks(data)
+        damaged = data[:2_000_000] + bytes(64 * 1024)
+        log, summary = check(tmp_path, data, damaged, f'power_loss_{compression}')
+        before_cut = sum(c for _, e, c in chunks if e <= 2_000_000)
+        assert summary['messages'] >= before_cut > 4000, compression
+        assert summary['damaged'][-1]['end_byte'] == len(damaged)
+    for i in range(6):  # and at other cuts, on the small logs
+        for compression in ('zstd', 'lz4', 'none'):
+            data = write_log(tmp_path / f'{compression}.mcap', compression).read_bytes()
+            cut = len(data) * (2 * i + 1) // 12
+            check(tmp_path, data, data[:cut] + bytes(64 * 1024), f'zeros_{compression}_{i}')
+
+
+def test_concatenated_logs_are_read_whole(tmp_path):
+    a = write_log(tmp_path / 'a.mcap', 'zstd').read_bytes()
+    b = write_log(tmp_path / 'b.mcap', 'lz4', steps=700, seed=2).read_bytes()
+    total_a = sum(c for _, _, c in spec_chunks(a))
+    total_b = sum(c for _, _, c in spec_chunks(b))
+    log, summary = read(tmp_path / 'ab.mcap', a + b)
+    assert summary['messages'] == total_a + total_b
+    assert summary['complete'] is False
+    assert any(f'another MCAP file starts at byte {len(a)}' in p for p in log.problems)
+    assert sum(t['count'] for t in summary['topics']) == total_a + total_b
+    # the second one cut short: what of it is there is read, and its loss is reported
+    log, summary = read(tmp_path / 'ab_cut.mcap', a + b[:len(b) // 2])
+    assert total_a < summary['messages'] < total_a + total_b
+    assert summary['damaged'][-1]['reason'] == 'truncated'
+    # never "0 messages lost" for a file that silently drops the second part
+    assert sum(1 for _ in log.messages()) == summary['messages']
+
+
+def test_a_log_closed_without_summary_is_not_complete(tmp_path, data):
+    # A full disk: the recorder ends the file with a footer that points to no summary.
+    footer = struct.pack('<BQQQI', 0x02, 20, 0, 0, 0) + MAGIC
+    log, summary = read(tmp_path / 'no_summary.mcap', data[:summary_start(data)] + footer)
+    assert summary['messages'] == summary['messages_expected'] or \
+        summary['messages_expected'] is None
+    assert summary['complete'] is False
+    assert any('without a summary' in p for p in log.problems)
+
+
 def test_a_chunk_with_the_only_channel_record_keeps_its_topic(tmp_path, original, data, chunks):
     # The chunk where /camera/image_raw is first defined; the channel still comes from the
     # summary, and the later chunks' camera messages are all read.
@@ -222,7 +315,7 @@ def test_a_chunk_with_the_only_channel_record_keeps_its_topic(tmp_path, original
     first = next(m for m in log.messages(topics={CAMERA}))
     start, end, count = next(c for c in chunks if c[0] <= first_offset(data, chunks, first)
                              < c[1])
-    damaged = flip(data, (start + end) // 2)
+    damaged = flip(data, start + 41, 0x10)  # its records' length: the chunk does not read
     log, summary = check(tmp_path, data, damaged, 'camera_chunk')
     counts = {t['topic']: t['count'] for t in summary['topics']}
     assert set(counts) == {t['topic'] for t in intact['topics']}
@@ -243,17 +336,25 @@ def first_offset(data: bytes, chunks: list[tuple[int, int, int]], message) -> in
 
 def test_the_issues_cases(tmp_path, data, chunks):
     start, end, count = chunks[len(chunks) // 4]
-    # one flipped bit in a chunk's length: only that chunk is lost, not the rest of the file
-    log, summary = check(tmp_path, data, flip(data, start + 2, 0x04), 'length')
-    assert summary['messages'] == sum(c for _, _, c in chunks) - count
+    total = sum(c for _, _, c in chunks)
+    # one flipped bit in a chunk's length or opcode: the (CRC-checked) index says where it
+    # ends, its CRC holds, so nothing is lost; the damage is still reported
+    for name, damaged in (('length', flip(data, start + 2, 0x04)),
+                          ('opcode', flip(data, start, 0xFF))):
+        log, summary = check(tmp_path, data, damaged, name)
+        assert summary['messages'] == total, name
+        [region] = summary['damaged']
+        assert (region['start_byte'], region['end_byte'], region['messages_lost']) == \
+            (start, end, 0) and 'read where its index says' in region['reason'], name
+    # its records' length damaged: only that chunk is lost, and the statistics' count is named
+    log, summary = check(tmp_path, data, flip(data, start + 41, 0x10), 'records_length')
+    assert summary['messages'] == total - count
     assert summary['damaged'][0]['messages_lost'] == count
-    # a chunk's opcode changed: not complete, and the statistics' count is named
-    log, summary = check(tmp_path, data, flip(data, start, 0xFF), 'opcode')
     assert any('statistics' in p for p in log.problems)
-    assert summary['messages_expected'] == sum(c for _, _, c in chunks)
+    assert summary['messages_expected'] == total
     # a truncated file (no summary) with a damaged chunk: the reader resynchronises after it
     cut = chunks[-3][1] + 5
-    damaged = flip(data, start + 500, 0x10)[:cut]
+    damaged = flip(data, start + 41, 0x10)[:cut]
     log, summary = check(tmp_path, data, damaged, 'resync')
     assert summary['messages'] == sum(c for s, e, c in chunks if e <= cut) - count
     assert [r['start_byte'] for r in summary['damaged']] == [start, chunks[-3][1]]
@@ -272,7 +373,7 @@ def test_compressed_chunks(tmp_path, data):
 def test_info_lists_the_damaged_regions(tmp_path, data, chunks):
     start, end, count = chunks[len(chunks) // 2]
     path = tmp_path / 'damaged.mcap'
-    path.write_bytes(flip(data, start + 300))
+    path.write_bytes(flip(data, start + 41, 0x10))
     env = dict(os.environ, PYTHONPATH=str(ROOT) + os.pathsep + os.environ.get('PYTHONPATH', ''))
     result = subprocess.run([sys.executable, '-m', 'clot_ros', 'info', path, '--json'],
                             capture_output=True, text=True, env=env, timeout=60, check=False)

@@ -149,7 +149,8 @@ def test_writer_keeps_every_whole_record_and_reads_to_the_last_message(tmp_path,
     assert written[count - 1] == last_ns
     assert summary['end_s'] == pytest.approx(last_ns / 1e9)
     assert summary['damaged'] == []
-    assert summary['complete'] is True  # ends with a footer (with or without summary)
+    # complete only with its summary (README): a bare footer is a cut log
+    assert summary['complete'] is writer.complete
     with open(path, 'rb') as f:
         data = f.read()
         assert data.endswith(MAGIC)
