@@ -34,16 +34,23 @@ def test_recorded_log_damage(log, tmp_path):
     # the camera's channel record: in the first chunk that holds the topic's name
     start, end, count = next(c for c in chunks if CAMERA.encode() in data[c[0]:c[1]])
     assert all(CAMERA.encode() not in data[c[0]:c[1]] for c in chunks if c[0] > start)
-    # 1. one flipped byte in the chunk that defines the camera channel: no topic disappears
+    # 1. one flipped byte in the chunk that defines the camera channel: no topic disappears,
+    # and its records are read one by one (at most the one holding the byte is lost)
     _, summary = check(tmp_path, data, flip(data, (start + end) // 2), 'defining_chunk')
     assert {t['topic'] for t in summary['topics']} == topics
-    assert summary['damaged'][0]['messages_lost'] == count
-    # 2. one flipped bit in a chunk's length: only that chunk is lost
+    [region] = summary['damaged']
+    assert 'CRC mismatch' in region['reason'] and region['messages_lost'] <= 1
+    assert summary['messages'] >= intact['messages'] - 1
+    # 2. one flipped bit in a chunk's length, 3. its opcode changed: the index says where the
+    # chunk ends, its CRC holds; nothing is lost, the damage is reported
     middle = chunks[len(chunks) // 2]
-    _, summary = check(tmp_path, data, flip(data, middle[0] + 3, 0x08), 'length')
+    for name, at, mask in (('length', middle[0] + 3, 0x08), ('opcode', middle[0], 0xFF)):
+        _, summary = check(tmp_path, data, flip(data, at, mask), name)
+        assert summary['messages'] == intact['messages'], name
+        assert [r['messages_lost'] for r in summary['damaged']] == [0], name
+    # its records' length damaged: only that chunk is lost, the statistics' count disagrees
+    log_, summary = check(tmp_path, data, flip(data, middle[0] + 41, 0x10), 'records_length')
     assert summary['messages'] == intact['messages'] - middle[2]
-    # 3. a chunk's opcode changed: not complete, the statistics' count disagrees
-    log_, summary = check(tmp_path, data, flip(data, middle[0], 0xFF), 'opcode')
     assert any('statistics' in p for p in log_.problems)
     # truncation at many points: as much as the oracle recovers
     for i in range(1, 12):
