@@ -3,6 +3,7 @@
     ros2 launch clot_ros rig.launch.py
     ros2 launch clot_ros rig.launch.py real_time_factor:=0.0 duration_s:=120.0 camera:=false
     ros2 launch clot_ros rig.launch.py namespace:=rigA    # every rig topic under /rigA
+    ros2 launch clot_ros rig.launch.py rig_config:=my_rig.yaml  # one rig file, every node
 
 Starts magnet_driver, syringe_pump, robot_sim, virtual_camera, recorder and rate_controller
 (idle unless control_mode:=seek|track) — the nodes that sim_node runs in one process — with
@@ -44,6 +45,7 @@ def robot_sim_and_shutdown(context: LaunchContext) -> list:
         parameters=[LaunchConfiguration('params_file'), {
             'real_time_factor': LaunchConfiguration('real_time_factor'),
             'duration_s': LaunchConfiguration('duration_s'),
+            'rig_config': LaunchConfiguration('rig_config'),
             'wait_for': wait_for}])
     # robot_sim finished (duration_s), refused to start or failed: end the whole launch.
     shutdown = RegisterEventHandler(OnProcessExit(
@@ -57,6 +59,7 @@ def generate_launch_description() -> LaunchDescription:
     params_file = LaunchConfiguration('params_file')
     namespace = LaunchConfiguration('namespace')
     sim_time = {'use_sim_time': True}
+    rig = {'rig_config': LaunchConfiguration('rig_config')}  # one rig file for every node
     arguments = [
         DeclareLaunchArgument('params_file',
                               default_value=os.path.join(share, 'config', 'params.yaml'),
@@ -64,6 +67,9 @@ def generate_launch_description() -> LaunchDescription:
         DeclareLaunchArgument('namespace', default_value='',
                               description='namespace of every node and rig topic (one rig '
                                           'per ROS_DOMAIN_ID all the same: /clock is global)'),
+        DeclareLaunchArgument('rig_config', default_value='',
+                              description='rig model file (may extend another); empty = '
+                                          "the package's config/rig.yaml"),
         DeclareLaunchArgument('real_time_factor', default_value='1.0',
                               description='robot_sim: 0 = as fast as possible'),
         DeclareLaunchArgument('duration_s', default_value='0.0',
@@ -83,15 +89,15 @@ def generate_launch_description() -> LaunchDescription:
     nodes = [
         Node(package='clot_ros', executable='magnet_driver', name='magnet_driver',
              namespace=namespace, output='screen',
-             parameters=[params_file, sim_time,
+             parameters=[params_file, sim_time, rig,
                          {'frequency_hz': LaunchConfiguration('frequency_hz')}]),
         Node(package='clot_ros', executable='syringe_pump', name='syringe_pump',
              namespace=namespace, output='screen', parameters=[params_file, sim_time]),
         Node(package='clot_ros', executable='virtual_camera', name='virtual_camera',
-             namespace=namespace, output='screen', parameters=[params_file, sim_time],
+             namespace=namespace, output='screen', parameters=[params_file, sim_time, rig],
              condition=IfCondition(LaunchConfiguration('camera'))),
         Node(package='clot_ros', executable='recorder', name='recorder', namespace=namespace,
-             output='screen', parameters=[params_file, sim_time],
+             output='screen', parameters=[params_file, sim_time, rig],
              condition=IfCondition(LaunchConfiguration('record'))),
         Node(package='clot_ros', executable='protocol', name='protocol',
              namespace=namespace, output='screen',

@@ -41,6 +41,7 @@ if TYPE_CHECKING:
 
 LIBRARY = f'clot_ros {__version__} (mcap python writer)'
 PARAMETERS_RECORD = 'parameters'
+RIG_RECORD = 'rig'  # the run's rig file: its path and the resolved model (overlays merged)
 INFO_RECORD = 'clot_ros'
 
 
@@ -312,3 +313,15 @@ def write_parameters(writer: LogWriter, parameters: dict[str, dict[str, Any]]) -
     """
     writer.add_metadata(PARAMETERS_RECORD, {
         node: json.dumps(params, sort_keys=True) for node, params in sorted(parameters.items())})
+
+
+def write_rig(writer: LogWriter, path: str, model: dict[str, Any]) -> None:
+    """Write the ``rig`` record: the rig file's path ('' = shipped) and each model section.
+
+    ``rig_config`` holds the path; every other key is a section of the resolved model (the
+    file with its ``extends`` overlays merged) as a JSON object.
+    """
+    record = {'rig_config': path}
+    record.update({section: json.dumps(values, sort_keys=True)
+                   for section, values in model.items()})
+    writer.add_metadata(RIG_RECORD, record)

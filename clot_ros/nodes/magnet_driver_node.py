@@ -40,17 +40,17 @@ from sensor_msgs.msg import JointState
 from std_msgs.msg import Float64
 
 from clot_ros.compile_kernels import compile_notice
-from clot_ros.physics.config import load_rig_config
 from clot_ros.physics.magnets import MagnetPairConfig, field_at
 from clot_ros.physics.model import magnet_pair, robot_properties
 from clot_ros.physics.reaction import motor_load_torques_from_pose_nm
 from clot_ros.rig.devices import MagnetDrive
 from clot_ros.rig.lockstep import TICK_HZ, TICK_PERIOD_S
-from clot_ros.rig.parameters import MagnetDriverParameters, rig_defaults
+from clot_ros.rig.parameters import MagnetDriverParameters
 from clot_ros.ros import qos, topics
 from clot_ros.ros.cdr import joint_state_template, pose_from_cdr
 from clot_ros.ros.messages import diagnostic_array, diagnostic_status
 from clot_ros.ros.parameters import NodeParameters, param_specs, use_sim_time_by_default
+from clot_ros.ros.rig_file import RunRig, run_rig
 from clot_ros.ros.runner import run_single
 from clot_ros.ros.topics import relative
 from clot_ros.schema import ConfigError
@@ -65,20 +65,22 @@ ORIGIN = np.zeros((1, 3))
 class MagnetDriverNode(Node):
     """The magnet motor controller; see the module docstring for topics and parameters."""
 
-    def __init__(self, **kwargs: Any) -> None:
+    def __init__(self, rig: RunRig | None = None, **kwargs: Any) -> None:
         super().__init__(NODE_NAME, **kwargs)
         use_sim_time_by_default(self)
-        rig = load_rig_config()  # a ConfigError ends the executable in one line (exit 2)
+        # The run's rig file; a ConfigError ends the executable in one line (exit 2).
+        self.rig = run_rig(self, rig)
+        rig_model = self.rig.config
         self.params = NodeParameters(
-            self, param_specs(MagnetDriverParameters, rig_defaults(rig)),
+            self, param_specs(MagnetDriverParameters, self.rig.defaults()) + self.rig.specs(),
             on_change=self._on_params_changed)
         self.settings = self.params.build(MagnetDriverParameters)
         try:
-            self._pair: MagnetPairConfig = magnet_pair(rig, self.settings.magnet_distance_m)
+            self._pair: MagnetPairConfig = magnet_pair(rig_model, self.settings.magnet_distance_m)
         except ValueError as exc:
             raise ConfigError(f'rig configuration: {exc}') from exc
         self.drive = MagnetDrive()
-        self._robot_moment_a_m2 = robot_properties(rig).moment_a_m2
+        self._robot_moment_a_m2 = robot_properties(rig_model).moment_a_m2
         self._robot_pose: tuple[float, ...] | None = None  # the latest /robot/pose
         with compile_notice(self.get_logger().info):  # the load torque's kernel
             motor_load_torques_from_pose_nm(0.0, self._pair, (0.0,) * 6 + (1.0,), 1.0)

@@ -74,6 +74,7 @@ from clot_ros.log.writer import (
     info_record,
     rename_log_file,
     write_parameters,
+    write_rig,
 )
 from clot_ros.rig.parameters import RecorderParameters
 from clot_ros.ros.cdr import header_stamp_ns
@@ -81,6 +82,7 @@ from clot_ros.ros.messages import diagnostic_array, diagnostic_status
 from clot_ros.ros.parameters import NodeParameters, param_specs, use_sim_time_by_default
 from clot_ros.ros.qos import DEEP_QUEUE_DEPTH, RELIABLE_QOS
 from clot_ros.ros.rclpy_internals import ExecutorAwareNode, delivers_message_info
+from clot_ros.ros.rig_file import RunRig, run_rig
 from clot_ros.ros.runner import StartupError, run_nodes
 from clot_ros.ros.topics import (
     CLOCK,
@@ -142,12 +144,14 @@ class RecorderNode(ExecutorAwareNode):
         a test hands in one whose stream fails (a full disk).
     """
 
-    def __init__(self, open_log: OpenLog = create_log_file, **kwargs: Any) -> None:
+    def __init__(self, open_log: OpenLog = create_log_file, rig: RunRig | None = None,
+                 **kwargs: Any) -> None:
         super().__init__(NODE_NAME, **kwargs)
         self._open_log = open_log
         use_sim_time_by_default(self)  # the rig owns /clock; an explicit override wins
+        self.rig = run_rig(self, rig)  # the run's rig file: the log's ``rig`` record
         self.params = NodeParameters(self, param_specs(
-            RecorderParameters, {'topics': list(RIG_TOPIC_TYPES)}))
+            RecorderParameters, {'topics': list(RIG_TOPIC_TYPES)}) + self.rig.specs())
         settings = self.params.build(RecorderParameters)
         self.output_dir: str = settings.output_dir
         # Resolved names: a rig topic in the recorder's namespace (its log holds
@@ -432,6 +436,7 @@ class RecorderNode(ExecutorAwareNode):
                 'topics': self.topic_names,
                 'log_time': 'simulated time (ns)',
             }))
+            write_rig(writer, self.rig.path, self.rig.mapping())
             if self.run_parameters:
                 write_parameters(writer, self.run_parameters)
                 self._parameters_dirty = False

@@ -34,7 +34,8 @@ Before any input arrives the magnets are at rest (φ = 0, ω = 0) and the flow i
 
 Parameters: :class:`clot_ros.rig.parameters.RobotSimParameters` (``real_time_factor`` and
 ``input_timeout_s`` at run time; ``duration_s``, ``seed``, ``magnet_distance_m``,
-``rig_config``, ``wait_for``, ``wait_for_timeout_s`` read-only). robot_sim never uses simulated
+``wait_for``, ``wait_for_timeout_s`` read-only) and ``rig_config`` (the rig file,
+:mod:`clot_ros.ros.rig_file`). robot_sim never uses simulated
 time itself: it is the clock.
 
 Start: after :data:`CLOCK_DISCOVERY_S` it refuses to start (:attr:`RobotSimNode.refusal`, one
@@ -68,7 +69,6 @@ from std_msgs.msg import Float64, Header
 from visualization_msgs.msg import MarkerArray
 
 from clot_ros.compile_kernels import compile_notice
-from clot_ros.physics.config import load_rig_config
 from clot_ros.physics.model import helix
 from clot_ros.physics.simulation import RigInputs, RigSimulation, RigState
 from clot_ros.rig import frames
@@ -80,7 +80,7 @@ from clot_ros.rig.lockstep import (
     JointSample,
     LockstepScheduler,
 )
-from clot_ros.rig.parameters import RobotSimParameters, rig_defaults
+from clot_ros.rig.parameters import RobotSimParameters
 from clot_ros.rig.scene import rig_scene
 from clot_ros.rig.urdf import rig_urdf
 from clot_ros.ros import qos, tf, topics
@@ -94,6 +94,7 @@ from clot_ros.ros.messages import (
     to_point_cloud,
 )
 from clot_ros.ros.parameters import NodeParameters, param_specs
+from clot_ros.ros.rig_file import RunRig, run_rig
 from clot_ros.ros.runner import run_nodes
 from clot_ros.ros.topics import relative
 from clot_ros.schema import ConfigError
@@ -127,17 +128,20 @@ class RobotSimNode(Node):
     this node's publishers and subscriptions are matched to everything discovered).
     """
 
-    def __init__(self, autostart: bool = True, **kwargs: Any) -> None:
+    def __init__(self, autostart: bool = True, rig: RunRig | None = None,
+                 **kwargs: Any) -> None:
         super().__init__(NODE_NAME, **kwargs)
         if self.get_parameter('use_sim_time').value:
             self.get_logger().warning('robot_sim publishes /clock: ignoring use_sim_time')
             self.set_parameters([Parameter('use_sim_time', Parameter.Type.BOOL, False)])
-        shipped_rig = load_rig_config()  # the defaults (magnet_distance_m) come from it
+        # The run's rig file (sim_node's, or rig_config's): the model and magnet_distance_m's
+        # default.
+        self.rig = run_rig(self, rig)
+        config = self.rig.config
         self.params = NodeParameters(
-            self, param_specs(RobotSimParameters, rig_defaults(shipped_rig)),
+            self, param_specs(RobotSimParameters, self.rig.defaults()) + self.rig.specs(),
             on_change=self._on_params_changed)
         settings = self.settings = self.params.build(RobotSimParameters)
-        config = load_rig_config(settings.rig_config) if settings.rig_config else shipped_rig
         try:
             self.sim = RigSimulation(config, seed=settings.seed,
                                      magnet_distance_m=settings.magnet_distance_m)

@@ -45,6 +45,7 @@ from clot_ros.nodes.virtual_camera_node import VirtualCameraNode
 from clot_ros.rig.parameters import SimNodeParameters
 from clot_ros.ros.parameters import NodeParameters, param_specs
 from clot_ros.ros.rclpy_internals import time_source
+from clot_ros.ros.rig_file import run_rig
 from clot_ros.ros.runner import run_nodes, wait_until_ready
 from clot_ros.ros.sim_time import stop_clock_watch
 
@@ -88,11 +89,15 @@ def share_clock(nodes: Sequence[Node]) -> int:
 
 
 class SimNodeSettings(Node):
-    """Node ``sim_node``: holds sim_node's own parameters (``record``, ``camera``)."""
+    """Node ``sim_node``: sim_node's own parameters (``record``, ``camera``, ``rig_config``).
+
+    ``rig``: the run's rig file, loaded once here and handed to every node.
+    """
 
     def __init__(self, **kwargs: Any) -> None:
         super().__init__(PROGRAM, **kwargs)
-        self.params = NodeParameters(self, param_specs(SimNodeParameters))
+        self.rig = run_rig(self, None)
+        self.params = NodeParameters(self, param_specs(SimNodeParameters) + self.rig.specs())
         self.settings = self.params.build(SimNodeParameters)
 
 
@@ -110,14 +115,15 @@ def build(context: Context, camera: bool = True, recorder: bool = True) -> list[
         nodes.append(own)
         camera = camera and own.settings.camera
         recorder = recorder and own.settings.record
-        nodes.append(MagnetDriverNode(context=context))
+        rig = own.rig  # one rig file for every node of the run
+        nodes.append(MagnetDriverNode(rig=rig, context=context))
         nodes.append(SyringePumpNode(context=context))
-        robot = RobotSimNode(autostart=False, context=context)
+        robot = RobotSimNode(autostart=False, rig=rig, context=context)
         nodes.append(robot)
         if camera:
-            nodes.append(VirtualCameraNode(context=context))
+            nodes.append(VirtualCameraNode(rig=rig, context=context))
         if recorder:
-            nodes.append(RecorderNode(context=context))
+            nodes.append(RecorderNode(rig=rig, context=context))
         # Off unless -p foxglove_port:=N (N >= 0): then no subscription, server or timer.
         nodes.append(FoxgloveBridgeNode(context=context))
         # Off unless -p control_mode:=seek|track: then no subscription and no timer.

@@ -17,7 +17,8 @@ defaults to true)
     the first frame and again whenever the ROI or the settings change the CameraInfo.
 Parameters: the fields of :class:`~clot_ros.camera.config.CameraConfig` and
 :class:`~clot_ros.camera.config.EstimatorConfig` (same names, units and ranges; defaults from
-``config/camera.yaml``), all can be changed at run time; ``frame_processing`` (read-only,
+``config/camera.yaml``; the robot's dimensions from the rig file, ``rig_config``), all can be
+changed at run time; ``frame_processing`` (read-only,
 :class:`clot_ros.rig.parameters.VirtualCameraParameters`):
 ``worker_process`` (default) renders and measures the frames in a child process, so the
 executor thread, which sim_node's other nodes share, only hands each frame over and publishes
@@ -67,6 +68,7 @@ from clot_ros.ros.messages import (
     from_point_cloud,
 )
 from clot_ros.ros.parameters import NodeParameters, param_specs, use_sim_time_by_default
+from clot_ros.ros.rig_file import RunRig, run_rig
 from clot_ros.ros.runner import run_single
 from clot_ros.ros.tf import StaticFrames
 from clot_ros.ros.topics import relative
@@ -83,15 +85,17 @@ STATUS_PERIOD_S = 1.0  # simulated seconds between routine diagnostics
 class VirtualCameraNode(Node):
     """The virtual camera volume estimator (module docstring: topics, parameters, QoS)."""
 
-    def __init__(self, **kwargs: Any) -> None:
+    def __init__(self, rig: RunRig | None = None, **kwargs: Any) -> None:
         super().__init__(NODE_NAME, **kwargs)
         use_sim_time_by_default(self)  # frames are triggered on simulated time
-        camera, estimator = load_camera_config()  # a ConfigError: one line, exit 2
+        # The robot's silhouette comes from the run's rig file (a ConfigError: one line, exit 2).
+        self.rig = run_rig(self, rig)
+        camera, estimator = load_camera_config(rig=self.rig.config)
         self._robot = camera.robot
         camera_defaults = as_mapping(camera)
         specs = (param_specs(CameraConfig, camera_defaults, exclude=('robot',))
                  + param_specs(EstimatorConfig, as_mapping(estimator))
-                 + param_specs(VirtualCameraParameters))
+                 + param_specs(VirtualCameraParameters) + self.rig.specs())
         self.params = NodeParameters(self, specs, on_change=self._on_params_changed,
                                      check=self._check_settings)
         processing = str(self.params['frame_processing'])

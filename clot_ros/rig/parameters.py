@@ -7,15 +7,15 @@ through :func:`clot_ros.ros.parameters.param_specs`; ``config/params.yaml`` and
 README's parameter tables list them. The virtual camera's imaging and estimation parameters
 are the fields of :class:`clot_ros.camera.config.CameraConfig` and
 :class:`~clot_ros.camera.config.EstimatorConfig` (defaults: ``config/camera.yaml``);
-``magnet_distance_m``'s default is the calibrated distance of ``config/rig.yaml``
-(:func:`rig_defaults`).
+``magnet_distance_m``'s default is the distance of the run's rig file
+(:class:`clot_ros.ros.rig_file.RunRig`), whose path every rig-model node declares as
+``rig_config``.
 """
 
 from dataclasses import dataclass
 from typing import Any
 
 from clot_ros.camera.worker import FRAME_PROCESSING, WORKER_PROCESS
-from clot_ros.physics.config import RigConfig
 from clot_ros.rig.devices import AGENT_SALINE, AGENTS, FULL_DOSE_IU, SYRINGE_VOLUME_ML
 from clot_ros.schema import setting
 
@@ -27,14 +27,10 @@ SEED_MAX = 2 ** 31 - 1  # as the camera's seed: `-p seed:=N` reaches both nodes 
 def _magnet_distance_m() -> Any:
     return setting(
         'Distance from each magnet centre to the catheter axis (m); the default gives a mean '
-        '|B| of 5.5 mT at the origin over one turn (config/rig.yaml).', unit='m',
+        '|B| of 5.5 mT at the origin over one turn (default: magnets.distance_m of the rig file, '
+        'rig_config).', unit='m',
         low=MAGNET_DISTANCE_RANGE_M[0], high=MAGNET_DISTANCE_RANGE_M[1], low_open=True,
         read_only=True)
-
-
-def rig_defaults(rig: RigConfig) -> dict[str, Any]:
-    """Return the parameter defaults that come from ``config/rig.yaml``."""
-    return {'magnet_distance_m': rig.magnets.distance_m}
 
 
 @dataclass(frozen=True, kw_only=True)
@@ -82,9 +78,6 @@ class RobotSimParameters:
     input_timeout_s: float = setting(
         'Wall seconds to wait for an input of a tick before going on without it (counted as '
         'a late input on /diagnostics).', default=2.0, unit='s', low=0.001, high=3600.0)
-    rig_config: str = setting(
-        'Path of the rig model file; empty = config/rig.yaml of the package.', default='',
-        read_only=True)
     wait_for: list[str] = setting(
         "Nodes (names in robot_sim's namespace) that must run before the clock starts, e.g. "
         "the launch file's other nodes; unset = start once matched (at most 3 s).",

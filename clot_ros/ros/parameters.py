@@ -184,8 +184,13 @@ class NodeParameters:
                 rclpy_internals.set_parameter_override(node, override)
             try:
                 if spec.default is None or spec.default == []:
-                    # An array without a value: declared by type (rclpy cannot type []).
+                    # An empty array: declared by type (rclpy cannot type []) with [] as its
+                    # value, not uninitialised: get_parameters (ros2 param dump, the
+                    # recorder) answers nothing at all for a node with an uninitialised one.
                     declared = node.declare_parameter(spec.name, spec.type_, spec.descriptor())
+                    if declared.type_ == Parameter.Type.NOT_SET:
+                        declared = rclpy_internals.initialise_empty_array(
+                            node, spec.name, spec.type_)
                 else:
                     declared = node.declare_parameter(spec.name, spec.default,
                                                       spec.descriptor())

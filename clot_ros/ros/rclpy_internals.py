@@ -49,6 +49,17 @@ def set_parameter_override(node: Node, parameter: Parameter) -> None:
     parameter_overrides(node)[parameter.name] = parameter
 
 
+def initialise_empty_array(node: Node, name: str, type_: Parameter.Type) -> Parameter:
+    """Give the declared, uninitialised array parameter ``name`` the value ``[]``.
+
+    rclpy declares an array without a value as NOT_SET (it cannot infer a type from ``[]``),
+    and its get_parameters service then answers nothing at all for the whole node.
+    """
+    parameter = Parameter(name, type_, [])
+    node._parameters[name] = parameter  # rclpy 7.1: Node._parameters, name -> Parameter
+    return parameter
+
+
 def time_source(node: Node) -> TimeSource:
     """Return the TimeSource that drives ``node``'s ROS clock."""
     source = node._time_source  # rclpy 7.1: created in Node.__init__

@@ -14,6 +14,7 @@ import yaml
 from clot_ros.camera.config import CameraConfig, EstimatorConfig
 from clot_ros.physics.config import load_rig_config
 from clot_ros.rig import parameters
+from clot_ros.ros.rig_file import load_run_rig
 from clot_ros.schema import setting_of
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -85,5 +86,5 @@ def test_every_parameter_has_a_description():
 
 
 def test_magnet_distance_default_is_the_calibrated_distance():
-    rig = load_rig_config()
-    assert parameters.rig_defaults(rig)['magnet_distance_m'] == rig.magnets.distance_m
+    rig = load_run_rig('')
+    assert rig.defaults()['magnet_distance_m'] == load_rig_config().magnets.distance_m
