@@ -6,8 +6,13 @@ raise ``KeyboardInterrupt`` inside whichever import is running: a traceback, and
 dies of the signal (launch: ``process has died [exit code -2]``). A terminal's Ctrl-C reaches
 the whole process group and ``ros2 launch`` sends its own SIGINT after it, so every node sees
 two. Here SIGINT and SIGTERM are caught before anything heavy is imported
-(:func:`clot_ros.ros.stop_signals.catch`); the runner honours a signal that came during the
-imports (the node exits 0 without starting) and ignores any later one while it shuts down.
+(:func:`clot_ros.ros.stop_signals.catch`): one during the imports or the start-up ends the
+process at once with status 0; the runner ignores any later one while the nodes shut down.
+Once ``main()`` has returned, both signals are ignored
+(:func:`~clot_ros.ros.stop_signals.ignore`): Python's finalisation puts back the default
+handlers of the signals it handled, so a second SIGINT during the interpreter's last moments
+(joining threads, unloading modules) would still kill a process that had finished cleanly
+(launch's SIGINT right after the terminal's).
 
 ``<executable> = clot_ros.ros.entry:<module>`` (setup.py) runs ``clot_ros.nodes.<module>``'s
 ``main()``: the attribute is looked up on demand (PEP 562).
@@ -25,8 +30,17 @@ NODES_PACKAGE = 'clot_ros.nodes'
 def run(module: str) -> None:
     """Catch the stop signals, then import ``module`` and exit with its ``main()``'s status."""
     stop_signals.catch()
-    main: Callable[[], int | None] = importlib.import_module(module).main
-    sys.exit(main())
+    code: int | None = 0
+    try:
+        try:
+            with stop_signals.interrupting():
+                main: Callable[[], int | None] = importlib.import_module(module).main
+        except stop_signals.StopRequested:
+            return  # Ctrl-C while importing: nothing had started, exit 0
+        code = main()
+    finally:
+        stop_signals.ignore()  # what is left is the interpreter's own shutdown
+    sys.exit(code)
 
 
 def __getattr__(name: str) -> Callable[[], None]:

@@ -4,8 +4,9 @@
   have one, e.g. the recorder finalising its MCAP file), destroyed, and the process exits 0
   without a traceback. rclpy's own handlers are off (``SignalHandlerOptions.NO``): they
   raise ``KeyboardInterrupt`` inside whatever callback runs, which the EventsExecutor reports
-  as a FATAL log with a stack. Ours only set a flag that the spin loop checks; a second
-  signal while finalising is ignored.
+  as a FATAL log with a stack. Ours (:mod:`clot_ros.ros.stop_signals`, installed by the entry
+  points before the imports) stop a start-up where it is, then only set a flag that the spin
+  loop checks; a second signal while finalising is ignored.
 - A bad start-up parameter (:class:`~clot_ros.ros.parameters.ParameterError`, or one of
   rclpy's parameter exceptions) or a bad configuration prints one line and exits 2.
 - Executor: ``rclpy.experimental.EventsExecutor`` (5x cheaper per message than the
@@ -32,6 +33,7 @@ from rclpy.task import Future
 
 from clot_ros.ros import rclpy_internals, stop_signals
 from clot_ros.ros.parameters import ParameterError
+from clot_ros.ros.stop_signals import StopRequested
 from clot_ros.schema import ConfigError
 
 SPIN_PERIOD_S = 0.1
@@ -47,10 +49,6 @@ def make_executor(context: Context | None = None) -> Executor:
     """Return the executor the rig runs on: rclpy's EventsExecutor."""
     # rclpy types its EventsExecutor (a factory function) as returning an Executor.
     return EventsExecutor(context=context)
-
-
-class StopRequested(Exception):
-    """SIGINT or SIGTERM arrived: end the run normally."""
 
 
 def install_signal_handlers() -> None:
@@ -158,10 +156,11 @@ def run_nodes(program: str, build: Callable[[Context], Sequence[Node]],
     code = 0
     completed = False
     try:
-        if stop_requested():  # Ctrl-C during the imports: stop before starting anything
-            raise StopRequested()
-        nodes = list(build(context))
-        wait_until_ready(nodes)
+        # A Ctrl-C while the nodes are built stops the start-up where it is (seconds: robot_sim
+        # loads its kernels, the camera starts its worker).
+        with stop_signals.interrupting():
+            nodes = list(build(context))
+            wait_until_ready(nodes)
         executor = make_executor(context)
         for node in nodes:
             executor.add_node(node)

@@ -1,20 +1,38 @@
-"""SIGINT and SIGTERM as a flag: the rig executables' own handlers (no rclpy imported here).
+"""SIGINT and SIGTERM: the rig executables' own handlers (no rclpy imported here).
 
-:func:`catch` routes both signals to :data:`received`; :func:`clot_ros.ros.runner.spin_until`
-checks it and ends the run normally. A signal that arrives while a node shuts down is only
-recorded (the process still exits 0). Installed first thing by the entry points
-(:mod:`clot_ros.ros.entry`), so a Ctrl-C during the imports is one too.
+:func:`catch` routes both signals to :data:`received`. While a node is still starting (the
+imports, ``rclpy.init``, building the nodes: inside :func:`interrupting`) the first signal
+raises :class:`StopRequested` where the program is, so it stops at once instead of finishing
+seconds of start-up first (``ros2 launch`` escalates to SIGTERM after 5 s). Once it spins,
+:func:`clot_ros.ros.runner.spin_until` checks the flag and ends the run normally; any later
+signal, while the nodes shut down, is only recorded (the process still exits 0). Installed
+first thing by the entry points (:mod:`clot_ros.ros.entry`).
 """
 
+from collections.abc import Iterator
+from contextlib import contextmanager
 import signal
 from types import FrameType
 
 STOP_SIGNALS = (signal.SIGINT, signal.SIGTERM)
 received: list[int] = []
+_interrupt = [False]
+
+
+class StopRequested(BaseException):  # noqa: N818 - like KeyboardInterrupt
+    """SIGINT or SIGTERM arrived: end the run normally.
+
+    A ``BaseException``, as ``KeyboardInterrupt`` is: start-up code that catches ``Exception``
+    (a node's import fallback, a config reader) does not swallow it.
+    """
 
 
 def _on_signal(signum: int, frame: FrameType | None) -> None:
+    first = not received
     received.append(signum)
+    if first and _interrupt[0]:
+        _interrupt[0] = False
+        raise StopRequested()
 
 
 def caught() -> bool:
@@ -28,6 +46,28 @@ def catch() -> None:
         signal.signal(signum, _on_signal)
 
 
+def ignore() -> None:
+    """Ignore both signals from now on: the process is exiting.
+
+    Python's finalisation resets a signal with a Python handler to its default action (a
+    SIGINT then kills the process: exit status -2), but leaves an ignored one ignored.
+    """
+    for signum in STOP_SIGNALS:
+        signal.signal(signum, signal.SIG_IGN)
+
+
 def requested() -> bool:
     """Whether a stop signal arrived."""
     return bool(received)
+
+
+@contextmanager
+def interrupting() -> Iterator[None]:
+    """Within: a first stop signal raises :class:`StopRequested` (at once, if one came)."""
+    if received:
+        raise StopRequested()
+    _interrupt[0] = True
+    try:
+        yield
+    finally:
+        _interrupt[0] = False

@@ -1,4 +1,4 @@
-"""config/params.yaml and launch/rig.launch.py agree with the nodes (launch is not installed)."""
+"""config/params.yaml and launch/rig.launch.py (its plan: clot_ros.ros.launch_plan) agree."""
 
 import ast
 import importlib.util
@@ -12,6 +12,7 @@ import yaml
 from clot_ros.nodes.magnet_driver_node import MagnetDriverNode
 from clot_ros.nodes.robot_sim_node import RobotSimNode
 from clot_ros.nodes.syringe_pump_node import SyringePumpNode
+from clot_ros.ros.launch_plan import NOT_GIVEN, PARAMETER_ARGUMENTS, SWITCHES, rig_plan
 
 pytestmark = pytest.mark.ros
 
@@ -37,51 +38,83 @@ def test_params_yaml_values_are_accepted_by_the_nodes(rig_factory):
     assert params['/**/recorder']['ros__parameters']['output_dir'] == 'runs'
 
 
-def test_launch_file_starts_the_rig_executables():
-    tree = ast.parse((ROOT / 'launch' / 'rig.launch.py').read_text())
-    executables = {kw.value.value for node in ast.walk(tree) if isinstance(node, ast.Call)
-                   for kw in node.keywords if kw.arg == 'executable'}
-    assert executables == {'magnet_driver', 'syringe_pump', 'robot_sim', 'virtual_camera',
-                           'recorder', 'protocol', 'rate_controller'}
+def _plan(**given):
+    """rig_plan for launch arguments as ros2 launch evaluates them (defaults where not given)."""
+    arguments = dict.fromkeys(PARAMETER_ARGUMENTS, NOT_GIVEN)
+    arguments.update({name: default for name, (default, _) in SWITCHES.items()})
+    arguments.update(params_file='params.yaml', namespace='', protocol='')
+    arguments.update(given)
+    return {launched.name: launched for launched in rig_plan(arguments)}
+
+
+def test_launch_plan_starts_the_rig_executables():
+    everything = _plan(protocol='p.yaml', foxglove_port='0')
+    assert set(everything) == {'magnet_driver', 'syringe_pump', 'robot_sim', 'virtual_camera',
+                               'recorder', 'protocol', 'rate_controller', 'foxglove_bridge'}
     setup = ast.parse((ROOT / 'setup.py').read_text())
     table = next(n.value for n in ast.walk(setup) if isinstance(n, ast.Assign)
                  and getattr(n.targets[0], 'id', '') == 'NODE_EXECUTABLES')
     modules = ast.literal_eval(table)
-    for executable in executables:
+    for executable in everything:
         assert importlib.util.find_spec(f'clot_ros.nodes.{modules[executable]}'), executable
+    assert set(_plan(camera='false', record='False')) == {
+        'magnet_driver', 'syringe_pump', 'robot_sim', 'rate_controller'}
+    with pytest.raises(ValueError, match='camera'):
+        _plan(camera='maybe')
+
+
+def test_launch_plan_robot_sim_waits_for_the_others_but_the_bridge():
+    plan = _plan(protocol='p.yaml', foxglove_port='8765')
+    assert list(plan)[-1] == 'robot_sim'
+    assert plan['robot_sim'].parameters['wait_for'] == [
+        'magnet_driver', 'syringe_pump', 'rate_controller', 'virtual_camera', 'recorder',
+        'protocol']
+    assert not plan['robot_sim'].sim_time
+    assert all(launched.sim_time for name, launched in plan.items() if name != 'robot_sim')
+    assert plan['protocol'].parameters == {'protocol': 'p.yaml'}
+    assert plan['foxglove_bridge'].parameters == {'foxglove_port': '8765'}
+
+
+def test_launch_plan_passes_only_the_arguments_given():
+    """Finding 1 of issue 23: an argument not given leaves the params file's value."""
+    plan = _plan()
+    assert {name: launched.parameters for name, launched in plan.items()
+            if name != 'robot_sim'} == {name: {} for name in plan if name != 'robot_sim'}
+    assert plan['robot_sim'].parameters == {'wait_for': [
+        'magnet_driver', 'syringe_pump', 'rate_controller', 'virtual_camera', 'recorder']}
+    plan = _plan(seed='7', frequency_hz='40', rig_config='my_rig.yaml', control_mode='seek',
+                 real_time_factor='0', duration_s='10')
+    assert plan['robot_sim'].parameters == {
+        'real_time_factor': '0', 'duration_s': '10', 'seed': '7', 'rig_config': 'my_rig.yaml',
+        'wait_for': ['magnet_driver', 'syringe_pump', 'rate_controller', 'virtual_camera',
+                     'recorder']}
+    assert plan['virtual_camera'].parameters == {'seed': '7', 'rig_config': 'my_rig.yaml'}
+    assert plan['magnet_driver'].parameters == {'frequency_hz': '40',
+                                                'rig_config': 'my_rig.yaml'}
+    assert plan['recorder'].parameters == {'rig_config': 'my_rig.yaml'}
+    assert plan['rate_controller'].parameters == {'control_mode': 'seek'}
+    assert plan['syringe_pump'].parameters == {}
+
+
+def test_launch_file_declares_every_argument_and_uses_the_plan():
+    """The launch file as code (a pip-only machine has no launch package to run it)."""
+    source = (ROOT / 'launch' / 'rig.launch.py').read_text()
+    tree = ast.parse(source)
+    assert 'rig_plan(arguments)' in source
+    assert 'LaunchConfigurationNotEquals' not in source  # deprecated in Jazzy: a warning
+    (handler,) = _calls(tree, 'OnProcessExit')
+    (shutdown,) = _calls(handler, 'Shutdown')
+    (node,) = _calls(tree, 'Node')
+    keywords = {kw.arg: ast.unparse(kw.value) for kw in node.keywords}
+    assert keywords['namespace'] == "arguments['namespace']"
+    assert keywords['parameters'] == 'parameters'
+    # params_file first, the given arguments after it (launch_ros: the last source wins).
+    assert "parameters: list = [arguments['params_file']]" in source
 
 
 def _calls(tree, name):
     return [node for node in ast.walk(tree) if isinstance(node, ast.Call)
             and getattr(node.func, 'id', getattr(node.func, 'attr', '')) == name]
-
-
-def test_launch_file_waits_for_the_peers_and_ends_with_robot_sim():
-    """The launch description as code: wait_for, namespace, OnProcessExit(robot_sim) -> Shutdown.
-
-    (A pip-only machine has no launch package; the next test runs it where one is installed.)
-    """
-    source = (ROOT / 'launch' / 'rig.launch.py').read_text()
-    tree = ast.parse(source)
-    nodes = _calls(tree, 'Node')
-    assert len(nodes) == 7  # the rig's five, rate_controller, the protocol node (protocol:=FILE)
-    for node in nodes:  # every node in the launch's namespace
-        assert any(kw.arg == 'namespace' for kw in node.keywords), ast.unparse(node)
-    robot = next(n for n in nodes if any(kw.arg == 'executable' and kw.value.value == 'robot_sim'
-                                         for kw in n.keywords))
-    assert "'wait_for': wait_for" in ast.unparse(robot)
-    peers = ast.literal_eval(next(n.value for n in ast.walk(tree) if isinstance(n, ast.Assign)
-                                  and getattr(n.targets[0], 'id', '') == 'PEERS'))
-    launched = {kw.value.value for n in nodes for kw in n.keywords if kw.arg == 'executable'}
-    assert {name for name, _ in peers} == launched - {'robot_sim', 'protocol'}
-    # robot_sim waits for the protocol node too, when the launch starts one.
-    assert "wait_for.append('protocol')" in source
-    (handler,) = _calls(tree, 'OnProcessExit')
-    keywords = {kw.arg: kw.value for kw in handler.keywords}
-    assert ast.unparse(keywords['target_action']) == 'robot_sim'
-    (shutdown,) = _calls(keywords['on_exit'], 'Shutdown')
-    assert _calls(tree, 'RegisterEventHandler')
-    assert "DeclareLaunchArgument('namespace'" in source
 
 
 def test_launch_runs_the_rig_and_shuts_down_when_robot_sim_finishes(tmp_path):

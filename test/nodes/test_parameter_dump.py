@@ -17,15 +17,17 @@ import subprocess
 import sys
 import time
 
+import launch_procs
 import node_procs as procs
 import pytest
+from rcl_interfaces.srv import GetParameters, ListParameters
 import rclpy
 from rclpy.context import Context
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
-from rcl_interfaces.srv import GetParameters, ListParameters
-from rosgraph_msgs.msg import Clock
 from ros_domains import reserve_domain
+from rosgraph_msgs.msg import Clock
+import yaml
 
 from clot_ros.log.reader import LogReader
 from clot_ros.ros import qos
@@ -172,15 +174,7 @@ def _executable(name: str) -> str:
 
 def _start_group(commands: list[list[str]], cwd: Path) -> list[subprocess.Popen]:
     """Start ``commands`` in one new process group (as a terminal's foreground job)."""
-    started: list[subprocess.Popen] = []
-    env = procs.env(DOMAIN)
-    for i, args in enumerate(commands):
-        out = open(cwd / f'{i}.out', 'w')  # noqa: SIM115 - closed with the process
-        group = 0 if not started else started[0].pid
-        started.append(subprocess.Popen(args, cwd=cwd, env=env, stdout=out,
-                                        stderr=subprocess.STDOUT, process_group=group))
-        out.close()
-    return started
+    return launch_procs.start_group(commands, cwd, DOMAIN)
 
 
 def _ctrl_c_twice(started: list[subprocess.Popen], cwd: Path) -> list[str]:
@@ -250,17 +244,25 @@ def test_sim_node_parameters_dump_and_log(tmp_path, monkeypatch):
 
 
 def test_launch_node_set_parameters_dump_log_and_ctrl_c(tmp_path, monkeypatch):
-    """The launch file's nodes as separate processes in one process group, then Ctrl-C."""
+    """The launch file's nodes as separate processes in one process group, then Ctrl-C.
+
+    The params file's values hold where no launch argument is given (issue 23, finding 1:
+    the arguments' defaults came after the file and won), a given argument wins (seed).
+    """
     procs.require_built_package()
-    common = ['--params-file', str(PARAMS_FILE), '-p', 'use_sim_time:=true']
-    args = {name: list(common) for name in LAUNCH_PEERS}
-    args['robot_sim'] = ['--params-file', str(PARAMS_FILE), '-p', f'seed:={SEED}',
-                         '-p', f'wait_for:=[{",".join(LAUNCH_PEERS)}]']
+    params = yaml.safe_load(PARAMS_FILE.read_text())
+    params['/**/magnet_driver']['ros__parameters']['frequency_hz'] = 40.0
+    params['/**/robot_sim']['ros__parameters'].update(real_time_factor=2.0, duration_s=600.0,
+                                                      seed=5)
+    params_file = tmp_path / 'my_params.yaml'
+    params_file.write_text(yaml.safe_dump(params))
+    lines = launch_procs.command_lines(params_file, seed=str(SEED))
+    assert set(lines) == {'robot_sim', *LAUNCH_PEERS}
+    args = {name: line[2:] for name, line in lines.items()}  # after the executable, --ros-args
     reference = _in_scratch_dir(tmp_path, monkeypatch, declared_by_launch_nodes, args)
     observer = Observer()
-    started = _start_group([[_executable(name), '--ros-args', *args[name]]
-                            for name in ('robot_sim', *LAUNCH_PEERS)], tmp_path)
-    fqns = [f'/{name}' for name in ('robot_sim', *LAUNCH_PEERS)]
+    started = _start_group(list(lines.values()), tmp_path)
+    fqns = [f'/{name}' for name in lines]
     try:
         observer.wait_for_clock(started, START_TIMEOUT_S)
         dumped = observer.dump(fqns)
@@ -273,6 +275,9 @@ def test_launch_node_set_parameters_dump_log_and_ctrl_c(tmp_path, monkeypatch):
     assert set(reference) == set(fqns)
     for fqn in fqns:
         assert dumped[fqn] == reference[fqn], fqn
-    assert dumped['/robot_sim']['seed'] == SEED
-    assert dumped['/robot_sim']['wait_for'] == list(LAUNCH_PEERS)
+    assert dumped['/robot_sim']['seed'] == SEED  # the argument, over the file's 5
+    assert dumped['/magnet_driver']['frequency_hz'] == 40.0  # the file's, not 35
+    assert dumped['/robot_sim']['real_time_factor'] == 2.0
+    assert dumped['/robot_sim']['duration_s'] == 600.0
+    assert dumped['/robot_sim']['wait_for'] == [name for name in lines if name != 'robot_sim']
     _check_log(tmp_path, reference)

@@ -4,16 +4,15 @@ config/params.yaml, launch/rig.launch.py and README.md repeat some defaults and 
 their readers; these tests fail when one of them drifts from the declaration.
 """
 
-import ast
 from dataclasses import fields
 from pathlib import Path
 
-import pytest
 import yaml
 
 from clot_ros.camera.config import CameraConfig, EstimatorConfig
 from clot_ros.physics.config import load_rig_config
 from clot_ros.rig import parameters
+from clot_ros.ros import launch_plan
 from clot_ros.ros.rig_file import load_run_rig
 from clot_ros.schema import setting_of
 
@@ -48,27 +47,20 @@ def test_params_yaml_gives_the_declared_defaults():
             assert value == _default(schema, name), f'{key}: {name} = {value!r}'
 
 
-def _launch_defaults() -> dict[str, str]:
-    """DeclareLaunchArgument(name, default_value=...) of launch/rig.launch.py, read as code."""
-    tree = ast.parse((ROOT / 'launch' / 'rig.launch.py').read_text())
-    found = {}
-    for call in ast.walk(tree):
-        if isinstance(call, ast.Call) and getattr(call.func, 'id', '') == 'DeclareLaunchArgument':
-            name = call.args[0].value
-            for keyword in call.keywords:
-                if keyword.arg == 'default_value' and isinstance(keyword.value, ast.Constant):
-                    found[name] = keyword.value.value
-    return found
+def test_launch_arguments_name_declared_parameters_and_default_to_the_params_file():
+    """Each parameter argument of rig.launch.py names a parameter of the nodes it sets.
 
-
-@pytest.mark.parametrize('argument, schema', [
-    ('real_time_factor', parameters.RobotSimParameters),
-    ('duration_s', parameters.RobotSimParameters),
-    ('frequency_hz', parameters.MagnetDriverParameters),
-])
-def test_launch_arguments_default_to_the_declared_defaults(argument, schema):
-    defaults = _launch_defaults()
-    assert float(defaults[argument]) == _default(schema, argument)
+    And it has no default of its own: not given, the params file's value (or the node's) holds.
+    """
+    declared = {node: {f.name for f in fields(schema)} for node, schema in NODES.items()}
+    declared['virtual_camera'] |= {f.name for f in fields(CameraConfig)}
+    for node in ('magnet_driver', 'robot_sim', 'virtual_camera', 'recorder'):
+        declared[node].add('rig_config')  # clot_ros.ros.rig_file
+    for argument, nodes in launch_plan.PARAMETER_ARGUMENTS.items():
+        for node in nodes:
+            assert argument in declared[node], f'{argument}: not a parameter of {node}'
+    source = (ROOT / 'launch' / 'rig.launch.py').read_text()
+    assert 'default_value=NOT_GIVEN' in source and launch_plan.NOT_GIVEN == ''
 
 
 def test_every_parameter_is_documented_in_the_readme():
