@@ -51,6 +51,7 @@ if TYPE_CHECKING:  # the worker imports numpy/scipy/numba only once its signals 
 WORKER_ANSWER_TIMEOUT_S = 60.0
 # How long closing waits for the worker to exit after its pipe closed, before killing it.
 WORKER_EXIT_TIMEOUT_S = 2.0
+STOP_SIGNALS = (signal.SIGINT, signal.SIGTERM)  # the node's to handle, ignored here
 # A robot pose as on /robot/pose: position (x, y, z) m, then quaternion (x, y, z, w).
 PoseValues = tuple[float, float, float, float, float, float, float]
 # What the node sends the worker: the settings (first, then on a change), or a frame's inputs
@@ -233,6 +234,11 @@ class WorkerProcessFrames:
         env = dict(os.environ)
         env['PYTHONPATH'] = os.pathsep.join(
             p for p in (_package_root(), env.get('PYTHONPATH')) if p)
+        # The worker starts with SIGINT and SIGTERM blocked (a signal mask survives exec) until
+        # its main() ignores them: a Ctrl-C to the process group while it starts (Python's own
+        # start, its imports) stays pending and is then discarded, instead of a traceback. The
+        # node gets a signal that came meanwhile when the mask is restored.
+        mask = signal.pthread_sigmask(signal.SIG_BLOCK, STOP_SIGNALS)
         try:
             self._process = subprocess.Popen(
                 [sys.executable, '-m', 'clot_ros.camera.worker', '--fd', str(theirs.fileno())],
@@ -242,6 +248,7 @@ class WorkerProcessFrames:
             ours.close()
             raise WorkerExited(f'cannot start the camera worker process: {exc}') from exc
         finally:
+            signal.pthread_sigmask(signal.SIG_SETMASK, mask)
             theirs.close()
         self._conn = Channel(ours)
         self._ready = False
@@ -412,8 +419,9 @@ def main(argv: list[str] | None = None) -> int:
     """``python -m clot_ros.camera.worker --fd N``: serve frame requests on socket ``N``."""
     # Ctrl-C and a group SIGTERM (timeout, systemd, launch) are the node's to handle: the
     # worker ends when the node closes its channel (or the node's process is gone).
-    signal.signal(signal.SIGINT, signal.SIG_IGN)
-    signal.signal(signal.SIGTERM, signal.SIG_IGN)
+    for signum in STOP_SIGNALS:
+        signal.signal(signum, signal.SIG_IGN)  # discards one pending since the start
+    signal.pthread_sigmask(signal.SIG_UNBLOCK, STOP_SIGNALS)  # blocked by the node's Popen
     parser = argparse.ArgumentParser(description=main.__doc__)
     parser.add_argument('--fd', type=int, required=True)
     args = parser.parse_args(argv)

@@ -33,7 +33,10 @@ def command_lines(params_file: Path = PARAMS_FILE, **given: str) -> dict[str, li
     lines = {}
     for launched in rig_plan(arguments):
         args = [str(procs.INSTALL_PREFIX / 'lib' / 'clot_ros' / launched.name), '--ros-args',
-                '-r', f'__node:={launched.name}', '--params-file', str(params_file)]
+                '-r', f'__node:={launched.name}']
+        if arguments['namespace']:
+            args += ['-r', f'__ns:=/{arguments["namespace"].strip("/")}']
+        args += ['--params-file', str(params_file)]
         if launched.sim_time:
             args += ['-p', 'use_sim_time:=true']
         for name, value in launched.parameters.items():

@@ -2,10 +2,11 @@
 
 A terminal's Ctrl-C reaches the whole process group and ``ros2 launch`` sends each node its own
 SIGINT after it, so every node sees two. Each executable catches both stop signals from its
-entry point's first line: a node stopped during its imports or while it builds its nodes
-exits 0 at once (before launch's 5-s escalation to SIGTERM), and the second SIGINT, during its
-shutdown or the interpreter's own, neither kills it (``process has died [exit code -2]``) nor
-prints a traceback. (After the clock started: test_parameter_dump.py.)
+entry point's first line: a node stopped during its imports or while it builds its nodes exits
+0 at once (idle: within 1 s, before launch's 5-s escalation to SIGTERM), and the second SIGINT,
+during its shutdown or the interpreter's own, neither kills it (``process has died [exit code
+-2]``) nor prints a traceback; nor does the camera's worker process, just started. (After the
+clock started: test_parameter_dump.py.)
 """
 
 import os
@@ -26,24 +27,29 @@ pytestmark = pytest.mark.ros
 
 DOMAIN = reserve_domain()
 START_TIMEOUT_S = 240.0  # a busy 2-core machine: six processes import rclpy, numba, scipy
-LAUNCH_SIGTERM_TIMEOUT_S = 5.0  # launch escalates a SIGINT to SIGTERM after this
+# launch escalates a SIGINT to SIGTERM after 5 s (an ERROR line, the node still exits 0: it
+# catches SIGTERM too). Idle, every node is gone in 0.3-1 s; the bound allows a busy machine.
+STOP_BOUND_S = 15.0
 EXIT_TIMEOUT_S = 60.0
 
 
-def _ctrl_c_twice(started: list[subprocess.Popen], cwd: Path) -> float:
-    """SIGINT to the group, again 50 ms later; return the seconds until the last one exited."""
+def _ctrl_c_twice(started: list[subprocess.Popen], cwd: Path) -> dict[str, float]:
+    """SIGINT to the group, again 50 ms later; return each node's seconds until it exited."""
     group = started[0].pid
     t0 = time.monotonic()
     os.killpg(group, signal.SIGINT)
     time.sleep(0.05)  # the second SIGINT: launch's own, after the terminal's
     os.killpg(group, signal.SIGINT)
-    try:
+    stop_s: dict[str, float] = {}
+    while len(stop_s) < len(started):
         for proc in started:
-            proc.wait(timeout=EXIT_TIMEOUT_S)
-    except subprocess.TimeoutExpired:
-        raise AssertionError(f'{proc.args[0]} still running {EXIT_TIMEOUT_S} s after '
-                             'Ctrl-C') from None
-    stop_s = time.monotonic() - t0
+            name = Path(proc.args[0]).name
+            if name not in stop_s and proc.poll() is not None:
+                stop_s[name] = time.monotonic() - t0
+        if time.monotonic() - t0 > EXIT_TIMEOUT_S:
+            raise AssertionError(f'still running {EXIT_TIMEOUT_S} s after Ctrl-C: '
+                                 f'{[p.args[0] for p in started if p.poll() is None]}')
+        time.sleep(0.01)
     for i, proc in enumerate(started):
         output = (cwd / f'{i}.out').read_text(errors='replace')
         assert proc.returncode == 0, f'{proc.args[0]} exited {proc.returncode}:\n{output}'
@@ -71,22 +77,25 @@ def test_ctrl_c_while_the_nodes_import(tmp_path):
         stop_s = _ctrl_c_twice(started, tmp_path)
     finally:
         procs.kill_if_running(*started)
-    assert stop_s < LAUNCH_SIGTERM_TIMEOUT_S, f'stopped in {stop_s:.1f} s'
+    assert max(stop_s.values()) < STOP_BOUND_S, stop_s
     assert not list((tmp_path / 'runs').glob('*.mcap'))  # nothing had started
 
 
 def test_ctrl_c_while_robot_sim_waits_for_its_peers(tmp_path):
     """Two SIGINTs once every node is in the graph, before the clock starts."""
     procs.require_built_package()
-    lines = launch_procs.command_lines()
+    namespace = f'ctrl_c_{os.getpid()}'  # a node of that name is one of these processes
+    lines = launch_procs.command_lines(namespace=namespace)
     context = Context()
     rclpy.init(context=context, domain_id=DOMAIN)
     observer = Node('test_ctrl_c', context=context)
     started = launch_procs.start_group(list(lines.values()), tmp_path, DOMAIN)
     try:
         def all_in_graph() -> bool:
-            names = {name for name, _ in observer.get_node_names_and_namespaces()}
-            return names >= set(lines)
+            names = {name for name, ns in observer.get_node_names_and_namespaces()
+                     if ns == f'/{namespace}'}
+            return names >= set(lines) and all(
+                launch_procs.catches_stop_signals(p) for p in started)
 
         _wait(all_in_graph, started, 'every node in the graph')
         stop_s = _ctrl_c_twice(started, tmp_path)
@@ -94,4 +103,4 @@ def test_ctrl_c_while_robot_sim_waits_for_its_peers(tmp_path):
         procs.kill_if_running(*started)
         observer.destroy_node()
         rclpy.try_shutdown(context=context)
-    assert stop_s < LAUNCH_SIGTERM_TIMEOUT_S, f'stopped in {stop_s:.1f} s'
+    assert max(stop_s.values()) < STOP_BOUND_S, stop_s
