@@ -6,7 +6,7 @@ For each clot (seed S):
    per frequency, ``SWEEP_TRIAL_S`` each, 1 Hz from 25 to 45 Hz, then 0.25 Hz around the
    best);
 2. *seek* from 25 Hz for 30 simulated minutes, closed loop with the camera
-   (:func:`clot_ros.control.offline.run_closed_loop`, what ``clot-ros control`` runs): target
+   (:func:`clot_ros.rig.offline.run_closed_loop`, what ``clot-ros control`` runs): target
    met when the set point at 10 minutes is within ±2.5 Hz of the optimum and the state says
    converged by then; and the clot removed over 30 minutes is within 10 % of rubbing at the
    optimum all along (physics alone at that frequency);
@@ -29,7 +29,7 @@ import time
 import numpy as np
 
 from clot_ros.camera.config import load_camera_config
-from clot_ros.control.offline import ClosedLoopRun, run_closed_loop
+from clot_ros.rig.offline import ClosedLoopRun, run_closed_loop
 from clot_ros.physics.config import RigConfig, load_rig_config
 from clot_ros.physics.experiments import trial_removal_rate
 from clot_ros.physics.simulation import RigInputs, RigSimulation

@@ -3,7 +3,7 @@
 ``clot-ros control --mode seek --seed S --duration-s 1800 [--json] [--plot seek.png]`` runs
 :class:`clot_ros.control.RateController` — the class the ``rate_controller`` node runs — in a
 closed loop with the rig physics and the virtual camera, tick by tick as sim_node does
-(:func:`clot_ros.control.offline.run_closed_loop`), so the same seed and inputs give the node's
+(:func:`clot_ros.rig.offline.run_closed_loop`), so the same seed and inputs give the node's
 set points. The magnets start from rest toward ``--start-frequency-hz`` (magnet_driver's
 default); the controller starts from where they settle. ``--param NAME=VALUE`` sets any other
 rate_controller parameter (README: rate_controller). Text output: one line per set-point
@@ -23,7 +23,7 @@ from clot_ros.commands import _outputs as outputs
 if TYPE_CHECKING:
     from pathlib import Path
 
-    from clot_ros.control.offline import ClosedLoopRun
+    from clot_ros.rig.offline import ClosedLoopRun
 
 MAX_CONTROL_DURATION_S = 86_400.0  # one simulated day (~20 min of CPU)
 PLOT_DPI = 150
@@ -97,7 +97,7 @@ def run(args: argparse.Namespace) -> int:
 
     from clot_ros.camera.config import load_camera_config
     from clot_ros.commands._progress import ProgressBar
-    from clot_ros.control.offline import run_closed_loop
+    from clot_ros.rig.offline import run_closed_loop
     from clot_ros.physics.config import load_rig_config
     from clot_ros.rig.parameters import (
         SEED_MAX,

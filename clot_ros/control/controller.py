@@ -4,7 +4,7 @@
 the driver's actual frequency (``add_frequency``) and step-out reports (``add_step_out``) —
 and, on each ``update(time_s)`` of simulated time, returns a new frequency set point or None.
 The node (:mod:`clot_ros.nodes.rate_controller_node`) and ``clot-ros control``
-(:mod:`clot_ros.control.offline`) run this same class.
+(:mod:`clot_ros.rig.offline`) run this same class.
 
 **Measuring a point.** After each set-point change the controller discards ``settle_s`` of
 camera volumes (the clot's response: the removal rate settles within ~10-20 s of a change,

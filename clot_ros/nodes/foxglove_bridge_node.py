@@ -132,14 +132,14 @@ class FoxgloveBridgeNode(Node):
                                f'(pip install foxglove-sdk==0.30.3): {exc}') from None
         self._listener = sdk_listener()
         self._pub_cmd = {
-            topic: self.create_publisher(Float64, topics.relative(topic), qos.RELIABLE_QOS)
+            topic: self.create_publisher(Float64, topics.relative(topic), qos.of(topic))
             for topic in CLIENT_TOPICS}
         self._remote = RemoteParameters(self, PARAMETER_TIMEOUT_S)
         # Subscribed from the start (a rare topic): matched before a client watches a value.
         self.create_subscription(ParameterEvent, PARAMETER_EVENTS, self._on_parameter_event,
                                  qos_profile_parameter_events)
         self._pub_diagnostics = self.create_publisher(DiagnosticArray, topics.DIAGNOSTICS,
-                                                      qos.RELIABLE_QOS)
+                                                      qos.of(topics.DIAGNOSTICS))
         self._fox_context = foxglove.Context()
         for name, type_name in bridge_topics().items():
             schema = foxglove.Schema(name=type_name, encoding=SCHEMA_ENCODING,

@@ -44,7 +44,7 @@ from clot_ros.physics.magnets import MagnetPairConfig, field_at
 from clot_ros.physics.model import magnet_pair, robot_properties
 from clot_ros.physics.reaction import motor_load_torques_from_pose_nm
 from clot_ros.rig.devices import MagnetDrive
-from clot_ros.rig.lockstep import TICK_HZ, TICK_PERIOD_S
+from clot_ros.rig.lockstep import TICK_PERIOD_S
 from clot_ros.rig.parameters import MagnetDriverParameters
 from clot_ros.ros import qos, topics
 from clot_ros.ros.cdr import joint_state_template, pose_from_cdr
@@ -56,9 +56,10 @@ from clot_ros.ros.topics import relative
 from clot_ros.schema import ConfigError
 
 NODE_NAME = 'magnet_driver'
-FREQUENCY_EVERY_TICKS = TICK_HZ // 10  # 10 Hz
-FIELD_EVERY_TICKS = TICK_HZ // 10  # 10 Hz: the field turns at 35 Hz, any rate aliases it
-DIAGNOSTICS_EVERY_TICKS = TICK_HZ  # 1 Hz
+# Periods from the rig table (the field turns at 35 Hz: any rate aliases it).
+FREQUENCY_EVERY_TICKS = topics.every_ticks(topics.MAGNETS_FREQUENCY)
+FIELD_EVERY_TICKS = topics.every_ticks(topics.MAGNETS_FIELD)
+DIAGNOSTICS_EVERY_TICKS = topics.every_ticks(topics.DIAGNOSTICS)
 ORIGIN = np.zeros((1, 3))
 
 
@@ -89,20 +90,20 @@ class MagnetDriverNode(Node):
         self._frequency_changed = True
 
         self._pub_joints = self.create_publisher(JointState, relative(topics.MAGNETS_JOINT_STATES),
-                                                 qos.STATE_QOS)
+                                                 qos.of(topics.MAGNETS_JOINT_STATES))
         self._pub_field = self.create_publisher(Vector3Stamped, relative(topics.MAGNETS_FIELD),
-                                                qos.STATE_QOS)
+                                                qos.of(topics.MAGNETS_FIELD))
         self._pub_frequency = self.create_publisher(Float64, relative(topics.MAGNETS_FREQUENCY),
-                                                    qos.STATE_QOS)
+                                                    qos.of(topics.MAGNETS_FREQUENCY))
         self._pub_diagnostics = self.create_publisher(DiagnosticArray, topics.DIAGNOSTICS,
-                                                      qos.RELIABLE_QOS)
+                                                      qos.of(topics.DIAGNOSTICS))
         self._cdr_joints = joint_state_template()  # published serialised, 50 Hz
         self._field_msg = Vector3Stamped()
         self._field_msg.header.frame_id = topics.FRAME_ID
         self.create_subscription(PoseStamped, relative(topics.ROBOT_POSE), self._on_pose,
-                                 qos.STATE_QOS, raw=True)
+                                 qos.of(topics.ROBOT_POSE), raw=True)
         self.create_subscription(Float64, relative(topics.MAGNETS_CMD_FREQUENCY),
-                                 self._on_command, qos.RELIABLE_QOS)
+                                 self._on_command, qos.of(topics.MAGNETS_CMD_FREQUENCY))
         self._refusal: str | None = None  # the last refused command, until the next status
         self._timer = self.create_timer(TICK_PERIOD_S, self._on_tick)
 

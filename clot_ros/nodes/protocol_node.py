@@ -103,13 +103,13 @@ class ProtocolNode(Node):
         self.sequencer = Sequencer(protocol)
         self._param_clients = {node: AsyncParameterClient(self, node) for node in protocol.nodes()}
         self._pub = self.create_publisher(DiagnosticArray, topics.relative(topics.PROTOCOL_STEP),
-                                          qos.STATE_QOS)
+                                          qos.of(topics.PROTOCOL_STEP))
         if protocol.uses(WaitVolumeRatio):
             self.create_subscription(Float64, topics.relative(topics.CAMERA_VOLUME),
-                                     self._on_volume, qos.STATE_QOS)
+                                     self._on_volume, qos.of(topics.CAMERA_VOLUME))
         if protocol.uses(WaitConverged) or _uses_controller_state(protocol):
             self.create_subscription(DiagnosticArray, topics.relative(topics.CONTROLLER_STATE),
-                                     self._on_controller_state, qos.STATE_QOS)
+                                     self._on_controller_state, qos.of(topics.CONTROLLER_STATE))
         self._begin_timer = self.create_timer(BEGIN_POLL_S, self._try_begin,
                                               clock=Clock(clock_type=ClockType.STEADY_TIME))
         self.get_logger().info(f'protocol {protocol.name} ({protocol.path}): '

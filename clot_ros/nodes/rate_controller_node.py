@@ -65,12 +65,13 @@ class RateControllerNode(Node):
         self.controller = RateController(self.params.build(RateControllerParameters))
         self.camera_rate_mm3_per_min: float | None = None
         self.callback_cpu_s = 0.0  # CPU time of this node's callbacks (bench_sim_node)
-        self._pub_command = self.create_publisher(
-            Float64, topics.relative(topics.MAGNETS_CMD_FREQUENCY), qos.RELIABLE_QOS)
-        self._pub_state = self.create_publisher(
-            DiagnosticArray, topics.relative(topics.CONTROLLER_STATE), qos.RELIABLE_QOS)
+        command, state = topics.MAGNETS_CMD_FREQUENCY, topics.CONTROLLER_STATE
+        self._pub_command = self.create_publisher(Float64, topics.relative(command),
+                                                  qos.of(command))
+        self._pub_state = self.create_publisher(DiagnosticArray, topics.relative(state),
+                                                qos.of(state))
         self._pub_diagnostics = self.create_publisher(DiagnosticArray, topics.DIAGNOSTICS,
-                                                      qos.RELIABLE_QOS)
+                                                      qos.of(topics.DIAGNOSTICS))
         self._subscriptions: list[Subscription] = []
         self._timer: Timer | None = None
         self._wire()
@@ -89,15 +90,14 @@ class RateControllerNode(Node):
             self._subscriptions = []
             return
         if not self._subscriptions:
+            inputs = ((Float64, topics.CAMERA_VOLUME, self._on_volume),
+                      (Float64, topics.CAMERA_REMOVAL_RATE, self._on_camera_rate),
+                      (Float64, topics.MAGNETS_FREQUENCY, self._on_frequency),
+                      (DiagnosticArray, topics.DIAGNOSTICS, self._on_diagnostics))
             self._subscriptions = [
-                self.create_subscription(Float64, topics.relative(topics.CAMERA_VOLUME),
-                                         self._timed(self._on_volume), qos.STATE_QOS),
-                self.create_subscription(Float64, topics.relative(topics.CAMERA_REMOVAL_RATE),
-                                         self._timed(self._on_camera_rate), qos.STATE_QOS),
-                self.create_subscription(Float64, topics.relative(topics.MAGNETS_FREQUENCY),
-                                         self._timed(self._on_frequency), qos.STATE_QOS),
-                self.create_subscription(DiagnosticArray, topics.DIAGNOSTICS,
-                                         self._timed(self._on_diagnostics), qos.RELIABLE_QOS)]
+                self.create_subscription(msg_type, topics.relative(name), self._timed(callback),
+                                         qos.of(name))
+                for msg_type, name, callback in inputs]
         if self._timer is None:
             self._timer = self.create_timer(period, self._timed(self._on_update))
 

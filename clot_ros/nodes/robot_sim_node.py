@@ -73,7 +73,6 @@ from clot_ros.physics.model import helix
 from clot_ros.physics.simulation import RigInputs, RigSimulation, RigState
 from clot_ros.rig import frames
 from clot_ros.rig.lockstep import (
-    TICK_HZ,
     TICK_NS,
     TICK_PERIOD_S,
     JointQueue,
@@ -100,10 +99,11 @@ from clot_ros.ros.topics import relative
 from clot_ros.schema import ConfigError
 
 NODE_NAME = 'robot_sim'
-VOLUME_EVERY_TICKS = TICK_HZ // 10  # 10 Hz
-SHAPE_EVERY_TICKS = TICK_HZ // 2  # 2 Hz
-MARKERS_EVERY_TICKS = TICK_HZ // 2  # 2 Hz
-DIAGNOSTICS_EVERY_TICKS = TICK_HZ  # 1 Hz
+# Periods from the rig table (clot_ros.ros.topics.RIG_TOPICS); the rest are every tick.
+VOLUME_EVERY_TICKS = topics.every_ticks(topics.CLOT_VOLUME)
+SHAPE_EVERY_TICKS = topics.every_ticks(topics.CLOT_SHAPE)
+MARKERS_EVERY_TICKS = topics.every_ticks(topics.RIG_MARKERS)
+DIAGNOSTICS_EVERY_TICKS = topics.every_ticks(topics.DIAGNOSTICS)
 WATCHDOG_PERIOD_S = 0.05
 HELIX_POINTS_PER_TURN = 24  # the tail's line strip in /rig/markers
 STARTUP_MATCH_TIMEOUT_S = 3.0
@@ -169,33 +169,33 @@ class RobotSimNode(Node):
         self._window = (0.0, 0)  # (wall, tick) at the last diagnostics
         self.achieved_real_time_factor = 0.0
 
-        self._pub_clock = self.create_publisher(ClockMsg, topics.CLOCK, qos.RELIABLE_QOS)
+        self._pub_clock = self.create_publisher(ClockMsg, topics.CLOCK, qos.of(topics.CLOCK))
         self._pub_pose = self.create_publisher(PoseStamped, relative(topics.ROBOT_POSE),
-                                               qos.STATE_QOS)
+                                               qos.of(topics.ROBOT_POSE))
         self._pub_twist = self.create_publisher(TwistStamped, relative(topics.ROBOT_TWIST),
-                                                qos.STATE_QOS)
+                                                qos.of(topics.ROBOT_TWIST))
         self._pub_magnetic = self.create_publisher(WrenchStamped,
                                                    relative(topics.ROBOT_MAGNETIC_WRENCH),
-                                                   qos.STATE_QOS)
+                                                   qos.of(topics.ROBOT_MAGNETIC_WRENCH))
         self._pub_contact = self.create_publisher(WrenchStamped,
                                                   relative(topics.ROBOT_CONTACT_WRENCH),
-                                                  qos.STATE_QOS)
+                                                  qos.of(topics.ROBOT_CONTACT_WRENCH))
         self._pub_volume = self.create_publisher(Float64, relative(topics.CLOT_VOLUME),
-                                                 qos.STATE_QOS)
+                                                 qos.of(topics.CLOT_VOLUME))
         self._pub_rate = self.create_publisher(Float64, relative(topics.CLOT_REMOVAL_RATE),
-                                               qos.STATE_QOS)
+                                               qos.of(topics.CLOT_REMOVAL_RATE))
         self._pub_shape = self.create_publisher(PointCloud2, relative(topics.CLOT_SHAPE),
-                                                qos.LATCHED_QOS)
+                                                qos.of(topics.CLOT_SHAPE))
         self._pub_markers = self.create_publisher(MarkerArray, relative(topics.RIG_MARKERS),
-                                                  qos.LATCHED_QOS)
+                                                  qos.of(topics.RIG_MARKERS))
         self._pub_diagnostics = self.create_publisher(DiagnosticArray, topics.DIAGNOSTICS,
-                                                      qos.RELIABLE_QOS)
+                                                      qos.of(topics.DIAGNOSTICS))
         # TF: catheter -> robot every tick (serialised like the pose), the magnets' bases
         # once (latched), and the URDF (robot_state_publisher turns the magnets from it).
         self._cdr_tf = tf.robot_tf_template()
         tf_class = tf.tf_message_class()
         self._pub_tf = (None if tf_class is None else
-                        self.create_publisher(tf_class, topics.TF, tf.TF_QOS))
+                        self.create_publisher(tf_class, topics.TF, qos.of(topics.TF)))
         self.static_frames = tf.StaticFrames(self)
         self.static_frames.send(frames.magnet_base_transforms(settings.magnet_distance_m), 0)
         self._pub_description = tf.create_robot_description_publisher(

@@ -31,7 +31,7 @@ from rclpy.parameter import Parameter
 from std_msgs.msg import Float64
 
 from clot_ros.rig.devices import PumpOutput, SyringePump
-from clot_ros.rig.lockstep import TICK_HZ, TICK_PERIOD_S
+from clot_ros.rig.lockstep import TICK_PERIOD_S
 from clot_ros.rig.parameters import SyringePumpParameters
 from clot_ros.ros import qos, topics
 from clot_ros.ros.cdr import float64_template
@@ -41,7 +41,7 @@ from clot_ros.ros.runner import run_single
 from clot_ros.ros.topics import relative
 
 NODE_NAME = 'syringe_pump'
-DIAGNOSTICS_EVERY_TICKS = TICK_HZ  # 1 Hz
+DIAGNOSTICS_EVERY_TICKS = topics.every_ticks(topics.DIAGNOSTICS)
 HARDWARE_ID = 'genie_plus_gt-4201d-12'
 
 
@@ -61,13 +61,14 @@ class SyringePumpNode(Node):
         self.output = PumpOutput(0.0, 0.0, self.pump.remaining_ml, False)
 
         self._pub_flow = self.create_publisher(Float64, relative(topics.PUMP_FLOW_RATE),
-                                               qos.STATE_QOS)
-        self._pub_concentration = self.create_publisher(
-            Float64, relative(topics.PUMP_LYTIC_CONCENTRATION), qos.STATE_QOS)
+                                               qos.of(topics.PUMP_FLOW_RATE))
+        concentration = topics.PUMP_LYTIC_CONCENTRATION
+        self._pub_concentration = self.create_publisher(Float64, relative(concentration),
+                                                        qos.of(concentration))
         self._pub_diagnostics = self.create_publisher(DiagnosticArray, topics.DIAGNOSTICS,
-                                                      qos.RELIABLE_QOS)
+                                                      qos.of(topics.DIAGNOSTICS))
         self.create_subscription(Float64, relative(topics.PUMP_CMD_FLOW_RATE), self._on_command,
-                                 qos.RELIABLE_QOS)
+                                 qos.of(topics.PUMP_CMD_FLOW_RATE))
         self._cdr_float = float64_template()  # the two 50 Hz values, published serialised
         self._timer = self.create_timer(TICK_PERIOD_S, self._on_tick)
 

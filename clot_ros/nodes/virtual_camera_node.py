@@ -120,16 +120,16 @@ class VirtualCameraNode(Node):
         self._images: dict[str, tuple[tuple, StampedCdr]] = {}
         self._last_status: float | None = None
         self._last_problem: tuple[str, float] | None = None
-        self._pub_images = {n: self.create_publisher(Image, relative(t[0]), qos.RELIABLE_QOS)
+        self._pub_images = {n: self.create_publisher(Image, relative(t[0]), qos.of(t[0]))
                             for n, t in VIEW_TOPICS.items()}
-        self._pub_infos = {n: self.create_publisher(CameraInfo, relative(t[1]), qos.LATCHED_QOS)
+        self._pub_infos = {n: self.create_publisher(CameraInfo, relative(t[1]), qos.of(t[1]))
                            for n, t in VIEW_TOPICS.items()}
         self._pub_volume = self.create_publisher(Float64, relative(topics.CAMERA_VOLUME),
-                                                 qos.STATE_QOS)
+                                                 qos.of(topics.CAMERA_VOLUME))
         self._pub_rate = self.create_publisher(Float64, relative(topics.CAMERA_REMOVAL_RATE),
-                                               qos.STATE_QOS)
+                                               qos.of(topics.CAMERA_REMOVAL_RATE))
         self._pub_diag = self.create_publisher(DiagnosticArray, topics.DIAGNOSTICS,
-                                               qos.RELIABLE_QOS)
+                                               qos.of(topics.DIAGNOSTICS))
         # catheter -> camera_<view>_optical on /tf_static, sent again when the ROI or the
         # camera settings (and so the CameraInfo) change.
         self.static_frames = StaticFrames(self)
@@ -137,9 +137,9 @@ class VirtualCameraNode(Node):
         # comes at 50 Hz, the shape at 2 Hz, frames at 10 Hz (raw=True skips rclpy's
         # per-message conversion to Python objects).
         self.create_subscription(PointCloud2, relative(topics.CLOT_SHAPE), self._on_shape,
-                                 qos.LATCHED_QOS, raw=True)
+                                 qos.of(topics.CLOT_SHAPE), raw=True)
         self.create_subscription(PoseStamped, relative(topics.ROBOT_POSE), self._on_pose,
-                                 qos.STATE_QOS, raw=True)
+                                 qos.of(topics.ROBOT_POSE), raw=True)
         self._timer = self.create_timer(1.0 / self._frame_rate(), self._on_frame)
 
     # --- where frames are processed ---------------------------------------------------

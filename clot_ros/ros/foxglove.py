@@ -48,11 +48,6 @@ MESSAGE_ENCODING = 'cdr'
 # What a client may send on CLIENT_TOPICS: CDR (as ROS 2 clients do) or JSON ({"data": x}).
 CLIENT_ENCODINGS = ('cdr', 'json')
 
-_LATCHED = frozenset((topics.CLOT_SHAPE, topics.RIG_MARKERS, topics.CAMERA_INFO,
-                      topics.CAMERA_TOP_INFO, topics.ROBOT_DESCRIPTION))
-_RELIABLE = frozenset((topics.CLOCK, topics.DIAGNOSTICS, topics.PUMP_CMD_FLOW_RATE,
-                       topics.MAGNETS_CMD_FREQUENCY, topics.CAMERA_IMAGE,
-                       topics.CAMERA_TOP_IMAGE))
 # The Python logger of the SDK's WebSocket server (its Rust log, through pyo3-log).
 SDK_SERVER_LOGGER = 'foxglove.websocket'
 # What the SDK logs at INFO that the bridge reports (the address is the client's host:port).
@@ -87,10 +82,8 @@ def topic_qos(topic: str) -> QoSProfile:
     """Return the QoS of ``topic``'s publishers (a latched subscription for latched topics)."""
     if topic == topics.TF_STATIC:  # one latched message per publisher, kept like tf2 does
         return TF_STATIC_LISTENER_QOS
-    if topic in _LATCHED:
-        return qos.LATCHED_QOS
-    if topic in _RELIABLE:
-        return qos.RELIABLE_QOS
+    if topic in topics.TOPICS:
+        return qos.of(topic)  # the rig table's
     return qos.STATE_QOS
 
 

@@ -1,6 +1,13 @@
-"""QoS profiles of the rig's streams (one place, so that publishers, recorder and tools agree)."""
+"""QoS profiles of the rig's streams: each topic's is its kind in the rig table (``of``).
+
+The kinds are named in :data:`clot_ros.ros.topics.RIG_TOPICS` (plain strings, no rclpy); this
+module turns them into rclpy profiles, so that publishers, subscriptions, the recorder and the
+Foxglove bridge agree.
+"""
 
 from rclpy.qos import DurabilityPolicy, HistoryPolicy, QoSProfile, ReliabilityPolicy
+
+from clot_ros.ros import topics
 
 # Queue depth of subscriptions that must not lose a burst: robot_sim's inputs during a fast
 # replay, the recorder's topics while the rig runs as fast as it can in the same process.
@@ -27,3 +34,15 @@ LATCHED_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=1,
 INPUT_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=DEEP_QUEUE_DEPTH,
                        reliability=ReliabilityPolicy.RELIABLE,
                        durability=DurabilityPolicy.VOLATILE)
+# tf2_ros.TransformBroadcaster's default: QoSProfile(depth=100).
+TF_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=100,
+                    reliability=ReliabilityPolicy.RELIABLE,
+                    durability=DurabilityPolicy.VOLATILE)
+
+PROFILES: dict[str, QoSProfile] = {topics.STATE: STATE_QOS, topics.RELIABLE: RELIABLE_QOS,
+                                   topics.LATCHED: LATCHED_QOS, topics.TF_KIND: TF_QOS}
+
+
+def of(name: str) -> QoSProfile:
+    """Return the QoS profile of rig topic ``name`` (its kind in the rig table)."""
+    return PROFILES[topics.TOPICS[name].qos]

@@ -28,10 +28,6 @@ from clot_ros.ros.cdr import CdrTemplate
 from clot_ros.ros.messages import time_msg
 from clot_ros.ros.qos import LATCHED_QOS
 
-# tf2_ros.TransformBroadcaster's default: QoSProfile(depth=100).
-TF_QOS = QoSProfile(history=HistoryPolicy.KEEP_LAST, depth=100,
-                    reliability=ReliabilityPolicy.RELIABLE,
-                    durability=DurabilityPolicy.VOLATILE)
 # tf2_ros.StaticTransformBroadcaster's default (depth 1, transient local, reliable).
 TF_STATIC_QOS = LATCHED_QOS
 # tf2_ros.StaticListenerQoS: a subscriber keeps up to 100 latched messages, one per publisher

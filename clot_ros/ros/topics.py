@@ -1,6 +1,8 @@
 """Topic names of the rig (../shared/INTERFACE.md, "Topics"), with their message types.
 
-One table shared by the publishers, the recorder's default topic list and the replay node.
+One table (:data:`RIG_TOPICS`): name, type, QoS kind, publishing nodes and period in ticks,
+read by the publishers, the recorder, the replay node, the Foxglove bridge, the offline loop
+and the generated reference (docs/reference.md).
 ``/clot/shape`` and the top camera's two topics are clot_ros's own additions (see
 :mod:`clot_ros.ros.messages`). Plain names: offline tools import this without rclpy.
 
@@ -10,7 +12,10 @@ resolved in the node's namespace (``-r __ns:=/rigA``: ``/rigA/robot/pose``), exc
 :data:`GLOBAL_TOPICS`: simulated time, TF, diagnostics and parameter events are domain-wide.
 """
 
+from dataclasses import dataclass
+
 from clot_ros.rig import frames
+from clot_ros.rig.lockstep import TICK_HZ
 
 CLOCK = '/clock'
 MAGNETS_FREQUENCY = '/magnets/frequency_hz'
@@ -35,7 +40,7 @@ CAMERA_TOP_INFO = '/camera/top/camera_info'
 CAMERA_VOLUME = '/camera/volume_mm3'
 CAMERA_REMOVAL_RATE = '/camera/removal_rate_mm3_per_min'
 DIAGNOSTICS = '/diagnostics'
-# issue 13: the protocol node's step records; the rate_controller's state (read by protocols).
+# The protocol node's step records; the rate_controller's state (read by protocols).
 PROTOCOL_STEP = '/protocol/step'
 CONTROLLER_STATE = '/controller/state'
 # TF (tf2_ros's topic names) and the rig's URDF (clot_ros.rig.frames, clot_ros.ros.tf).
@@ -68,37 +73,107 @@ def rig_name(resolved: str, namespace: str) -> str:
     return resolved
 
 
+# QoS kinds of the table (the profiles: clot_ros.ros.qos).
+STATE = 'state'  # simulated state streams: reliable, volatile, depth 50
+RELIABLE = 'reliable'  # one message per event (commands, images, /clock, /diagnostics)
+LATCHED = 'latched'  # a description late joiners need at once: transient local, depth 1
+TF_KIND = 'tf'  # /tf as tf2_ros broadcasts it (depth 100)
+QOS_KINDS = (STATE, RELIABLE, LATCHED, TF_KIND)
+
+
+@dataclass(frozen=True)
+class TopicSpec:
+    """One rig topic: its name, type, QoS kind, publishing nodes and period.
+
+    ``every_ticks``: the period in ticks of simulated time (TICK_HZ a second); None for a
+    topic published on events (a command, a change, a camera frame, once).
+    """
+
+    name: str
+    type_name: str
+    qos: str
+    publishers: tuple[str, ...]
+    every_ticks: int | None
+    rate: str  # the period as the docs state it
+
+    @property
+    def rate_hz(self) -> float | None:
+        return None if self.every_ticks is None else TICK_HZ / self.every_ticks
+
+
+_DRIVER, _PUMP, _SIM = ('magnet_driver',), ('syringe_pump',), ('robot_sim',)
+_CAMERA, _CONTROLLER = ('virtual_camera',), ('rate_controller',)
+_EVERY_TICK = 1
+_10_HZ, _2_HZ, _1_HZ = TICK_HZ // 10, TICK_HZ // 2, TICK_HZ
+
+# Every topic of the rig, in the order of the contract: the one table that the nodes'
+# publishers and subscriptions, the recorder, the Foxglove bridge, the offline loop
+# (clot_ros.rig.offline) and docs/reference.md read.
+RIG_TOPICS: tuple[TopicSpec, ...] = (
+    TopicSpec(CLOCK, 'rosgraph_msgs/msg/Clock', RELIABLE, _SIM, _EVERY_TICK, 'every tick'),
+    TopicSpec(MAGNETS_FREQUENCY, 'std_msgs/msg/Float64', STATE, _DRIVER, _10_HZ,
+              '10 Hz and on a change of set point'),
+    TopicSpec(MAGNETS_JOINT_STATES, 'sensor_msgs/msg/JointState', STATE, _DRIVER, _EVERY_TICK,
+              'every tick'),
+    TopicSpec(MAGNETS_FIELD, 'geometry_msgs/msg/Vector3Stamped', STATE, _DRIVER, _10_HZ,
+              '10 Hz'),
+    TopicSpec(PUMP_CMD_FLOW_RATE, 'std_msgs/msg/Float64', RELIABLE, ('foxglove_bridge',),
+              None, 'on command (users, Foxglove)'),
+    TopicSpec(PUMP_FLOW_RATE, 'std_msgs/msg/Float64', STATE, _PUMP, _EVERY_TICK, 'every tick'),
+    TopicSpec(PUMP_LYTIC_CONCENTRATION, 'std_msgs/msg/Float64', STATE, _PUMP, _EVERY_TICK,
+              'every tick'),
+    TopicSpec(ROBOT_POSE, 'geometry_msgs/msg/PoseStamped', STATE, _SIM, _EVERY_TICK,
+              'every tick'),
+    TopicSpec(ROBOT_TWIST, 'geometry_msgs/msg/TwistStamped', STATE, _SIM, _EVERY_TICK,
+              'every tick'),
+    TopicSpec(ROBOT_MAGNETIC_WRENCH, 'geometry_msgs/msg/WrenchStamped', STATE, _SIM,
+              _EVERY_TICK, 'every tick'),
+    TopicSpec(ROBOT_CONTACT_WRENCH, 'geometry_msgs/msg/WrenchStamped', STATE, _SIM,
+              _EVERY_TICK, 'every tick'),
+    TopicSpec(CLOT_VOLUME, 'std_msgs/msg/Float64', STATE, _SIM, _10_HZ, '10 Hz'),
+    TopicSpec(CLOT_REMOVAL_RATE, 'std_msgs/msg/Float64', STATE, _SIM, _10_HZ, '10 Hz'),
+    TopicSpec(CLOT_SHAPE, 'sensor_msgs/msg/PointCloud2', LATCHED, _SIM, _2_HZ, '2 Hz'),
+    TopicSpec(RIG_MARKERS, 'visualization_msgs/msg/MarkerArray', LATCHED, _SIM, _2_HZ, '2 Hz'),
+    TopicSpec(CAMERA_IMAGE, 'sensor_msgs/msg/Image', RELIABLE, _CAMERA, None,
+              'every frame (frame_rate_hz)'),
+    TopicSpec(CAMERA_INFO, 'sensor_msgs/msg/CameraInfo', LATCHED, _CAMERA, None,
+              'every frame (frame_rate_hz)'),
+    TopicSpec(CAMERA_TOP_IMAGE, 'sensor_msgs/msg/Image', RELIABLE, _CAMERA, None,
+              'every frame (frame_rate_hz)'),
+    TopicSpec(CAMERA_TOP_INFO, 'sensor_msgs/msg/CameraInfo', LATCHED, _CAMERA, None,
+              'every frame (frame_rate_hz)'),
+    TopicSpec(CAMERA_VOLUME, 'std_msgs/msg/Float64', STATE, _CAMERA, None,
+              'every frame, once calibrated'),
+    TopicSpec(CAMERA_REMOVAL_RATE, 'std_msgs/msg/Float64', STATE, _CAMERA, None,
+              'every rate_period_s'),
+    TopicSpec(DIAGNOSTICS, 'diagnostic_msgs/msg/DiagnosticArray', RELIABLE,
+              ('magnet_driver', 'syringe_pump', 'robot_sim', 'virtual_camera', 'recorder',
+               'foxglove_bridge', 'rate_controller'), _1_HZ,
+              '1 Hz per node, and at once on a problem'),
+    TopicSpec(PROTOCOL_STEP, 'diagnostic_msgs/msg/DiagnosticArray', STATE, ('protocol',), None,
+              'at each protocol step'),
+    TopicSpec(TF, 'tf2_msgs/msg/TFMessage', TF_KIND, _SIM, _EVERY_TICK, 'every tick'),
+    TopicSpec(TF_STATIC, 'tf2_msgs/msg/TFMessage', LATCHED, ('robot_sim', 'virtual_camera'),
+              None, 'once, and when the camera ROI changes'),
+    TopicSpec(ROBOT_DESCRIPTION, 'std_msgs/msg/String', LATCHED, _SIM, None, 'once'),
+    TopicSpec(MAGNETS_CMD_FREQUENCY, 'std_msgs/msg/Float64', RELIABLE,
+              ('rate_controller', 'foxglove_bridge'), None,
+              'on command (rate_controller, users, Foxglove)'),
+    TopicSpec(CONTROLLER_STATE, 'diagnostic_msgs/msg/DiagnosticArray', RELIABLE, _CONTROLLER,
+              None, 'every update_period_s'),
+)
+TOPICS: dict[str, TopicSpec] = {spec.name: spec for spec in RIG_TOPICS}
 # topic -> ROS type name, in the order of the contract.
-RIG_TOPIC_TYPES: dict[str, str] = {
-    CLOCK: 'rosgraph_msgs/msg/Clock',
-    MAGNETS_FREQUENCY: 'std_msgs/msg/Float64',
-    MAGNETS_JOINT_STATES: 'sensor_msgs/msg/JointState',
-    MAGNETS_FIELD: 'geometry_msgs/msg/Vector3Stamped',
-    PUMP_CMD_FLOW_RATE: 'std_msgs/msg/Float64',
-    PUMP_FLOW_RATE: 'std_msgs/msg/Float64',
-    PUMP_LYTIC_CONCENTRATION: 'std_msgs/msg/Float64',
-    ROBOT_POSE: 'geometry_msgs/msg/PoseStamped',
-    ROBOT_TWIST: 'geometry_msgs/msg/TwistStamped',
-    ROBOT_MAGNETIC_WRENCH: 'geometry_msgs/msg/WrenchStamped',
-    ROBOT_CONTACT_WRENCH: 'geometry_msgs/msg/WrenchStamped',
-    CLOT_VOLUME: 'std_msgs/msg/Float64',
-    CLOT_REMOVAL_RATE: 'std_msgs/msg/Float64',
-    CLOT_SHAPE: 'sensor_msgs/msg/PointCloud2',
-    RIG_MARKERS: 'visualization_msgs/msg/MarkerArray',
-    CAMERA_IMAGE: 'sensor_msgs/msg/Image',
-    CAMERA_INFO: 'sensor_msgs/msg/CameraInfo',
-    CAMERA_TOP_IMAGE: 'sensor_msgs/msg/Image',  # the top view (an addition): recorded too
-    CAMERA_TOP_INFO: 'sensor_msgs/msg/CameraInfo',
-    CAMERA_VOLUME: 'std_msgs/msg/Float64',
-    CAMERA_REMOVAL_RATE: 'std_msgs/msg/Float64',
-    DIAGNOSTICS: 'diagnostic_msgs/msg/DiagnosticArray',
-    PROTOCOL_STEP: 'diagnostic_msgs/msg/DiagnosticArray',
-    TF: 'tf2_msgs/msg/TFMessage',
-    TF_STATIC: 'tf2_msgs/msg/TFMessage',
-    ROBOT_DESCRIPTION: 'std_msgs/msg/String',
-    MAGNETS_CMD_FREQUENCY: 'std_msgs/msg/Float64',
-    CONTROLLER_STATE: 'diagnostic_msgs/msg/DiagnosticArray',
-}
+RIG_TOPIC_TYPES: dict[str, str] = {spec.name: spec.type_name for spec in RIG_TOPICS}
+
+
+def every_ticks(name: str) -> int:
+    """Return the period in ticks of the periodic rig topic ``name``."""
+    period = TOPICS[name].every_ticks
+    if period is None:
+        raise ValueError(f'{name} is not published periodically')
+    return period
+
 
 # The inputs of a run: replaying only these into a fresh robot_sim re-simulates the run.
 INPUT_TOPICS = (MAGNETS_FREQUENCY, MAGNETS_JOINT_STATES, PUMP_FLOW_RATE,

@@ -2,7 +2,7 @@
 
 The equivalence test runs ``sim_node`` as a user does (``ros2 run``, real_time_factor 0) with
 the controller seeking from 25 Hz, reads the set points back from the recorder's MCAP log, and
-runs ``clot-ros control``'s closed loop (:func:`clot_ros.control.offline.run_closed_loop`) for
+runs ``clot-ros control``'s closed loop (:func:`clot_ros.rig.offline.run_closed_loop`) for
 the same seed: both step in lock-step simulated time, so the set points are the same values at
 the same simulated times. The camera's volumes reach the node a tick or two later than offline
 (Float64 has no stamp; they are timed on arrival), which moves a measured rate by a few
@@ -25,7 +25,7 @@ from ros_domains import reserve_domain
 from clot_ros import cli
 from clot_ros.camera.config import load_camera_config
 from clot_ros.commands.info import float64_value
-from clot_ros.control.offline import run_closed_loop
+from clot_ros.rig.offline import run_closed_loop
 from clot_ros.log.reader import LogReader
 from clot_ros.nodes.rate_controller_node import RateControllerNode
 from clot_ros.physics.config import load_rig_config

@@ -47,7 +47,6 @@ from clot_ros.rig.lockstep import TICK_PERIOD_S
 from clot_ros.ros import qos, topics
 from clot_ros.ros.messages import from_point_cloud
 from clot_ros.ros.tf import (
-    TF_QOS,
     TF_STATIC_LISTENER_QOS,
     from_transform_stamped,
     tf_message_class,
@@ -82,7 +81,7 @@ class Tap(Node):
         self.wrenches = []
         self.create_subscription(PoseStamped, topics.ROBOT_POSE, self.poses.append,
                                  qos.STATE_QOS)
-        self.create_subscription(TFMessage(), topics.TF, self.tf.append, TF_QOS)
+        self.create_subscription(TFMessage(), topics.TF, self.tf.append, qos.TF_QOS)
         self.create_subscription(WrenchStamped, topics.ROBOT_MAGNETIC_WRENCH,
                                  self.wrenches.append, qos.STATE_QOS)
         if static:
