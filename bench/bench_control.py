@@ -29,10 +29,10 @@ import time
 import numpy as np
 
 from clot_ros.camera.config import load_camera_config
-from clot_ros.rig.offline import ClosedLoopRun, run_closed_loop
 from clot_ros.physics.config import RigConfig, load_rig_config
 from clot_ros.physics.experiments import trial_removal_rate
 from clot_ros.physics.simulation import RigInputs, RigSimulation
+from clot_ros.rig.offline import ClosedLoopRun, run_closed_loop
 from clot_ros.rig.parameters import RateControllerParameters
 from clot_ros.units import SECONDS_PER_MINUTE
 

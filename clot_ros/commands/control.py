@@ -97,8 +97,8 @@ def run(args: argparse.Namespace) -> int:
 
     from clot_ros.camera.config import load_camera_config
     from clot_ros.commands._progress import ProgressBar
-    from clot_ros.rig.offline import run_closed_loop
     from clot_ros.physics.config import load_rig_config
+    from clot_ros.rig.offline import run_closed_loop
     from clot_ros.rig.parameters import (
         SEED_MAX,
         MagnetDriverParameters,

@@ -1,5 +1,7 @@
 """The rate controller against the model, without ROS: what ``clot-ros control`` runs.
 
+No rclpy: the publication periods come from the rig table (:mod:`clot_ros.ros.topics`).
+
 :func:`run_closed_loop` steps the rig exactly as sim_node does, tick by tick of 20 ms of
 simulated time, with the same library objects the nodes wire together:
 
@@ -28,11 +30,13 @@ from clot_ros.physics.simulation import RigInputs, RigSimulation
 from clot_ros.rig.devices import MagnetDrive
 from clot_ros.rig.lockstep import TICK_HZ, TICK_PERIOD_S
 from clot_ros.rig.parameters import RateControllerParameters
+from clot_ros.ros import topics
 
-# The nodes' publication periods, in ticks (magnet_driver, robot_sim, virtual_camera).
-FREQUENCY_EVERY_TICKS = TICK_HZ // 10
-SHAPE_EVERY_TICKS = TICK_HZ // 2
-STEP_OUT_EVERY_TICKS = TICK_HZ
+# The nodes' publication periods, in ticks, from the rig table: magnet_driver's frequency,
+# robot_sim's shape and its step-out state.
+FREQUENCY_EVERY_TICKS = topics.every_ticks(topics.MAGNETS_FREQUENCY)
+SHAPE_EVERY_TICKS = topics.every_ticks(topics.CLOT_SHAPE)
+STEP_OUT_EVERY_TICKS = topics.every_ticks(topics.DIAGNOSTICS)
 PROGRESS_EVERY_TICKS = 10 * TICK_HZ  # progress every 10 simulated seconds
 Progress = Callable[[float, float], None]
 

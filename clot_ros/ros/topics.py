@@ -2,7 +2,8 @@
 
 One table (:data:`RIG_TOPICS`): name, type, QoS kind, publishing nodes and period in ticks,
 read by the publishers, the recorder, the replay node, the Foxglove bridge, the offline loop
-and the generated reference (docs/reference.md).
+and the generated reference (docs/topics.md: ``python -m clot_ros.ros.topics > docs/topics.md``;
+``test/ros/test_topic_table.py`` fails when it drifts).
 ``/clot/shape`` and the top camera's two topics are clot_ros's own additions (see
 :mod:`clot_ros.ros.messages`). Plain names: offline tools import this without rclpy.
 
@@ -108,7 +109,7 @@ _10_HZ, _2_HZ, _1_HZ = TICK_HZ // 10, TICK_HZ // 2, TICK_HZ
 
 # Every topic of the rig, in the order of the contract: the one table that the nodes'
 # publishers and subscriptions, the recorder, the Foxglove bridge, the offline loop
-# (clot_ros.rig.offline) and docs/reference.md read.
+# (clot_ros.rig.offline) and docs/topics.md read.
 RIG_TOPICS: tuple[TopicSpec, ...] = (
     TopicSpec(CLOCK, 'rosgraph_msgs/msg/Clock', RELIABLE, _SIM, _EVERY_TICK, 'every tick'),
     TopicSpec(MAGNETS_FREQUENCY, 'std_msgs/msg/Float64', STATE, _DRIVER, _10_HZ,
@@ -185,3 +186,29 @@ FRAME_ID = frames.CATHETER_FRAME
 MAGNET_JOINT_NAMES = frames.MAGNET_NAMES
 CAMERA_SIDE_OPTICAL_FRAME = frames.CAMERA_OPTICAL_FRAMES['side']
 CAMERA_TOP_OPTICAL_FRAME = frames.CAMERA_OPTICAL_FRAMES['top']
+
+
+# What each QoS kind is, as docs/topics.md states it (test_topic_table checks the profiles).
+QOS_TEXT = {STATE: 'reliable, volatile, depth 50',
+            RELIABLE: 'reliable, volatile, depth 10',
+            LATCHED: 'reliable, transient local, depth 1',
+            TF_KIND: 'reliable, volatile, depth 100'}
+
+
+def reference_markdown() -> str:
+    """Return docs/topics.md: the rig table as a Markdown page."""
+    lines = ['# Rig topics', '',
+             'Generated from `clot_ros/ros/topics.py` (`RIG_TOPICS`) by',
+             '`python -m clot_ros.ros.topics > docs/topics.md`; `test/ros/test_topic_table.py`',
+             'fails when this page and the table differ. Names are those of a rig in the default',
+             'namespace; every topic but `/clock`, `/diagnostics`, `/tf`, `/tf_static` moves with',
+             "a node's namespace.", '',
+             '| topic | type | QoS | published by | rate |', '|---|---|---|---|---|']
+    for spec in RIG_TOPICS:
+        lines.append(f'| `{spec.name}` | `{spec.type_name}` | {spec.qos} ({QOS_TEXT[spec.qos]}) '
+                     f'| {", ".join(spec.publishers)} | {spec.rate} |')
+    return '\n'.join(lines) + '\n'
+
+
+if __name__ == '__main__':
+    print(reference_markdown(), end='')

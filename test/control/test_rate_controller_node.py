@@ -25,10 +25,10 @@ from ros_domains import reserve_domain
 from clot_ros import cli
 from clot_ros.camera.config import load_camera_config
 from clot_ros.commands.info import float64_value
-from clot_ros.rig.offline import run_closed_loop
 from clot_ros.log.reader import LogReader
 from clot_ros.nodes.rate_controller_node import RateControllerNode
 from clot_ros.physics.config import load_rig_config
+from clot_ros.rig.offline import run_closed_loop
 from clot_ros.rig.parameters import RateControllerParameters
 from clot_ros.ros import topics
 from clot_ros.ros.parameters import ParameterError

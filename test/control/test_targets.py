@@ -13,9 +13,9 @@ import numpy as np
 import pytest
 
 from clot_ros.camera.config import load_camera_config
-from clot_ros.rig.offline import run_closed_loop
 from clot_ros.physics.config import load_rig_config
 from clot_ros.physics.experiments import trial_removal_rate
+from clot_ros.rig.offline import run_closed_loop
 from clot_ros.rig.parameters import RateControllerParameters
 
 SEED = 200

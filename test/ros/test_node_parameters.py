@@ -5,7 +5,6 @@ from dataclasses import dataclass
 import pytest
 import rclpy
 from rclpy.context import Context
-from rclpy.exceptions import ParameterUninitializedException
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from ros_domains import reserve_domain
@@ -57,8 +56,9 @@ def test_declared_with_descriptor_default_and_typed_values(make_node):
     assert descriptor.floating_point_range[0].to_value == 10.0
     assert node.describe_parameter('mode').read_only
     assert node.has_parameter('names')
-    with pytest.raises(ParameterUninitializedException):  # an array declared without a value
-        node.get_parameter('names')
+    # An array declared without a value reads [] (not uninitialised: get_parameters would
+    # answer nothing for the whole node).
+    assert node.get_parameter('names').value == []
 
 
 def test_runtime_change_checked_alone_and_together(make_node):
