@@ -7,7 +7,7 @@ removal; track: hold ``target_rate_mm3_per_min``; module docstring there) on sim
 - subscribed: ``/camera/volume_mm3`` (std_msgs/Float64, STATE), ``/magnets/frequency_hz``
   (the driver's actual frequency, STATE), ``/camera/removal_rate_mm3_per_min`` (reported,
   not used for decisions: its 600-s window is far longer than a measured point) and
-  ``/diagnostics`` (robot_sim's ``robot_sim: robot`` status says when the robot stepped out);
+  ``/robot/stepped_out`` (std_msgs/Bool, robot_sim's step-out signal, 1 Hz);
 - published: ``/magnets/cmd_frequency_hz`` (std_msgs/Float64, RELIABLE) on every change of set
   point (magnet_driver applies it as its ``frequency_hz`` parameter, with that parameter's
   range check), ``/controller/state`` and ``/diagnostics`` (diagnostic_msgs/DiagnosticArray,
@@ -30,7 +30,7 @@ from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from rclpy.node import Node
 from rclpy.subscription import Subscription
 from rclpy.timer import Timer
-from std_msgs.msg import Float64
+from std_msgs.msg import Bool, Float64
 
 from clot_ros.control.controller import (
     ERROR,
@@ -49,7 +49,6 @@ from clot_ros.schema import from_values
 
 NODE_NAME = 'rate_controller'
 STATE_NAME = f'{NODE_NAME}: state'
-STEP_OUT_STATUS = 'robot_sim: robot'  # robot_sim's status with key stepped_out
 LEVELS = {OK: DiagnosticStatus.OK, WARN: DiagnosticStatus.WARN, ERROR: DiagnosticStatus.ERROR}
 
 
@@ -93,7 +92,7 @@ class RateControllerNode(Node):
             inputs = ((Float64, topics.CAMERA_VOLUME, self._on_volume),
                       (Float64, topics.CAMERA_REMOVAL_RATE, self._on_camera_rate),
                       (Float64, topics.MAGNETS_FREQUENCY, self._on_frequency),
-                      (DiagnosticArray, topics.DIAGNOSTICS, self._on_diagnostics))
+                      (Bool, topics.ROBOT_STEPPED_OUT, self._on_stepped_out))
             self._subscriptions = [
                 self.create_subscription(msg_type, topics.relative(name), self._timed(callback),
                                          qos.of(name))
@@ -132,11 +131,8 @@ class RateControllerNode(Node):
     def _on_frequency(self, msg: Float64) -> None:
         self.controller.add_frequency(float(msg.data))
 
-    def _on_diagnostics(self, msg: DiagnosticArray) -> None:
-        for status in msg.status:
-            if status.name == STEP_OUT_STATUS:
-                values = {kv.key: kv.value for kv in status.values}
-                self.controller.add_step_out(self._now_s(), values.get('stepped_out') == 'true')
+    def _on_stepped_out(self, msg: Bool) -> None:
+        self.controller.add_step_out(self._now_s(), bool(msg.data))
 
     # --- the update ------------------------------------------------------------------
     def _on_update(self) -> None:

@@ -6,23 +6,12 @@ states and the pump's flow and concentration into ``RigInputs``, lets
 time) at a time in lock-step with its input publishers, and publishes the state. Its outputs
 depend only on the content of its inputs (stamps, values), never on their arrival times.
 
-Published (rates in simulated time; QoS profiles from :mod:`clot_ros.ros.qos`):
-
-| topic | type | rate | QoS |
-|---|---|---|---|
-| ``/clock`` | rosgraph_msgs/Clock | 50 Hz (every tick) | RELIABLE (volatile, depth 10) |
-| ``/robot/pose`` | geometry_msgs/PoseStamped | 50 Hz | STATE (reliable, volatile, depth 50) |
-| ``/robot/twist`` | geometry_msgs/TwistStamped | 50 Hz | STATE |
-| ``/robot/magnetic_wrench`` | geometry_msgs/WrenchStamped (frame ``robot``) | 50 Hz | STATE |
-| ``/robot/contact_wrench`` | geometry_msgs/WrenchStamped (frame ``robot``) | 50 Hz | STATE |
-| ``/tf`` | tf2_msgs/TFMessage: catheter → robot (as ``/robot/pose``) | 50 Hz | TF (depth 100) |
-| ``/tf_static`` | tf2_msgs/TFMessage: catheter → magnet_{1,2}_base | once | LATCHED |
-| ``/robot_description`` | std_msgs/String: the URDF (clot_ros.rig.urdf) | once | LATCHED |
-| ``/clot/volume_mm3`` | std_msgs/Float64 | 10 Hz | STATE |
-| ``/clot/removal_rate_mm3_per_min`` | std_msgs/Float64 | 10 Hz | STATE |
-| ``/clot/shape`` | sensor_msgs/PointCloud2 | 2 Hz | LATCHED (reliable, transient local, depth 1) |
-| ``/rig/markers`` | visualization_msgs/MarkerArray | 2 Hz | LATCHED |
-| ``/diagnostics`` | diagnostic_msgs/DiagnosticArray | 1 Hz | RELIABLE |
+Published: its rows of the rig table (:data:`clot_ros.ros.topics.RIG_TOPICS`, docs/topics.md):
+``/clock``, ``/robot/*`` (pose, twist, both wrenches every tick; ``/robot/stepped_out``,
+std_msgs/Bool, at 1 Hz: the typed step-out signal the rate controller reads), ``/tf``
+(catheter → robot), ``/tf_static`` (catheter → magnet_{1,2}_base, once),
+``/robot_description`` (the URDF, :mod:`clot_ros.rig.urdf`), ``/clot/*`` (volume and removal
+rate at 10 Hz, shape at 2 Hz), ``/rig/markers`` (2 Hz) and ``/diagnostics`` (1 Hz).
 
 The wrenches act on the robot: force and torque (about the head's centre, the ``robot``
 frame's origin) in the axes of the ``robot`` frame (:mod:`clot_ros.rig.frames`).
@@ -47,7 +36,8 @@ Topic names are relative (:func:`clot_ros.ros.topics.relative`): in the node's n
 
 ``/diagnostics`` carries ``robot_sim: simulation`` (target and achieved real-time factor,
 simulated time, late inputs) and ``robot_sim: robot`` (WARN while the robot has stepped out
-of the rotating field, contact with the clot, clot volume).
+of the rotating field, contact with the clot, clot volume), for people; programs read
+``/robot/stepped_out``.
 """
 
 from collections.abc import Callable
@@ -65,7 +55,7 @@ from rclpy.parameter import Parameter
 from rclpy.task import Future
 from rosgraph_msgs.msg import Clock as ClockMsg
 from sensor_msgs.msg import JointState, PointCloud2
-from std_msgs.msg import Float64, Header
+from std_msgs.msg import Bool, Float64, Header
 from visualization_msgs.msg import MarkerArray
 
 from clot_ros.compile_kernels import compile_notice
@@ -104,6 +94,7 @@ VOLUME_EVERY_TICKS = topics.every_ticks(topics.CLOT_VOLUME)
 SHAPE_EVERY_TICKS = topics.every_ticks(topics.CLOT_SHAPE)
 MARKERS_EVERY_TICKS = topics.every_ticks(topics.RIG_MARKERS)
 DIAGNOSTICS_EVERY_TICKS = topics.every_ticks(topics.DIAGNOSTICS)
+STEPPED_OUT_EVERY_TICKS = topics.every_ticks(topics.ROBOT_STEPPED_OUT)
 WATCHDOG_PERIOD_S = 0.05
 HELIX_POINTS_PER_TURN = 24  # the tail's line strip in /rig/markers
 STARTUP_MATCH_TIMEOUT_S = 3.0
@@ -180,6 +171,8 @@ class RobotSimNode(Node):
         self._pub_contact = self.create_publisher(WrenchStamped,
                                                   relative(topics.ROBOT_CONTACT_WRENCH),
                                                   qos.of(topics.ROBOT_CONTACT_WRENCH))
+        self._pub_stepped_out = self.create_publisher(Bool, relative(topics.ROBOT_STEPPED_OUT),
+                                                      qos.of(topics.ROBOT_STEPPED_OUT))
         self._pub_volume = self.create_publisher(Float64, relative(topics.CLOT_VOLUME),
                                                  qos.of(topics.CLOT_VOLUME))
         self._pub_rate = self.create_publisher(Float64, relative(topics.CLOT_REMOVAL_RATE),
@@ -397,6 +390,7 @@ class RobotSimNode(Node):
         self._publish_shape(t_ns)
         self._publish_markers(t_ns)
         self._publish_volume()
+        self._publish_stepped_out()
         self._publish_diagnostics(t_ns)
         self.get_logger().info(f'finished after {self.sim_time_s:.2f} s of simulated time')
         if not self.finished_future.done():  # else: refused (another /clock) meanwhile
@@ -450,8 +444,13 @@ class RobotSimNode(Node):
             self._publish_shape(t_ns)
         if tick % MARKERS_EVERY_TICKS == 0:
             self._publish_markers(t_ns)
+        if tick % STEPPED_OUT_EVERY_TICKS == 0:
+            self._publish_stepped_out()
         if tick % DIAGNOSTICS_EVERY_TICKS == 0:
             self._publish_diagnostics(t_ns)
+
+    def _publish_stepped_out(self) -> None:
+        self._pub_stepped_out.publish(Bool(data=bool(self.state.stepped_out)))
 
     def _publish_volume(self) -> None:
         self._pub_volume.publish(Float64(data=float(self.state.clot_volume_mm3)))

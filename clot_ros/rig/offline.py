@@ -9,7 +9,8 @@ simulated time, with the same library objects the nodes wire together:
   tick, its actual frequency goes to the controller at 10 Hz (``/magnets/frequency_hz``);
 - robot_sim: :class:`clot_ros.physics.simulation.RigSimulation` integrates [t_k, t_k+1) from
   the joint state of tick k (φ + ω (t - t_k)), as the lock-step node does; the clot's shape is
-  taken at 2 Hz (``/clot/shape``), the pose at every tick, step-out at 1 Hz (diagnostics);
+  taken at 2 Hz (``/clot/shape``), the pose at every tick, step-out at 1 Hz
+  (``/robot/stepped_out``);
 - virtual_camera: :class:`clot_ros.camera.pipeline.VirtualCamera` (same config, same seed)
   renders and measures a frame every 0.1 s; each volume goes to the controller;
 - rate_controller: :class:`clot_ros.control.RateController`, updated every
@@ -33,10 +34,10 @@ from clot_ros.rig.parameters import RateControllerParameters
 from clot_ros.ros import topics
 
 # The nodes' publication periods, in ticks, from the rig table: magnet_driver's frequency,
-# robot_sim's shape and its step-out state.
+# robot_sim's shape and its step-out signal.
 FREQUENCY_EVERY_TICKS = topics.every_ticks(topics.MAGNETS_FREQUENCY)
 SHAPE_EVERY_TICKS = topics.every_ticks(topics.CLOT_SHAPE)
-STEP_OUT_EVERY_TICKS = topics.every_ticks(topics.DIAGNOSTICS)
+STEP_OUT_EVERY_TICKS = topics.every_ticks(topics.ROBOT_STEPPED_OUT)
 PROGRESS_EVERY_TICKS = 10 * TICK_HZ  # progress every 10 simulated seconds
 Progress = Callable[[float, float], None]
 

@@ -30,6 +30,8 @@ ROBOT_POSE = '/robot/pose'
 ROBOT_TWIST = '/robot/twist'
 ROBOT_MAGNETIC_WRENCH = '/robot/magnetic_wrench'
 ROBOT_CONTACT_WRENCH = '/robot/contact_wrench'
+# Whether the robot has stepped out (lost the rotating field): robot_sim's typed signal.
+ROBOT_STEPPED_OUT = '/robot/stepped_out'
 CLOT_VOLUME = '/clot/volume_mm3'
 CLOT_REMOVAL_RATE = '/clot/removal_rate_mm3_per_min'
 CLOT_SHAPE = '/clot/shape'
@@ -131,6 +133,8 @@ RIG_TOPICS: tuple[TopicSpec, ...] = (
               _EVERY_TICK, 'every tick'),
     TopicSpec(ROBOT_CONTACT_WRENCH, 'geometry_msgs/msg/WrenchStamped', STATE, _SIM,
               _EVERY_TICK, 'every tick'),
+    TopicSpec(ROBOT_STEPPED_OUT, 'std_msgs/msg/Bool', STATE, _SIM, _1_HZ,
+              '1 Hz (with its diagnostics) and at the end'),
     TopicSpec(CLOT_VOLUME, 'std_msgs/msg/Float64', STATE, _SIM, _10_HZ, '10 Hz'),
     TopicSpec(CLOT_REMOVAL_RATE, 'std_msgs/msg/Float64', STATE, _SIM, _10_HZ, '10 Hz'),
     TopicSpec(CLOT_SHAPE, 'sensor_msgs/msg/PointCloud2', LATCHED, _SIM, _2_HZ, '2 Hz'),

@@ -13,14 +13,17 @@ on the times covers a decision taken one update later.
 from dataclasses import replace
 from pathlib import Path
 import sys
+import time
 
 from diagnostic_msgs.msg import DiagnosticArray
 import pytest
 import rclpy
 from rclpy.context import Context
+from rclpy.executors import SingleThreadedExecutor
 from rclpy.parameter import Parameter
 from rclpy.serialization import deserialize_message
 from ros_domains import reserve_domain
+from std_msgs.msg import Bool
 
 from clot_ros import cli
 from clot_ros.camera.config import load_camera_config
@@ -30,7 +33,7 @@ from clot_ros.nodes.rate_controller_node import RateControllerNode
 from clot_ros.physics.config import load_rig_config
 from clot_ros.rig.offline import run_closed_loop
 from clot_ros.rig.parameters import RateControllerParameters
-from clot_ros.ros import topics
+from clot_ros.ros import qos, topics
 from clot_ros.ros.parameters import ParameterError
 from clot_ros.ros.sim_time import stop_clock_watch
 
@@ -63,7 +66,7 @@ def test_off_has_no_subscription_and_no_timer_until_a_mode_is_set(context):
         assert node.set_parameters([Parameter('control_mode', value='seek')])[0].successful
         subscribed = {s.topic_name for s in node.subscriptions}
         assert subscribed == {topics.CAMERA_VOLUME, topics.CAMERA_REMOVAL_RATE,
-                              topics.MAGNETS_FREQUENCY, topics.DIAGNOSTICS}
+                              topics.MAGNETS_FREQUENCY, topics.ROBOT_STEPPED_OUT}
         assert len(list(node.timers)) == 1
         assert node.set_parameters([Parameter('control_mode', value='off')])[0].successful
         assert list(node.subscriptions) == [] and list(node.timers) == []
@@ -92,6 +95,34 @@ def test_bad_start_up_value_is_one_line_error(context):
     with pytest.raises(ParameterError, match='min_frequency_hz 60 is above max_frequency_hz'):
         RateControllerNode(context=context,
                            parameter_overrides=[Parameter('min_frequency_hz', value=60.0)])
+
+
+def test_step_out_arrives_as_the_typed_signal(context):
+    """A std_msgs/Bool on /robot/stepped_out reaches the controller (no text parsed)."""
+    node = RateControllerNode(context=context,
+                              parameter_overrides=[Parameter('control_mode', value='seek')])
+    stop_clock_watch(node)
+    sender = rclpy.create_node('step_out_sender', context=context)
+    executor = SingleThreadedExecutor(context=context)
+    executor.add_node(node)
+    executor.add_node(sender)
+    reports: list[bool] = []
+    node.controller.add_step_out = lambda time_s, stepped_out: reports.append(stepped_out)
+    try:
+        pub = sender.create_publisher(Bool, topics.ROBOT_STEPPED_OUT,
+                                      qos.of(topics.ROBOT_STEPPED_OUT))
+        deadline = time.monotonic() + 30.0
+        while pub.get_subscription_count() == 0 and time.monotonic() < deadline:
+            executor.spin_once(timeout_sec=0.1)
+        for value in (True, False):
+            pub.publish(Bool(data=value))
+        while len(reports) < 2 and time.monotonic() < deadline:
+            executor.spin_once(timeout_sec=0.1)
+        assert reports == [True, False]
+    finally:
+        executor.shutdown()
+        sender.destroy_node()
+        node.destroy_node()
 
 
 def _log_set_points(log: Path) -> tuple[list[tuple[float, float]], list[dict[str, str]]]:
