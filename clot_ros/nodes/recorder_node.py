@@ -42,6 +42,7 @@ when ``output_dir`` has less than :data:`MIN_FREE_BYTES` free.
 
 from collections.abc import Callable, Sequence
 from datetime import datetime, timezone
+import functools
 import os
 from pathlib import Path
 import shutil
@@ -50,12 +51,9 @@ import time
 from typing import Any, BinaryIO, cast
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
-from rcl_interfaces.msg import ParameterEvent, ParameterValue
-from rcl_interfaces.srv import GetParameters, ListParameters
-from rclpy.client import Client
+from rcl_interfaces.msg import ParameterEvent
 from rclpy.clock import Clock, ClockType
 from rclpy.node import Node
-from rclpy.parameter import parameter_value_to_python
 from rclpy.qos import (
     DurabilityPolicy,
     HistoryPolicy,
@@ -82,6 +80,7 @@ from clot_ros.ros.messages import diagnostic_array, diagnostic_status
 from clot_ros.ros.parameters import NodeParameters, param_specs, use_sim_time_by_default
 from clot_ros.ros.qos import DEEP_QUEUE_DEPTH, RELIABLE_QOS
 from clot_ros.ros.rclpy_internals import ExecutorAwareNode, delivers_message_info
+from clot_ros.ros.remote_parameters import RemoteParameters, to_python
 from clot_ros.ros.rig_file import RunRig, run_rig
 from clot_ros.ros.runner import StartupError, run_nodes
 from clot_ros.ros.topics import (
@@ -104,6 +103,8 @@ MAGNET_DRIVER = 'magnet_driver'  # in the recorder's namespace
 # The recorder does not start with less free space than this in output_dir (a 60 s run of
 # sim_node writes about 17 MB; this only refuses a disk that is already full).
 MIN_FREE_BYTES = 1024 * 1024
+# Wall seconds a node has to answer for its parameters (asked again at the next query if not).
+PARAMETER_TIMEOUT_S = 10.0
 
 
 def _qos_for_offers(offers: Sequence[QoSProfile]) -> QoSProfile:
@@ -204,7 +205,7 @@ class RecorderNode(ExecutorAwareNode):
         self._param_from_event: set[tuple[str, str]] = set()
         self._parameters_dirty = False
         self._queried: set[str] = set()
-        self._clients: list[Client] = []
+        self._remote = RemoteParameters(self, PARAMETER_TIMEOUT_S)
         self._start_wall = time.monotonic()
         self._last_diag = 0.0
         self._last_fsync = time.monotonic()
@@ -576,7 +577,7 @@ class RecorderNode(ExecutorAwareNode):
             return
         params = self.run_parameters.setdefault(node, {})
         for p in list(event.new_parameters) + list(event.changed_parameters):
-            params[p.name] = _to_python(p.value)
+            params[p.name] = to_python(p)
             self._param_from_event.add((node, p.name))
         for p in event.deleted_parameters:
             params.pop(p.name, None)
@@ -591,45 +592,22 @@ class RecorderNode(ExecutorAwareNode):
             if fqn == me:
                 self._queried.add(fqn)
                 names = self.list_parameters([], 0).names
-                self.run_parameters[me] = {p.name: _to_python(p.get_parameter_value())
+                self.run_parameters[me] = {p.name: to_python(p.to_parameter_msg())
                                            for p in self.get_parameters(names)}
                 self._parameters_dirty = True
                 continue
-            client = self.create_client(ListParameters, f'{fqn}/list_parameters')
-            if not client.service_is_ready():
-                self.destroy_client(client)
-                continue
             self._queried.add(fqn)
-            future = client.call_async(ListParameters.Request(depth=0))
-            self._clients.append(client)
-            future.add_done_callback(lambda f, _n=fqn, _c=client: self._on_list(_n, _c, f))
+            self._remote.get_node(fqn, functools.partial(self._on_parameters, fqn))
 
-    def _on_list(self, fqn: str, client: Client, future: Future) -> None:
-        self._drop_client(client)
-        result = future.result()
-        if result is None:
-            return
-        names = list(result.result.names)
-        get = self.create_client(GetParameters, f'{fqn}/get_parameters')
-        self._clients.append(get)
-        future2 = get.call_async(GetParameters.Request(names=names))
-        future2.add_done_callback(lambda f: self._on_get(fqn, names, get, f))
-
-    def _on_get(self, fqn: str, names: list[str], client: Client, future: Future) -> None:
-        self._drop_client(client)
-        result = future.result()
-        if result is None:
+    def _on_parameters(self, fqn: str, values: dict[str, Any], refused: list[str]) -> None:
+        if refused:  # not ready yet, or no answer in time: asked again at the next query
+            self._queried.discard(fqn)
             return
         params = self.run_parameters.setdefault(fqn, {})
-        for name, value in zip(names, result.values):
+        for name, value in values.items():
             if (fqn, name) not in self._param_from_event:  # an event is newer than this reply
-                params[name] = _to_python(value)
+                params[name] = value
         self._parameters_dirty = True
-
-    def _drop_client(self, client: Client) -> None:
-        if client in self._clients:
-            self._clients.remove(client)
-            self.destroy_client(client)
 
     # -- housekeeping (steady clock) -------------------------------------------------------
     def _housekeeping(self) -> None:
@@ -644,6 +622,7 @@ class RecorderNode(ExecutorAwareNode):
         self._ticks += 1
         # Graph queries cost CPU in sim_node's one thread: parameters every 0.2 s, QoS 0.5 s.
         if self._ticks % 4 == 1:
+            self._remote.expire()
             self._query_parameters()
         if self._ticks % 10 == 1:
             self._check_qos()
@@ -704,17 +683,6 @@ class RecorderNode(ExecutorAwareNode):
         status = diagnostic_status(STATUS_NAME, 'clot_ros', level, message, values)
         self._diag_pub.publish(diagnostic_array(self.get_clock().now().nanoseconds, [status]))
         self.diagnostics_published += 1
-
-
-def _to_python(value: ParameterValue) -> Any:
-    result = parameter_value_to_python(value)
-    if isinstance(result, (bytes, bytearray)):
-        return list(result)
-    if hasattr(result, 'tolist'):
-        return result.tolist()
-    if isinstance(result, (list, tuple)):
-        return list(result)
-    return result
 
 
 def main(args: list[str] | None = None) -> int:

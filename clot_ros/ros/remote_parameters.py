@@ -1,5 +1,8 @@
 """Other nodes' parameters through their own parameter services, without waiting.
 
+The one reader of other nodes' parameters in clot_ros: the Foxglove bridge (its Parameters
+panel) and the recorder (every node's parameters in the log) use it.
+
 Foxglove's Parameters panel names a parameter ``/node.name`` (the node's fully qualified name,
 a dot, the parameter's name: ``/magnet_driver.frequency_hz``), as ROS's foxglove_bridge does.
 :class:`RemoteParameters` gets, lists and sets them through ``/node/list_parameters``,
@@ -146,6 +149,20 @@ class RemoteParameters:
         else:
             for node in self._node.get_fully_qualified_node_names():
                 self._list_node(node, join)
+        join.finish()
+
+    def get_node(self, node: str,
+                 done: Callable[[dict[str, Any], list[str]], None]) -> None:
+        """Get every parameter of ``node`` (its list, then their values).
+
+        ``done(values, refused)`` on the executor thread: the values by parameter name, and a
+        reason if the node did not answer (no service yet, or not in ``timeout_s``).
+        """
+        def finished(values: list[Value], refused: list[str]) -> None:
+            done({split_name(name)[1]: value for name, value in values}, refused)
+        join = _Join(finished)
+        join.start()
+        self._list_node(node, join)
         join.finish()
 
     def _list_node(self, node: str, join: _Join) -> None:
