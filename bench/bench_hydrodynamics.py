@@ -22,9 +22,10 @@ import time
 
 import numpy as np
 
-from clot_ros.commands.validate import PAPER_SWIM_FREQUENCY_HZ, PAPER_SWIM_SPEED_M_PER_S
 from clot_ros.physics import experiments, model, propulsion, stokeslet
 from clot_ros.physics.config import RigConfig, load_rig_config
+from clot_ros.physics.paper import SWIM_FREQUENCY_HZ as PAPER_SWIM_FREQUENCY_HZ
+from clot_ros.physics.paper import SWIM_SPEED_M_PER_S as PAPER_SWIM_SPEED_M_PER_S
 from clot_ros.physics.simulation import RigInputs, RigSimulation
 
 WIRE_DIAMETERS_M = (20e-6, 30e-6, 50e-6, 70e-6, 100e-6)

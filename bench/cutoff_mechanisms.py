@@ -31,18 +31,14 @@ Run: ``python bench/cutoff_mechanisms.py`` (~5 s).
 import argparse
 import math
 
-from clot_ros.commands.validate import (
-    HIGH_FREQUENCIES_HZ,
-    LOW_FREQUENCIES_HZ,
-    PAPER_STEP_OUT_HZ,
-    PAPER_SWIM_FREQUENCY_HZ,
-    PAPER_SWIM_SPEED_M_PER_S,
-)
-from clot_ros.physics import experiments, model, propulsion
+from clot_ros.physics import experiments, model, paper, propulsion
 from clot_ros.physics.config import RigConfig, load_rig_config
 
-PAPER_LOW_CUTOFF_HZ = max(LOW_FREQUENCIES_HZ)     # paper III: negligible at and below 20 Hz
-PAPER_HIGH_CUTOFF_HZ = min(HIGH_FREQUENCIES_HZ)   # paper III: negligible at and above 45 Hz
+PAPER_STEP_OUT_HZ = paper.STEP_OUT_HZ
+PAPER_SWIM_FREQUENCY_HZ = paper.SWIM_FREQUENCY_HZ
+PAPER_SWIM_SPEED_M_PER_S = paper.SWIM_SPEED_M_PER_S
+PAPER_LOW_CUTOFF_HZ = paper.NEGLIGIBLE_AT_OR_BELOW_HZ    # paper III: negligible at and below
+PAPER_HIGH_CUTOFF_HZ = paper.NEGLIGIBLE_AT_OR_ABOVE_HZ   # ... and at and above
 TAIL_METHODS = ('lighthill', 'gray_hancock', 'stokeslet', 'stokeslet_with_head')
 MODEL_FREQUENCY_HZ = 35.0
 

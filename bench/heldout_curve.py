@@ -1,7 +1,7 @@
 """The held-out removal curve that test/physics/test_heldout_curve.py pins.
 
 Runs the held-out clots of config validation (``validation.heldout_seed``, 24 clots) at the
-pinned frequencies (clot_ros.commands.validate.PINNED_CURVE_FREQUENCIES_HZ) and their lysis
+pinned frequencies (clot_ros.physics.validation.PINNED_CURVE_FREQUENCIES_HZ) and their lysis
 trials, and compares the trial-mean curve and the clot-dependent checks with the stored file.
 
     python bench/heldout_curve.py            # compare today's model with the stored curve
@@ -20,8 +20,8 @@ from pathlib import Path
 import sys
 import time
 
-from clot_ros.commands.validate import heldout_curve_record
 from clot_ros.physics.config import load_rig_config
+from clot_ros.physics.validation import heldout_curve_record
 
 DATA = Path(__file__).resolve().parent.parent / 'test' / 'physics' / 'data'
 # the stored curve of each clot-contact model (clot.contact_model)

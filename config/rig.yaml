@@ -87,6 +87,10 @@ clot:
   friction_slip_speed_m_per_s: 1.0e-4  # regularisation: << the wire's sliding speed (~30 mm/s)
   tail_contact_nodes: 48          # along the wire (87 um apart: ~4 in contact while rubbing)
   head_contact_nodes: 8           # on the head's front face
+  # closure (mechanisms only): while rubbing, the medium sheared between the head's face and
+  # the clot resists the turn, pi mu a_h^4 Omega / (2 h_eff) (docs/model.md, "Closures");
+  # 0 = off, the pure mechanisms prediction
+  rubbing_film_gap_m: 0.0
 
 lysis:                            # Group 1 of paper III
   reference_rate_mm3_per_min: -0.17
@@ -104,6 +108,7 @@ variability:                      # clot-to-clot, lognormal multipliers (mean 1)
   removal_cv: 0.3
   strength_cv: 0.0                # tau: fixed (paper III); mechanisms: rig_mechanisms.yaml
   surface_roughness_cv: 0.05      # sigma (mechanisms only): assumption
+  film_gap_cv: 0.0                # h_eff of the rubbing film (mechanisms closure): off
   lysis_cv: 0.188                 # paper: 0.032 / 0.17
   front_roughness_m: 20.0e-6
 
@@ -128,28 +133,35 @@ averaging:                        # two-timescale integrator of long trials (doc
   full_start_s: 8.0               # approach and first impact (no orbit yet) in full; = the
                                   # validation/calibration trials, identical under both schemes
 
-validation:
-  duration_s: 8.0
+validation:                       # clot-ros validate (docs/model.md, "Validation")
+  duration_s: 2400.0              # the experiment's trials: 40 minutes (paper III, Table I)
   trials: 6
   seed: 0                         # calibration clots: seeds 0-5 (calibrate --trials 6 fits them)
   heldout_seed: 100               # held-out clots, never fitted (issue 10): seeds 100-123
   heldout_trials: 24              # issue 10: at least 24 held-out clots
   flow_rate_ml_per_h: 10.0        # paper: every trial at 10 ml/h
-  sweep_start_hz: 20.0
+  sweep_start_hz: 20.0            # the peak is searched within 20-45 Hz (paper Fig. 8)
   sweep_stop_hz: 45.0
-  sweep_step_hz: 1.0
+  sweep_step_hz: 5.0              # the paper's experimental grid ...
+  peak_frequencies_hz: [33.0, 34.0, 36.0, 37.0]  # ... and 1 Hz steps within 35 +- 2 Hz
   swim_duration_s: 1.0
   swim_settle_speed_m_per_s: 1.0e-5  # settled on the wall: |vertical speed| over a turn below
                                      # 10 um/s (0.5 % of the swimming speed; docs/model.md)
   swim_settle_max_s: 5.0          # settling from the axis takes ~2 s at 35 Hz (docs/model.md)
   lysis_duration_s: 60.0          # the lysis front recedes uniformly: the 40-min rate
+  steady_window_s: 600.0          # first / last 10 min of a 40-min trial: steady rate
   field_tolerance_t: 0.275e-3     # issue 10: within 5 % of the paper's 5.5 mT at the robot
   step_out_tolerance_hz: 2.0
   swim_speed_tolerance_m_per_s: 2.0e-3
-  removal_tolerance_mm3_per_min: 0.1
-  peak_tolerance_hz: 1.5
-  negligible_removal_mm3_per_min: 0.05
-  lysis_tolerance_mm3_per_min: 0.032
+  removal_tolerance_mm3_per_min: 0.1   # 30 / 40 Hz against the representative trials
+  peak_tolerance_hz: 2.0               # largest removal of 20-45 Hz at 33-37 Hz
+  negligible_removal_mm3_per_min: 0.05 # <= 20 Hz and >= 45 Hz ("negligible")
+  lysis_tolerance_mm3_per_min: 0.032   # Table I's SD (calibrate's lysis target)
+  removal_25hz_tolerance_mm3_per_min: 0.10  # 25 Hz: not significantly above lysis
+  removal_ratio_bounds: [0.10, 0.50]   # 30/35, 40/35 Hz: a narrow curve (trials: 0.26, 0.36)
+  removal_spread_bounds: [0.25, 0.75]  # SD/|mean| at 35 Hz (Table I: 0.27 / 0.56 = 0.48)
+  lysis_spread_bounds: [0.10, 0.30]    # SD/|mean| of lysis (Table I: 0.032 / 0.17 = 0.19)
+  steady_rate_tolerance: 0.25          # last / first 10 min within 25 % (Fig. 7: constant)
 
 calibration:
   duration_s: 8.0

@@ -47,9 +47,9 @@ from clot_ros.commands import _outputs as outputs
 from clot_ros.commands import _parallel as parallel
 
 if TYPE_CHECKING:  # imported when the command runs (the CLI starts without them)
-    from clot_ros.commands.validate import ClotSet
     from clot_ros.physics.calibration import CalibrationTargets, CombinedTarget
     from clot_ros.physics.config import RigConfig
+    from clot_ros.physics.validation import ClotSet
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -153,7 +153,7 @@ def _fitted_clots(config: 'RigConfig', trials: int) -> 'ClotSet | None':
 
     They must not include the held-out clots of ``clot-ros validate`` (config validation).
     """
-    from clot_ros.commands.validate import ClotSet
+    from clot_ros.physics.validation import ClotSet
 
     if trials <= 0:
         return None

@@ -28,10 +28,6 @@ if TYPE_CHECKING:  # imported when the command runs (the CLI starts without them
 
     from clot_ros.physics.experiments import SweepPoint
 
-# Removal rates the paper measured (Section III, Figs. 6-8), drawn on the plot for comparison.
-PAPER_EXPERIMENT_HZ = (30.0, 35.0, 40.0)
-PAPER_EXPERIMENT_MM3_PER_MIN = (-0.230, -0.885, -0.315)
-PAPER_SIMULATION_PEAK = (35.0, -0.834)
 PLOT_DPI = 150
 
 
@@ -205,10 +201,15 @@ def _plot(points: list['SweepPoint'], args: argparse.Namespace, flow: float,
                 yerr=[p.removal_rate_sd for p in points], fmt='o-', capsize=3,
                 label=f'model ({args.trials} trial{"s" if args.trials > 1 else ""}, '
                       f'{args.duration_s:g} s each)')
-    ax.plot(PAPER_EXPERIMENT_HZ, PAPER_EXPERIMENT_MM3_PER_MIN, 's', color='tab:red',
-            label='paper, experiments')
-    ax.plot(*PAPER_SIMULATION_PEAK, '*', markersize=12, color='tab:green',
-            label='paper, simulation peak')
+    from clot_ros.physics import paper
+    trials = paper.REPRESENTATIVE_TRIALS_MM3_PER_MIN
+    ax.plot(list(trials), list(trials.values()), 's', color='tab:red',
+            label='paper, representative trials (Figs. 6-8)')
+    ax.errorbar([paper.RUBBING_FREQUENCY_HZ], [paper.RUBBING_MEAN_MM3_PER_MIN],
+                yerr=[paper.RUBBING_SD_MM3_PER_MIN], fmt='D', color='tab:purple', capsize=4,
+                label=f'paper, Table I (n = {paper.TABLE_I_TRIALS})')
+    ax.plot([paper.SIMULATION_PEAK_HZ], [paper.SIMULATION_PEAK_MM3_PER_MIN], '*',
+            markersize=12, color='tab:green', label='paper, simulation peak (Fig. 4)')
     ax.axhline(0.0, color='0.6', linewidth=0.8)
     ax.set_xlabel('actuation frequency (Hz)')
     ax.set_ylabel('removal rate (mm³/min)')

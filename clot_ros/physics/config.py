@@ -159,6 +159,7 @@ class ClotConfig:
     friction_slip_speed_m_per_s: float = _positive()  # regularisation of the friction direction
     tail_contact_nodes: int = _at_least(1)          # contact nodes along the helix wire
     head_contact_nodes: int = _at_least(1)          # contact nodes on the head's front face
+    rubbing_film_gap_m: float = _non_negative()     # closure: h_eff of the head-clot film (0 off)
 
     @property
     def reduced_modulus_pa(self) -> float:
@@ -191,6 +192,7 @@ class VariabilityConfig:
     removal_cv: float = _non_negative()            # κ (paper) or 1 / ε_r (mechanisms)
     strength_cv: float = _non_negative()           # τ
     surface_roughness_cv: float = _non_negative()  # σ (mechanisms)
+    film_gap_cv: float = _non_negative()           # h_eff of the rubbing film (mechanisms)
     lysis_cv: float = _non_negative()
     front_roughness_m: float = _non_negative()
 
@@ -236,6 +238,8 @@ class ValidationConfig:
     swim_settle_speed_m_per_s: float = _positive()   # settled: vertical speed over a turn below
     swim_settle_max_s: float = _positive()           # longest settling before the measurement
     lysis_duration_s: float = _positive()
+    peak_frequencies_hz: tuple[float, ...] = _positive()  # added to the grid near the peak
+    steady_window_s: float = _positive()   # first / last window of a trial (steady rate)
     field_tolerance_t: float = _positive()
     step_out_tolerance_hz: float = _positive()
     swim_speed_tolerance_m_per_s: float = _positive()
@@ -243,6 +247,11 @@ class ValidationConfig:
     peak_tolerance_hz: float = _positive()
     negligible_removal_mm3_per_min: float = _positive()
     lysis_tolerance_mm3_per_min: float = _positive()
+    removal_25hz_tolerance_mm3_per_min: float = _positive()
+    removal_ratio_bounds: tuple[float, float] = _positive()   # 30 / 35 and 40 / 35 Hz
+    removal_spread_bounds: tuple[float, float] = _positive()  # SD / |mean| at 35 Hz
+    lysis_spread_bounds: tuple[float, float] = _positive()    # SD / |mean| of lysis
+    steady_rate_tolerance: float = _positive()                # |last / first window - 1|
 
 
 @dataclass(frozen=True)

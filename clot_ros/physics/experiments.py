@@ -51,6 +51,10 @@ class TrialResult:
     in_contact: bool                  # at t_f: the tail tip on the clot
     # the head centre at t_f (m, frame catheter): where the robot rubs (field check)
     position_m: tuple[float, float, float] = (math.nan, math.nan, math.nan)
+    # mean removal rate over the first and the last validation.steady_window_s of the trial
+    # (mm³/min; NaN for trials shorter than two windows): is the rate steady?
+    first_window_rate_mm3_per_min: float = math.nan
+    last_window_rate_mm3_per_min: float = math.nan
 
 
 def run_trial(config: RigConfig, frequency_hz: float, duration_s: float, seed: int,
@@ -60,15 +64,26 @@ def run_trial(config: RigConfig, frequency_hz: float, duration_s: float, seed: i
     """One trial from t = 0 under constant inputs (clot of ``seed``, or ``clot_sample``)."""
     sim = RigSimulation(config, seed=seed, clot_sample=clot_sample)
     start = sim.state.clot_volume_mm3
-    state = averaging.advance(sim, duration_s, RigInputs.constant(
-        frequency_hz, flow_rate_ml_per_h, concentration_iu_per_ml), integration)
+    inputs = RigInputs.constant(frequency_hz, flow_rate_ml_per_h, concentration_iu_per_ml)
+    window = config.validation.steady_window_s
+    first = last = math.nan
+    if duration_s >= 2.0 * window:  # the first and the last window measured on their own
+        first_end = averaging.advance(sim, window, inputs, integration).clot_volume_mm3
+        averaging.advance(sim, duration_s - 2.0 * window, inputs, integration)
+        last_start = sim.state.clot_volume_mm3
+        state = averaging.advance(sim, window, inputs, integration)
+        first = (first_end - start) / window * SECONDS_PER_MINUTE
+        last = (state.clot_volume_mm3 - last_start) / window * SECONDS_PER_MINUTE
+    else:
+        state = averaging.advance(sim, duration_s, inputs, integration)
     return TrialResult(
         removal_rate_mm3_per_min=(state.clot_volume_mm3 - start) / duration_s
         * SECONDS_PER_MINUTE,
         volume_ratio=state.clot_volume_mm3 / start, stepped_out=state.stepped_out,
         in_contact=state.in_contact,
         position_m=(float(state.position_m[0]), float(state.position_m[1]),
-                    float(state.position_m[2])))
+                    float(state.position_m[2])),
+        first_window_rate_mm3_per_min=first, last_window_rate_mm3_per_min=last)
 
 
 def trial_removal_rate(config: RigConfig, frequency_hz: float, duration_s: float, seed: int,

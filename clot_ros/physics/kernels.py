@@ -126,7 +126,9 @@ P_SLIP_SPEED = 62            # regularisation speed of the friction direction (m
 # mechanisms: rate dependence of the clot's strength (standard linear solid)
 P_STRENGTH_RATIO = 63        # β = E1 / E0: strength at fast loading is (1 + β) τ
 P_STRENGTH_TIME = 64         # relaxation time t_s of the SLS's Maxwell arm (s)
-N_PARAMS = 65
+# mechanisms closure: the head-clot film while rubbing (0: off)
+P_RUB_FILM_DRAG = 65         # rotational drag about body x, π μ a_h⁴ / (2 h_eff) (N·m·s)
+N_PARAMS = 66
 CONTACT_PAPER = 0.0          # values of P_CONTACT_MODEL
 CONTACT_MECHANISMS = 1.0
 
@@ -704,6 +706,8 @@ def node_contact(p: np.ndarray, rot: np.ndarray, params: np.ndarray, front: np.n
       plane (the previous step's velocity, ``aux`` A_VELOCITY and A_OMEGA, regularised at
       ``P_SLIP_SPEED``), φ_s the solid
       share of the load (:func:`film_solid_fraction`);
+    - while any node is in contact, the rubbing film's rotational drag ``P_RUB_FILM_DRAG``
+      about body x (the medium sheared between the head's face and the clot; 0: off);
     - fretting wear: the frictional power above the clot's strength,
       (μ φ_s f_n - τ_eff A_i)₊ |v_t|, removes clot at the specific removal energy ε_r
       (J/m³), booked to the quadrant of the node's cell in ``aux`` A_STAGE_WEAR (m³/s,
@@ -778,6 +782,8 @@ def node_contact(p: np.ndarray, rot: np.ndarray, params: np.ndarray, front: np.n
         excess = friction - tau * strength_factor(speed, length, nodes[i, 4], params) * nodes[i, 4]
         if excess > 0.0:
             aux[A_STAGE_WEAR + quadrant] += excess * speed / params[P_REMOVAL_ENERGY]
+    if deepest > 0.0:  # rubbing: the head-clot film resists the turn (implicit, in K)
+        k_body[3, 3] += params[P_RUB_FILM_DRAG]
     return deepest
 
 

@@ -33,6 +33,7 @@ class ClotSample:
     roughness_seed: int = 0         # initial front roughness
     strength: float = 1.0           # τ
     surface_roughness: float = 1.0  # σ (mechanisms)
+    film_gap: float = 1.0           # h_eff of the rubbing film (mechanisms)
 
 
 def lognormal_multiplier(rng: np.random.Generator, cv: float) -> float:
@@ -53,7 +54,9 @@ def draw_clot(config: RigConfig, seed: int) -> ClotSample:
                       lysis=lognormal_multiplier(rng, v.lysis_cv),
                       roughness_seed=int(rng.integers(0, 2 ** 31 - 1)),
                       strength=lognormal_multiplier(rng, v.strength_cv),
-                      surface_roughness=lognormal_multiplier(rng, v.surface_roughness_cv))
+                      surface_roughness=lognormal_multiplier(rng, v.surface_roughness_cv),
+                      # drawn last: the other multipliers of a seed stay what they were
+                      film_gap=lognormal_multiplier(rng, v.film_gap_cv))
 
 
 def magnet_pair(config: RigConfig, distance_m: float | None = None) -> MagnetPairConfig:
@@ -261,7 +264,25 @@ def kernel_parameter_values(config: RigConfig, sample: ClotSample | None = None,
         # rate dependence of the clot's strength
         'strength_ratio': c.strength_stiffening_ratio,
         'strength_time': c.strength_relaxation_time_s * sample.damping,
+        # closure: the head-clot film while rubbing
+        'rub_film_drag': rubbing_film_drag_n_m_s(config, sample.film_gap),
     }
+
+
+def rubbing_film_drag_n_m_s(config: RigConfig, gap_multiplier: float = 1.0) -> float:
+    """Rotational drag of the film between the head's face and the clot (N·m·s; 0: off).
+
+    A disc of radius a (the head's) turning at Ω over a Newtonian film of thickness h of the
+    medium (viscosity μ) feels the torque π μ Ω a⁴ / (2 h) (Couette flow between parallel
+    discs, r dA = 2π r² dr, shear rate Ω r / h). ``clot.rubbing_film_gap_m`` is h_eff (the
+    closure's calibrated value; 0 switches the closure off), scaled by the clot's
+    ``gap_multiplier`` (variability.film_gap_cv).
+    """
+    gap = config.clot.rubbing_film_gap_m * gap_multiplier
+    if config.clot.contact_model != 'mechanisms' or gap <= 0.0:
+        return 0.0
+    radius = 0.5 * config.robot.head_diameter_m
+    return math.pi * config.fluid.viscosity_pa_s * radius ** 4 / (2.0 * gap)
 
 
 def parameter_slot_name(index: int) -> str:

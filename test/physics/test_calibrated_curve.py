@@ -11,9 +11,13 @@ it does not reach are strict xfails, so that a model that meets them is noticed.
 import numpy as np
 import pytest
 
-from clot_ros.physics import calibration, experiments
+from clot_ros.physics import calibration, experiments, paper
 
-PAPER = {30.0: -0.230, 35.0: -0.834, 40.0: -0.315}
+# What the paper model's calibration fits (config/rig.yaml calibration): the paper's own
+# simulated peak (Fig. 4) and the representative trials at 30 and 40 Hz (Fig. 8)
+PAPER = {30.0: paper.REPRESENTATIVE_TRIALS_MM3_PER_MIN[30.0],
+         35.0: paper.SIMULATION_PEAK_MM3_PER_MIN,
+         40.0: paper.REPRESENTATIVE_TRIALS_MM3_PER_MIN[40.0]}
 # Each shipped calibration's trial-mean curve (mm³/min; docs/model.md, "Calibration" and
 # "Physics v2"), pinned so that a change of the physics or of the defaults that moves it is
 # noticed.
@@ -58,8 +62,8 @@ def trial_mean_curve(model, model_config):
 @REACHES_THE_PAPER
 def test_removal_at_30_35_40_hz_matches_the_paper(model_config, trial_mean_curve):
     tolerance = model_config.validation.removal_tolerance_mm3_per_min
-    for frequency, paper in PAPER.items():
-        assert trial_mean_curve[frequency] == pytest.approx(paper, abs=tolerance)
+    for frequency, expected in PAPER.items():
+        assert trial_mean_curve[frequency] == pytest.approx(expected, abs=tolerance)
 
 
 @pytest.mark.slow

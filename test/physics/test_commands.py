@@ -58,7 +58,8 @@ def _short_config(tmp_path: Path) -> Path:
     raw = yaml.safe_load(default_config_path().read_text())
     raw['validation'].update({'duration_s': 0.5, 'trials': 1, 'sweep_start_hz': 30.0,
                               'sweep_stop_hz': 40.0, 'sweep_step_hz': 5.0,
-                              'lysis_duration_s': 1.0, 'swim_duration_s': 0.2})
+                              'peak_frequencies_hz': [35.0], 'lysis_duration_s': 1.0,
+                              'swim_duration_s': 0.2})
     path = tmp_path / 'rig.yaml'
     path.write_text(yaml.safe_dump(raw))
     return path
@@ -77,12 +78,30 @@ def test_validate_json_form(capsys, tmp_path):
             'removal_at_or_below_20hz_mm3_per_min', 'removal_at_or_above_45hz_mm3_per_min',
             'lysis_rate_mm3_per_min', 'mean_field_at_origin_t'} <= names
     for check in checks:
-        assert {'name', 'paper', 'model', 'tolerance', 'ok', 'heldout'} <= set(check)
-        assert check['ok'] == (abs(check['model'] - check['paper']) <= check['tolerance'])
+        assert {'name', 'paper', 'model', 'tolerance', 'ok', 'heldout', 'prediction',
+                'source'} <= set(check)
         heldout = check['heldout']
-        assert heldout['ok'] == (abs(heldout['model'] - check['paper']) <= check['tolerance'])
+        for column in (check, heldout):
+            if column['model'] is None:  # not measurable on these trials: a failed check
+                assert not column['ok']
+            else:
+                assert column['ok'] == (abs(column['model'] - check['paper'])
+                                        <= check['tolerance'])
+    # 0.5-s trials are shorter than two steady-rate windows: the steady rate is not measured
+    steady = next(c for c in checks if c['name'] == 'steady_rate_ratio_35hz')
+    assert steady['model'] is None and not steady['ok']
+    # 30 and 40 Hz are predictions (never fitted), 35 Hz is Table I's measured mean
+    predictions = {c['name'] for c in checks if c['prediction']}
+    assert {'removal_rate_30hz_mm3_per_min', 'removal_rate_40hz_mm3_per_min',
+            'removal_ratio_30_to_35hz', 'removal_ratio_40_to_35hz'} == predictions
+    by_name_ = {c['name']: c for c in checks}
+    assert by_name_['removal_rate_35hz_mm3_per_min']['paper'] == -0.56
+    assert by_name_['removal_rate_35hz_mm3_per_min']['tolerance'] == 0.27
+    assert set(result['volume_ratios']) == {'rubbing_35hz', 'lysis'}
+    assert result['duration_s'] == 0.5
+    for check in checks:
         if check['clot_independent']:  # computed once, the same in both columns
-            assert heldout['model'] == check['model']
+            assert check['heldout']['model'] == check['model']
     independent = {c['name'] for c in checks if c['clot_independent']}
     assert {'step_out_frequency_hz', 'zero_input_volume_change_mm3'} <= independent
     assert 'removal_rate_35hz_mm3_per_min' not in independent

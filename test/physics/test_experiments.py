@@ -56,3 +56,15 @@ def test_pump_flow_slows_the_settled_robot_linearly_and_stops_it_only_at_low_fre
     assert loss_20 == pytest.approx(2.0 * loss_10, rel=0.05)
     stops_below_hz = 35.0 * loss_10 / still
     assert 0.5 < stops_below_hz < 10.0
+
+
+def test_a_trial_of_two_windows_measures_each_window_on_its_own(config):
+    # validation.steady_window_s (10 min of the 40-min trial) shortened to 1 s: a 2-s trial is
+    # exactly its first and last window, so its mean rate is theirs
+    short = config.replace_values({'validation.steady_window_s': 1.0})
+    result = experiments.run_trial(short, 35.0, 2.0, 0, config.validation.flow_rate_ml_per_h)
+    first, last = result.first_window_rate_mm3_per_min, result.last_window_rate_mm3_per_min
+    assert math.isfinite(first) and math.isfinite(last)
+    assert result.removal_rate_mm3_per_min == pytest.approx(0.5 * (first + last), rel=1e-9)
+    shorter = experiments.run_trial(short, 35.0, 1.5, 0, config.validation.flow_rate_ml_per_h)
+    assert math.isnan(shorter.first_window_rate_mm3_per_min)

@@ -14,7 +14,7 @@ from pathlib import Path
 
 import pytest
 
-from clot_ros.commands.validate import heldout_curve_record
+from clot_ros.physics.validation import heldout_curve_record
 
 # the stored curve of each clot-contact model (clot.contact_model)
 STORED = {'paper': Path(__file__).parent / 'data' / 'heldout_curve.json',
