@@ -1,5 +1,7 @@
 """The validation's measurements: the field where the robot rubs, swimming once settled."""
 
+import math
+
 import pytest
 
 from clot_ros.physics import experiments, model
