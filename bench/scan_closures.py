@@ -49,7 +49,7 @@ def rubbing_trial(config: RigConfig, frequency_hz: float, duration_s: float,
 
 
 def analytic_rubbing_step_out_hz(config: RigConfig) -> float:
-    """m |B|_mean / (2π (D_free + D_film)), D_free from the free step-out (rough: mean |B|)."""
+    """Return m |B|_mean / (2π (D_free + D_film)), D_free from the free step-out (mean |B|)."""
     free_hz = experiments.step_out_frequency_hz(config.replace_values(
         {'clot.rubbing_film_gap_m': 0.0}))
     drag_free = 1.0 / (2.0 * math.pi * free_hz)       # per unit m|B|
