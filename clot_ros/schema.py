@@ -24,8 +24,6 @@ import re
 import typing
 from typing import Any, TypeVar
 
-import yaml
-
 PACKAGE_NAME = 'clot_ros'
 T = TypeVar('T')
 _SETTING = 'clot_ros.setting'
@@ -235,13 +233,13 @@ def find_config_file(file_name: str) -> Path:
 
 
 def read_yaml_mapping(config_path: Path) -> dict[str, Any]:
-    """Read a YAML file whose top level is a mapping; ConfigError (one line) otherwise."""
-    try:
-        raw = yaml.safe_load(config_path.read_text())
-    except OSError as exc:
-        raise ConfigError(f'{config_path}: cannot read ({exc.strerror})') from exc
-    except yaml.YAMLError as exc:
-        raise ConfigError(f'{config_path}: not valid YAML ({str(exc).splitlines()[0]})') from exc
+    """Read a YAML file whose top level is a mapping; ConfigError (one line) otherwise.
+
+    The file is read within :mod:`clot_ros.input_files`' limits (a regular file, its size,
+    strict UTF-8, nesting depth, number size).
+    """
+    from clot_ros.input_files import read_yaml
+    raw = read_yaml(config_path)
     if not isinstance(raw, dict):
         raise ConfigError(f'{config_path}: top level must be a mapping')
     return raw

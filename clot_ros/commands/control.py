@@ -58,11 +58,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 def _controller_settings(args: argparse.Namespace) -> Any:
     from dataclasses import fields
 
-    import yaml
-
     from clot_ros.control.controller import check_config
+    from clot_ros.input_files import load_yaml
     from clot_ros.rig.parameters import RateControllerParameters
-    from clot_ros.schema import check_value, settings_of
+    from clot_ros.schema import ConfigError, check_value, settings_of
 
     values: dict[str, Any] = {'control_mode': args.mode}
     if args.target_rate is not None:
@@ -75,7 +74,10 @@ def _controller_settings(args: argparse.Namespace) -> Any:
                             + ', '.join(f.name for f in fields(RateControllerParameters)))
         if name == 'control_mode':
             raise UserError('--param control_mode: use --mode')
-        values[name] = yaml.safe_load(text)
+        try:
+            values[name] = load_yaml(text, f'--param {name}')
+        except ConfigError as exc:
+            raise UserError(str(exc)) from None
     checked = {}
     for name, value in values.items():
         hint, _field, meta = known[name]

@@ -34,8 +34,6 @@ from pathlib import Path
 import sys
 from typing import TYPE_CHECKING, Any
 
-import yaml
-
 from clot_ros.cli import UserError
 from clot_ros.commands import _limits as limits
 from clot_ros.commands import _outputs as outputs
@@ -91,9 +89,11 @@ def _scalar(text: str) -> Any:
             return kind(text)
         except ValueError:
             pass
+    from clot_ros.input_files import load_yaml
+    from clot_ros.schema import ConfigError
     try:
-        return yaml.safe_load(text)
-    except yaml.YAMLError:
+        return load_yaml(text, '--vary')
+    except ConfigError:
         return text
 
 
@@ -209,43 +209,121 @@ def _check_input(name: str, value: Any) -> float:
     return value
 
 
+def _read_bytes(path: Path) -> bytes:
+    from clot_ros.input_files import read_bytes
+    from clot_ros.schema import ConfigError
+    try:
+        return read_bytes(path)
+    except ConfigError as exc:
+        raise UserError(str(exc)) from None
+
+
 def point_key(values: tuple[Any, ...]) -> str:
     return json.dumps(list(values))
 
 
 # -- the store: study.json + points.jsonl ---------------------------------------------------
 
-def open_store(directory: Path, definition: dict[str, Any]) -> dict[str, list[dict[str, Any]]]:
-    """Create the directory or resume it; returns the finished points (key -> trial rows)."""
+LOCK_FILE = '.lock'
+
+
+def lock_directory(directory: Path) -> Any:
+    """Hold an exclusive lock on the study directory (UserError if another run holds it).
+
+    Return the open lock file; the lock lasts until it is closed or the process ends.
+    """
+    import fcntl
+    try:
+        stream = open(directory / LOCK_FILE, 'a')  # noqa: SIM115 - held for the whole run
+    except OSError as exc:
+        raise UserError(f'-o {directory}: cannot lock ({exc.strerror})') from None
+    try:
+        fcntl.flock(stream.fileno(), fcntl.LOCK_EX | fcntl.LOCK_NB)
+    except OSError:
+        stream.close()
+        raise UserError(f'-o {directory}: another study is running in this directory '
+                        '(wait for it, or use another directory)') from None
+    return stream
+
+
+def open_store(directory: Path, definition: dict[str, Any]
+               ) -> tuple[dict[str, list[dict[str, Any]]], Any]:
+    """Create the directory or resume it, locked; return the finished points and the lock.
+
+    The finished points map key -> trial rows; the lock is held until the returned file is
+    closed.
+    """
+    from clot_ros.input_files import load_json, read_text
+    from clot_ros.schema import ConfigError
+
     study_file = directory / STUDY_FILE
-    if study_file.exists():
+    if not study_file.exists() and not study_file.is_symlink():
+        outputs.check_output_directory('-o', str(directory), force=False)
+        directory.mkdir(parents=True, exist_ok=True)
+    lock = lock_directory(directory)
+    try:
+        if not study_file.exists() and not study_file.is_symlink():
+            outputs.write_text_atomically(study_file, json.dumps(definition, indent=1) + '\n',
+                                          False)
+            return {}, lock
         try:
-            stored = json.loads(study_file.read_text())
-        except (OSError, ValueError) as exc:
-            raise UserError(f'-o {directory}: {STUDY_FILE} is unreadable ({exc})') from None
+            stored = load_json(read_text(study_file), str(study_file))
+        except ConfigError as exc:
+            raise UserError(f'-o {directory}: {exc}') from None
+        if not isinstance(stored, dict):
+            raise UserError(f'-o {directory}: {study_file}: not a JSON object (a damaged '
+                            'study definition; use another directory)')
         if stored != definition:
             changed = sorted(k for k in set(stored) | set(definition)
                              if stored.get(k) != definition.get(k))
             raise UserError(f'-o {directory}: holds a different study (differs in '
                             f'{", ".join(changed)}); use another directory')
-        return read_points(directory / POINTS_FILE)
-    outputs.check_output_directory('-o', str(directory), force=False)
-    directory.mkdir(parents=True, exist_ok=True)
-    outputs.write_text_atomically(study_file, json.dumps(definition, indent=1) + '\n', False)
-    return {}
+        return read_points(directory / POINTS_FILE, definition['trials']), lock
+    except BaseException:
+        lock.close()
+        raise
 
 
-def read_points(path: Path) -> dict[str, list[dict[str, Any]]]:
-    """Finished points; a torn last line (killed while writing) is ignored."""
+def read_points(path: Path, trials: int) -> dict[str, list[dict[str, Any]]]:
+    """Finished points (each with all ``trials`` trials); a torn last line is ignored.
+
+    A torn last line is what a kill while writing leaves (no newline at its end); any other
+    line that does not read is a UserError naming the file and the line.
+    """
+    from clot_ros.input_files import MAX_RESUME_FILE_BYTES, load_json, read_text
+    from clot_ros.schema import ConfigError
+
     points: dict[str, list[dict[str, Any]]] = {}
-    if not path.exists():
+    if not path.exists() and not path.is_symlink():
         return points
-    for line in path.read_text().splitlines():
-        try:
-            record = json.loads(line)
-            points[record['key']] = record['trials']
-        except (ValueError, KeyError, TypeError):
+    try:
+        text = read_text(path, MAX_RESUME_FILE_BYTES)
+    except ConfigError as exc:
+        raise UserError(str(exc)) from None
+    lines = text.split('\n')
+    for number, line in enumerate(lines, start=1):
+        if not line.strip():
             continue
+        where = f'{path} line {number}'
+        torn = number == len(lines)  # the last line, without its newline
+        try:
+            record = load_json(line, where)
+        except ConfigError as exc:
+            if torn:
+                continue
+            raise UserError(f'{exc} (a damaged resume file: remove the line to recompute '
+                            'that point)') from None
+        rows = record.get('trials') if isinstance(record, dict) else None
+        if not isinstance(record, dict) or not isinstance(record.get('key'), str) or \
+                not isinstance(rows, list) or \
+                not all(isinstance(r, dict) and set(RESULT_COLUMNS) <= set(r) and 'seed' in r
+                        for r in rows):
+            if torn:
+                continue
+            raise UserError(f'{where}: not a finished point ({{"key": ..., "trials": [...]}}; '
+                            'a damaged resume file: remove the line to recompute that point)')
+        if len(rows) == trials:  # a point is finished only with all its trials
+            points[record['key']] = rows
     return points
 
 
@@ -261,7 +339,6 @@ def append_point(path: Path, key: str, rows: list[dict[str, Any]]) -> None:
 # -- the run ---------------------------------------------------------------------------------
 
 def run(args: argparse.Namespace) -> int:
-    from clot_ros.physics import experiments
     from clot_ros.physics.config import default_config_path, load_rig_config
     from clot_ros.schema import ConfigError
 
@@ -290,9 +367,18 @@ def run(args: argparse.Namespace) -> int:
         'vary': {n: varied[n] for n in names}, 'trials': args.trials,
         'duration_s': args.duration_s, 'seed': args.seed, 'integration': args.integration,
         'inputs': {k: v for k, v in fixed.items() if k not in varied},
-        'config_sha256': hashlib.sha256(rig_path.read_bytes()).hexdigest()}
+        'config_sha256': hashlib.sha256(_read_bytes(rig_path)).hexdigest()}
     directory = Path(args.output)
-    done = open_store(directory, definition)
+    done, lock = open_store(directory, definition)
+    with lock:
+        return _run_points(args, directory, config, names, grid, fixed, done)
+
+
+def _run_points(args: argparse.Namespace, directory: Path, config: 'RigConfig',
+                names: list[str], grid: list[tuple[Any, ...]], fixed: dict[str, Any],
+                done: dict[str, list[dict[str, Any]]]) -> int:
+    from clot_ros.physics import experiments
+
     todo = [values for values in grid if point_key(values) not in done]
     calls: list[tuple[RigConfig, Trial]] = []
     owner: list[tuple[str, int]] = []

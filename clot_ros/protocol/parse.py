@@ -62,7 +62,7 @@ def find_protocol(name: str | Path) -> Path:
     up in the package's ``config/protocols/`` (source tree, else the installed share dir).
     """
     path = Path(name)
-    if path.is_file():
+    if path.exists():  # a device, FIFO or directory too: the reader says what is wrong
         return path
     if path.parent == Path('.') and path.name:
         file_name = path.name if path.suffix == '.yaml' else f'{path.name}.yaml'

@@ -117,3 +117,99 @@ def test_a_torn_last_line_is_recomputed_and_nothing_else(capsys, tmp_path):
     assert '2 points already' in capsys.readouterr().err
     assert points.read_text().splitlines()[:2] == lines[:2]
     assert (out / 'results.csv').read_text().count('\n') == 1 + 3
+
+
+def _one_line_error(capsys) -> str:
+    err = capsys.readouterr().err.strip()
+    assert err.startswith('clot-ros study: error: ') and '\n' not in err, err
+    assert 'Traceback' not in err
+    return err
+
+
+def test_damaged_resume_files_are_one_line_naming_the_file_and_line(capsys, tmp_path):
+    out = tmp_path / 'out'
+    args = ['study', '--vary', 'frequency_hz=30,35', '--duration-s', '0.2', '-o', str(out),
+            '--workers', '1', '--quiet']
+    assert main(args) == 0
+    capsys.readouterr()
+    points = out / 'points.jsonl'
+    good = points.read_text()
+    lines = good.splitlines()
+    for damaged, fragment in (
+            (lines[0][:-1] + 'NaNx\n' + lines[1] + '\n', f'{points} line 1: not valid JSON'),
+            ('[1, 2]\n' + lines[1] + '\n', f'{points} line 1: not a finished point'),
+            (lines[0] + '\n{"key": "[30.0]", "trials": [{"seed": 0}]}\n',
+             f'{points} line 2: not a finished point'),
+            (lines[0] + '\n' + '{"a": ' + '1' * 5000 + '}\n', f'{points} line 2: not valid')):
+        points.write_text(damaged)
+        assert main(args) == 2, damaged
+        assert fragment in _one_line_error(capsys)
+    points.unlink()
+    points.mkdir()
+    assert main(args) == 2
+    assert f'{points}: is a directory' in _one_line_error(capsys)
+    points.rmdir()
+    points.write_text(good)
+    study = out / 'study.json'
+    definition = study.read_text()
+    study.write_text('[1, 2, 3]\n')
+    assert main(args) == 2
+    assert f'{study}: not a JSON object' in _one_line_error(capsys)
+    study.write_text('{"vary": ' + '[' * 5000)
+    assert main(args) == 2
+    assert f'{study}: nested deeper than 64 levels' in _one_line_error(capsys)
+    study.write_text(definition)
+    assert main(args) == 0  # repaired: resumes with nothing to compute
+    assert points.read_text() == good
+
+
+def test_a_point_with_fewer_trials_than_the_study_is_recomputed(capsys, tmp_path):
+    out = tmp_path / 'out'
+    args = ['study', '--vary', 'frequency_hz=30,35', '--trials', '3', '--duration-s', '0.2',
+            '-o', str(out), '--workers', '1']
+    assert main(args) == 0
+    points = out / 'points.jsonl'
+    lines = points.read_text().splitlines()
+    first = json.loads(lines[0])
+    first['trials'] = first['trials'][:1]  # 1 of 3 trials: not finished
+    points.write_text(json.dumps(first) + '\n' + lines[1] + '\n')
+    capsys.readouterr()
+    assert main(args) == 0
+    assert '1 points already' in capsys.readouterr().err
+    with (out / 'results.csv').open() as stream:
+        assert len(list(csv.DictReader(stream))) == 2 * 3
+    assert sorted(points.read_text().splitlines()[1:]) == sorted(lines)
+
+
+def test_a_second_study_in_a_directory_in_use_is_refused(capsys, tmp_path):
+    import os
+    from pathlib import Path
+    import subprocess
+    import sys
+
+    out = tmp_path / 'out'
+    args = ['study', '--vary', 'frequency_hz=20:40:1', '--trials', '4', '--duration-s', '1',
+            '-o', str(out), '--workers', '1', '--quiet']
+    root = Path(__file__).resolve().parents[2]
+    env = dict(os.environ, PYTHONPATH=str(root) + os.pathsep + os.environ.get('PYTHONPATH', ''))
+    # the first run: a child that reports once it holds the lock (its progress line)
+    first = subprocess.Popen([sys.executable, '-m', 'clot_ros', *args[:-1]], env=env,
+                             stderr=subprocess.PIPE, stdout=subprocess.DEVNULL, text=True)
+    try:
+        assert first.stderr is not None
+        line = first.stderr.readline()
+        assert line.startswith('study: 21 points x 4 trials'), line
+        assert main(args) == 2
+        assert 'another study is running in this directory' in _one_line_error(capsys)
+        before = (out / 'points.jsonl').read_text() if (out / 'points.jsonl').exists() else ''
+        assert first.poll() is None
+    finally:
+        first.kill()
+        first.wait(timeout=60)
+        if first.stderr is not None:
+            first.stderr.close()
+    # the lock went with the process: a rerun continues where the killed run stopped
+    resumed = main(['study', '--vary', 'frequency_hz=20:40:1', '--trials', '4',
+                    '--duration-s', '1', '-o', str(out), '--workers', '1'])
+    assert resumed == 0
+    assert (out / 'points.jsonl').read_text().startswith(before)
