@@ -3,7 +3,7 @@
 ``clot-ros control --mode seek --seed S --duration-s 1800 [--json] [--plot seek.png]`` runs
 :class:`clot_ros.control.RateController` — the class the ``rate_controller`` node runs — in a
 closed loop with the rig physics and the virtual camera, tick by tick as sim_node does
-(:func:`clot_ros.control.offline.run_closed_loop`), so the same seed and inputs give the node's
+(:func:`clot_ros.rig.offline.run_closed_loop`), so the same seed and inputs give the node's
 set points. The magnets start from rest toward ``--start-frequency-hz`` (magnet_driver's
 default); the controller starts from where they settle. ``--param NAME=VALUE`` sets any other
 rate_controller parameter (README: rate_controller). Text output: one line per set-point
@@ -23,7 +23,7 @@ from clot_ros.commands import _outputs as outputs
 if TYPE_CHECKING:
     from pathlib import Path
 
-    from clot_ros.control.offline import ClosedLoopRun
+    from clot_ros.rig.offline import ClosedLoopRun
 
 MAX_CONTROL_DURATION_S = 86_400.0  # one simulated day (~20 min of CPU)
 PLOT_DPI = 150
@@ -58,11 +58,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 def _controller_settings(args: argparse.Namespace) -> Any:
     from dataclasses import fields
 
-    import yaml
-
     from clot_ros.control.controller import check_config
+    from clot_ros.input_files import load_yaml
     from clot_ros.rig.parameters import RateControllerParameters
-    from clot_ros.schema import check_value, settings_of
+    from clot_ros.schema import ConfigError, check_value, settings_of
 
     values: dict[str, Any] = {'control_mode': args.mode}
     if args.target_rate is not None:
@@ -75,7 +74,10 @@ def _controller_settings(args: argparse.Namespace) -> Any:
                             + ', '.join(f.name for f in fields(RateControllerParameters)))
         if name == 'control_mode':
             raise UserError('--param control_mode: use --mode')
-        values[name] = yaml.safe_load(text)
+        try:
+            values[name] = load_yaml(text, f'--param {name}')
+        except ConfigError as exc:
+            raise UserError(str(exc)) from None
     checked = {}
     for name, value in values.items():
         hint, _field, meta = known[name]
@@ -97,8 +99,8 @@ def run(args: argparse.Namespace) -> int:
 
     from clot_ros.camera.config import load_camera_config
     from clot_ros.commands._progress import ProgressBar
-    from clot_ros.control.offline import run_closed_loop
     from clot_ros.physics.config import load_rig_config
+    from clot_ros.rig.offline import run_closed_loop
     from clot_ros.rig.parameters import (
         SEED_MAX,
         MagnetDriverParameters,
