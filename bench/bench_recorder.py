@@ -115,7 +115,7 @@ def bench_raw_mcap(data, directory: Path) -> float:
 
 def bench_log_writer(data, directory: Path) -> float:
     start = time.perf_counter()
-    path, stream = create_log_file(directory, 35.0)
+    path, stream = create_log_file(directory)
     writer = LogWriter(stream)
     for topic, type_name in RIG_TOPIC_TYPES.items():
         writer.add_channel(topic, type_name, [qos.STATE_QOS])

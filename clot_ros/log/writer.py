@@ -45,13 +45,14 @@ RIG_RECORD = 'rig'  # the run's rig file: its path and the resolved model (overl
 INFO_RECORD = 'clot_ros'
 
 
-def log_file_name(frequency_hz: float | None, when: datetime | None = None,
-                  index: int = 0) -> str:
-    """``20261212T171500Z_35.0Hz.mcap`` (UTC start time, frequency; ``_<n>`` if taken)."""
+def log_file_name(when: datetime | None = None, index: int = 0) -> str:
+    """``20261212T171500Z.mcap``: the run's UTC start time (``_<n>`` if taken).
+
+    Logs of earlier versions carry the frequency too (``20261212T171500Z_35.0Hz.mcap``);
+    every reader opens them alike: the name is never parsed.
+    """
     when = (when or datetime.now(timezone.utc)).astimezone(timezone.utc)
     name = when.strftime('%Y%m%dT%H%M%SZ')
-    if frequency_hz is not None:
-        name += f'_{frequency_hz:.1f}Hz'
     if index:
         name += f'_{index}'
     return name + '.mcap'
@@ -78,14 +79,14 @@ class LogFile(io.FileIO):
         return total
 
 
-def create_log_file(output_dir: str | os.PathLike, frequency_hz: float | None,
+def create_log_file(output_dir: str | os.PathLike,
                     when: datetime | None = None) -> tuple[Path, BinaryIO]:
     """Create a new log file in ``output_dir`` (never an existing one); open it as a LogFile."""
     directory = Path(output_dir)
     directory.mkdir(parents=True, exist_ok=True)
     when = when or datetime.now(timezone.utc)
     for index in range(10000):
-        path = directory / log_file_name(frequency_hz, when, index)
+        path = directory / log_file_name(when, index)
         try:
             # O_EXCL: atomic "create, fail if it exists" - never overwrite another run's log.
             fd = os.open(path, os.O_WRONLY | os.O_CREAT | os.O_EXCL, 0o644)
@@ -93,27 +94,6 @@ def create_log_file(output_dir: str | os.PathLike, frequency_hz: float | None,
             continue
         return path, LogFile(fd, 'wb')
     raise FileExistsError(f'no free log file name in {directory}')
-
-
-def rename_log_file(path: str | os.PathLike, frequency_hz: float | None,
-                    when: datetime) -> Path:
-    """Give an open log the name it should have had (never replacing a file); return it.
-
-    ``os.link`` fails if the new name exists, so no other run's log is ever overwritten; an
-    open file descriptor keeps writing to the same file.
-    """
-    path = Path(path)
-    for index in range(10000):
-        new = path.with_name(log_file_name(frequency_hz, when, index))
-        if new == path:
-            return path
-        try:
-            os.link(path, new)
-        except FileExistsError:
-            continue
-        os.unlink(path)
-        return new
-    return path
 
 
 class LogWriter:

@@ -76,9 +76,7 @@ def test_recorder_executable_finalises_on_signal(tmp_path, sig):
          '-p', f'output_dir:={out}'], stdout=subprocess.PIPE, stderr=subprocess.PIPE,
         text=True, env=env())
     try:
-        # the name shows the driver's frequency once its parameters came in (the recorder
-        # renames a log it had to open before that)
-        path = wait_for(lambda: next(iter(out.glob('*_35.0Hz.mcap')), None), 30.0,
+        path = wait_for(lambda: next(iter(out.glob('*.mcap')), None), 30.0,
                         'the log file')
         wait_for(lambda: path.stat().st_size > 20000, 30.0, 'recorded data')
         recorder.send_signal(sig)

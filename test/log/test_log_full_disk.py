@@ -8,7 +8,6 @@ full disk is a file that raises ``ENOSPC`` past a capacity (the writer's stream,
 
 from collections.abc import Iterator
 import contextlib
-import errno
 import os
 from pathlib import Path
 import re
@@ -20,6 +19,7 @@ import time
 
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from fake_rig import DT_NS, FakeRig, make_context
+from full_disk import FullDisk, full_disk
 from mcap.reader import make_reader
 import pytest
 import rclpy
@@ -30,8 +30,9 @@ from ros_domains import reserve_domain
 from rosgraph_msgs.msg import Clock
 from std_msgs.msg import Float64
 
+from clot_ros.log import run_file
 from clot_ros.log.reader import LogReader
-from clot_ros.log.writer import LogFile, LogWriter, create_log_file
+from clot_ros.log.writer import LogWriter
 from clot_ros.nodes import recorder_node
 from clot_ros.nodes.recorder_node import RecorderNode
 from clot_ros.ros import qos
@@ -48,33 +49,6 @@ SUMMARY = re.compile(r'^sim_node: recording stopped: (.+?): (\d+\.\d+) s simulat
                      r'log (\S+) \(reads to (\d+\.\d+) s\)$')
 
 
-class FullDisk(LogFile):
-    """A log file on a disk of ``capacity`` bytes: a write past it writes what fits, then fails.
-
-    As on a real disk, cutting the file (truncate) gives the space back.
-    """
-
-    capacity = 0
-
-    def write(self, data, /) -> int:
-        view = memoryview(data).cast('B')
-        room = self.capacity - self.tell()
-        if len(view) > room:
-            if room > 0:
-                super().write(view[:room])
-            raise OSError(errno.ENOSPC, os.strerror(errno.ENOSPC), self.name)
-        return super().write(view)
-
-
-def full_disk(capacity: int):
-    """Return an ``open_log`` for RecorderNode whose file fills up at ``capacity`` bytes."""
-    def open_log(output_dir, frequency_hz, when):
-        path, stream = create_log_file(output_dir, frequency_hz, when)
-        stream.close()
-        disk = FullDisk(str(path), 'wb')
-        disk.capacity = capacity
-        return path, disk
-    return open_log
 
 
 @contextlib.contextmanager
@@ -268,7 +242,7 @@ def test_recorder_removes_a_log_that_no_message_reached(tmp_path, capfd):
 
 
 def test_recorder_does_not_start_without_space(tmp_path, monkeypatch, capsys):
-    monkeypatch.setattr(recorder_node, 'MIN_FREE_BYTES', 1 << 62)
+    monkeypatch.setattr(run_file, 'MIN_FREE_BYTES', 1 << 62)
     out = tmp_path / 'runs'
     # run_nodes installs its own signal handlers: give pytest's back
     handlers = {s: signal.getsignal(s) for s in (signal.SIGINT, signal.SIGTERM)}

@@ -1,6 +1,7 @@
 """Recorder in-process with a rig at full speed: nothing dropped, real readers open the file."""
 
 from pathlib import Path
+import re
 
 from fake_rig import DT_NS, IMAGE_EVERY, STREAMS, make_context, record_rig
 from mcap.reader import make_reader
@@ -31,7 +32,7 @@ def test_nothing_dropped_at_full_speed(recorded):
     # /diagnostics also holds the recorder's own status messages
     assert {t: n for t, n in counts.items() if n and t != '/diagnostics'} == \
         {t: n for t, n in expected.items() if t != '/diagnostics'}
-    assert Path(path).name.endswith('_35.0Hz.mcap')
+    assert re.fullmatch(r'\d{8}T\d{6}Z\.mcap', Path(path).name)  # named by time only
     seen: dict[str, list] = {}
     with open(path, 'rb') as f:
         reader = make_reader(f, decoder_factories=[DecoderFactory()])
