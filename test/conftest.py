@@ -8,7 +8,12 @@ further domains of their own with :func:`ros_domains.reserve_domain`.
 import os
 import signal
 import warnings
+import weakref
 
+import pytest
+import rclpy
+from rclpy.exceptions import InvalidHandle
+from rclpy.node import Node
 from ros_domains import reserve_domain
 
 os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
@@ -27,3 +32,52 @@ with warnings.catch_warnings():
     # a message type's support is loaded outside rclpy (pytest.ini makes warnings errors).
     warnings.simplefilter('ignore', DeprecationWarning)
     import rosidl_generator_py  # noqa: F401
+
+
+# Every rclpy node this process creates (weakly held): what a test leaves alive is destroyed
+# after it (no_node_outlives_its_test).
+_nodes: 'weakref.WeakSet[Node]' = weakref.WeakSet()
+_node_init = Node.__init__
+
+
+def _tracked_init(self: Node, *args, **kwargs) -> None:
+    _node_init(self, *args, **kwargs)
+    _nodes.add(self)
+
+
+Node.__init__ = _tracked_init  # type: ignore[method-assign]
+
+
+def _alive(node: Node) -> bool:
+    try:
+        with node.handle:
+            return True
+    except InvalidHandle:
+        return False
+
+
+@pytest.fixture(autouse=True)
+def no_node_outlives_its_test(request):
+    """Destroy the nodes a DDS test left alive (a failure skips its clean-up), then shut down.
+
+    pytest keeps a failed test's frames for its report, and with them its nodes: their DDS
+    participants would stay on the domain (a second /clock for the next rig). Shutting a
+    context down does not remove its participant; destroying its nodes does. Nodes of a
+    module fixture (created before the test) stay.
+    """
+    before = set(_nodes)
+    yield
+    if request.node.get_closest_marker('ros') is None:
+        return
+    left = [n for n in _nodes if n not in before and _alive(n)]
+    contexts = {id(n.context): n.context for n in left}
+    for node in left:
+        try:
+            node.destroy_node()
+        except Exception:  # noqa: BLE001 - best effort: the next node still goes
+            pass
+    # A context that a module fixture's nodes still use stays up (they go with the fixture).
+    in_use = {id(n.context) for n in _nodes if _alive(n)}
+    for key, context in contexts.items():
+        if key not in in_use:
+            rclpy.try_shutdown(context=context)

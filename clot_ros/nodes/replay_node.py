@@ -49,6 +49,9 @@ NODE_NAME = 'replay'
 REORDER_WINDOW_NS = 1_000_000_000
 CLOCK_MIN_STEP_NS = 1_000_000  # synthesised /clock: at most one per ms of log time
 DONE_POLL_S = 0.05  # how often the executor looks whether the player thread has finished
+# How often replay looks for another /clock publisher while it runs (a rig on the domain): the
+# graph is read again and again, so one that DDS discovers late, or that starts later, is seen.
+CLOCK_CHECK_PERIOD_S = 0.5
 
 
 class ReplayError(StartupError):
@@ -128,8 +131,12 @@ class ReplayNode(Node):
         self.done = threading.Event()
         self._stop = threading.Event()
         self._thread = threading.Thread(target=self._run, name='replay', daemon=True)
-        self._done_timer = self.create_timer(DONE_POLL_S, self._check_done,
-                                             clock=RclpyClock(clock_type=ClockType.STEADY_TIME))
+        steady = RclpyClock(clock_type=ClockType.STEADY_TIME)
+        self._done_timer = self.create_timer(DONE_POLL_S, self._check_done, clock=steady)
+        self._second_clock_warned = False
+        if self._clock_pub is not None or CLOCK in self._players:
+            self._clock_timer = self.create_timer(CLOCK_CHECK_PERIOD_S, self._warn_second_clock,
+                                                  clock=steady)
         pace = 'following /clock' if self.follow_clock else f'at rate {self.rate:g}'
         self.get_logger().info(
             f'replaying {sum(counts.get(t, 0) for t in self._players)} messages on '
@@ -177,20 +184,25 @@ class ReplayNode(Node):
 
     # -- the player thread -----------------------------------------------------------------
     def _warn_second_clock(self) -> None:
-        """Warn when another node publishes /clock too: a rig runs on this ROS domain."""
-        ours = 1 if self._clock_pub is not None or CLOCK in self._players else 0
-        others = self.count_publishers(CLOCK) - ours
-        if ours and others > 0:
+        """Warn (once while it lasts) when another node publishes /clock too: a rig runs here.
+
+        Called every :data:`CLOCK_CHECK_PERIOD_S` while replay runs, from its start: a publisher
+        that was there before replay started, that discovery shows late or that starts later.
+        """
+        others = self.count_publishers(CLOCK) - 1
+        if others > 0 and not self._second_clock_warned:
+            self._second_clock_warned = True
             self.get_logger().warning(
                 f'another {CLOCK} publisher runs on this ROS domain (a rig?): two clocks; '
                 f'replay on a ROS_DOMAIN_ID of its own, or replay only inputs with '
                 f'follow_clock:=true')
+        elif others <= 0:
+            self._second_clock_warned = False
 
     def _run(self) -> None:
         try:
             if self._stop.wait(self.delay_s):
                 return
-            self._warn_second_clock()
             while not self._stop.is_set():
                 self._play_once()
                 self.loops += 1

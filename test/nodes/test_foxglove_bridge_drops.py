@@ -69,7 +69,11 @@ async def _session(port: int, fake: Node, bridge: FoxgloveBridgeNode, diagnostic
     while set(bridge.subscribed_topics()) != {topics.CLOCK, topics.CAMERA_IMAGE}:
         assert time.monotonic() < end, bridge.subscribed_topics()
         await asyncio.sleep(0.05)
-    await asyncio.sleep(1.0)  # DDS matching of the bridge's new subscriptions
+    # DDS matching of the bridge's new subscriptions: every subscriber in the graph matched
+    while not all(pub.get_subscription_count() >= max(1, fake.count_subscribers(pub.topic_name))
+                  for pub in (clock_pub, image_pub)):
+        assert time.monotonic() < end, "the bridge's subscriptions never matched"
+        await asyncio.sleep(0.05)
     clocks: list[int] = []
 
     async def read_fast() -> None:

@@ -3,6 +3,10 @@
 Namespaces and one rig per domain (two sim_nodes on one ROS domain), robot_sim waiting for its
 peers (``wait_for``) and refusing a second ``/clock``, simulated time only, and a full sim_node
 log that rosbags decodes message by message.
+
+Every test runs on a ROS domain of its own (``domain``): a rig, node or participant that a
+failed test left behind (or that DDS still lists after it was destroyed) never meets the next
+test's rig.
 """
 
 import json
@@ -20,7 +24,6 @@ from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from ros_domains import reserve_domain
 from rosbags.highlevel import AnyReader
-from rosgraph_msgs.msg import Clock
 from std_msgs.msg import Float64
 
 from clot_ros.log.reader import LogReader
@@ -28,7 +31,11 @@ from clot_ros.ros import qos, topics
 
 pytestmark = pytest.mark.ros
 
-DOMAIN = reserve_domain()
+
+@pytest.fixture
+def domain() -> int:
+    """Return a ROS domain for this test alone."""
+    return reserve_domain()
 
 
 def _exe(name: str, *ros_args: str) -> list[str]:
@@ -42,11 +49,12 @@ def _params(*values: str) -> list[str]:
     return args
 
 
-def _start(args: list[str], tmp_path: Path, name: str) -> tuple[subprocess.Popen, Path]:
+def _start(args: list[str], tmp_path: Path, name: str,
+           domain: int) -> tuple[subprocess.Popen, Path]:
     err = tmp_path / f'{name}.stderr'
     out = tmp_path / f'{name}.stdout'
     with open(err, 'w') as stderr, open(out, 'w') as stdout:
-        proc = subprocess.Popen(args, env=procs.env(DOMAIN), stdout=stdout, stderr=stderr,
+        proc = subprocess.Popen(args, env=procs.env(domain), stdout=stdout, stderr=stderr,
                                 cwd=tmp_path)
     return proc, err
 
@@ -68,7 +76,22 @@ def _error_lines(text: str) -> list[str]:
 
 
 # -- one rig per ROS domain; namespaces -------------------------------------------------------
-def test_two_sim_nodes_in_two_namespaces_on_one_domain(tmp_path):
+def _topic_names(context: Context, expected: set[str], timeout_s: float) -> set[str]:
+    """Return the topic names on the domain once they include ``expected`` (or at timeout)."""
+    probe = Node('test_probe', context=context)
+    try:
+        end = time.monotonic() + timeout_s
+        names: set[str] = set()
+        # discovery is incremental: wait for every expected name, not only the first
+        while time.monotonic() < end and not expected <= names:
+            names = {n for n, _ in probe.get_topic_names_and_types()}
+            time.sleep(0.2)
+        return names
+    finally:
+        probe.destroy_node()
+
+
+def test_two_sim_nodes_in_two_namespaces_on_one_domain(tmp_path, domain):
     """RigA's topics are under /rigA; a second rig on the domain refuses to start (one /clock).
 
     rigA reports the intruder (ERROR from robot_sim, a warning from its recorder) and runs on;
@@ -77,29 +100,22 @@ def test_two_sim_nodes_in_two_namespaces_on_one_domain(tmp_path):
     procs.require_built_package()
     a_dir = tmp_path / 'a'
     rig_a, a_err = _start(_exe('sim_node', '-r', '__ns:=/rigA', *_params(
-        'real_time_factor:=1.0', 'camera:=false', f'output_dir:={a_dir}')), tmp_path, 'rigA')
-    rig_b = None
+        'real_time_factor:=1.0', 'camera:=false', f'output_dir:={a_dir}')), tmp_path, 'rigA',
+        domain)
     context = Context()
-    rclpy.init(context=context, domain_id=DOMAIN)
+    rclpy.init(context=context, domain_id=domain)
     try:
         assert procs.wait_for_text(a_err, 'running: real_time_factor', 240.0, rig_a), \
             a_err.read_text()[-3000:]
-        probe = Node('test_probe', context=context)
-        # discovery is incremental: wait for every expected name, not only the first
         expected = {'/rigA/robot/pose', '/rigA/magnets/joint_states',
                     '/rigA/pump/flow_rate_ml_per_h', '/clock', '/diagnostics'}
-        end = time.monotonic() + 30.0
-        names: set[str] = set()
-        while time.monotonic() < end and not expected <= names:
-            names = {n for n, _ in probe.get_topic_names_and_types()}
-            time.sleep(0.2)
+        names = _topic_names(context, expected, 60.0)
         assert expected <= names, sorted(names)
         assert '/robot/pose' not in names and '/rigA/clock' not in names
-        probe.destroy_node()
 
         b_dir = tmp_path / 'b'
         result = procs.run(_exe('sim_node', '-r', '__ns:=/rigB', *_params(
-            'duration_s:=5.0', f'output_dir:={b_dir}')), DOMAIN, timeout_s=240.0, cwd=tmp_path)
+            'duration_s:=5.0', f'output_dir:={b_dir}')), domain, timeout_s=240.0, cwd=tmp_path)
         assert result.returncode == 2, result.stderr[-3000:] + a_err.read_text()[-3000:]
         assert 'Traceback' not in result.stderr
         errors = _error_lines(result.stderr)
@@ -109,15 +125,16 @@ def test_two_sim_nodes_in_two_namespaces_on_one_domain(tmp_path):
         assert 'sim_node: done' not in result.stdout  # no summary for a run that never ran
         assert not list(b_dir.glob('*.mcap'))  # and no log (its recorder heard rigA's clock)
 
-        time.sleep(2.0)  # rigA's 1 Hz diagnostics see rigB's robot_sim gone
+        # rigA's 1 Hz diagnostics and its recorder report rigB's robot_sim (seen in the graph;
+        # its node name may not be known yet: _NODE_NAME_UNKNOWN_)
+        for text in ('another node publishes /clock on this ROS domain (',
+                     'a second rig runs on this ROS domain'):
+            assert procs.wait_for_text(a_err, text, 60.0, rig_a), a_err.read_text()[-3000:]
         rig_a.send_signal(signal.SIGINT)  # rigA ran all along (until stopped)
         assert rig_a.wait(timeout=240.0) == 0, a_err.read_text()[-3000:]
     finally:
-        _stop(rig_a, *([rig_b] if rig_b else []))
+        _stop(rig_a)
         rclpy.try_shutdown(context=context)
-    a_text = a_err.read_text()
-    assert 'another node publishes /clock on this ROS domain (/rigB/robot_sim)' in a_text
-    assert 'a second rig runs on this ROS domain' in a_text  # rigA's recorder
     logs = list(a_dir.glob('*.mcap'))
     assert len(logs) == 1
     log = LogReader(logs[0])
@@ -129,44 +146,46 @@ def test_two_sim_nodes_in_two_namespaces_on_one_domain(tmp_path):
     assert summary['kept'][topics.CLOT_VOLUME]  # found under /rigA
     assert set(summary['parameters']) >= {'/rigA/magnet_driver', '/rigA/robot_sim'}
     assert not any(n.startswith('/rigB') for n in summary['parameters'])
-    info = procs.run(['clot-ros', 'info', str(logs[0]), '--json'], DOMAIN, timeout_s=120.0)
+    info = procs.run(['clot-ros', 'info', str(logs[0]), '--json'], domain, timeout_s=120.0)
     assert info.returncode == 0, info.stderr
     assert json.loads(info.stdout)['end_s'] > 5.0
 
     # Replay maps the names back: into namespace /rigC, /rigA/clot/volume_mm3 comes out on
-    # /rigC/clot/volume_mm3. The test's own /clock publisher stands for a rig on the domain,
-    # which replay (publishing /clock from the log) warns about.
+    # /rigC/clot/volume_mm3 (its warning about another /clock publisher:
+    # test/log/test_log_replay_clock.py).
     context = Context()
-    rclpy.init(context=context, domain_id=DOMAIN)
+    rclpy.init(context=context, domain_id=domain)
     replay = None
+    listener = None
     try:
         listener = Node('test_listener', context=context)
         volumes: list[float] = []
         listener.create_subscription(Float64, '/rigC/clot/volume_mm3',
                                      lambda m: volumes.append(m.data), qos.STATE_QOS)
-        listener.create_publisher(Clock, topics.CLOCK, qos.RELIABLE_QOS)
         replay, replay_err = _start(_exe('replay', '-r', '__ns:=/rigC', *_params(
             f'path:={logs[0]}', 'rate:=0.0', 'delay_s:=3.0',
-            "topics:=['/clot/volume_mm3']")), tmp_path, 'replay')
+            "topics:=['/clot/volume_mm3']")), tmp_path, 'replay', domain)
         executor = SingleThreadedExecutor(context=context)
         executor.add_node(listener)
         end = time.monotonic() + 120.0
         while time.monotonic() < end and replay.poll() is None:
             executor.spin_once(timeout_sec=0.1)
-        for _ in range(20):
+        expected_volumes = len(summary['kept'][topics.CLOT_VOLUME])
+        end = time.monotonic() + 30.0  # what is still on its way
+        while time.monotonic() < end and len(volumes) < expected_volumes:
             executor.spin_once(timeout_sec=0.05)
         assert replay.wait(timeout=60.0) == 0, replay_err.read_text()[-3000:]
-        assert len(volumes) == len(summary['kept'][topics.CLOT_VOLUME]), \
-            replay_err.read_text()[-2000:]
-        assert 'another /clock publisher runs on this ROS domain' in replay_err.read_text()
+        assert len(volumes) == expected_volumes, replay_err.read_text()[-2000:]
     finally:
         if replay is not None:
             _stop(replay)
+        if listener is not None:
+            listener.destroy_node()
         rclpy.try_shutdown(context=context)
 
 
 # -- robot_sim waits for its peers; the others outlive it ------------------------------------
-def test_robot_sim_waits_for_peers_started_late(tmp_path):
+def test_robot_sim_waits_for_peers_started_late(tmp_path, domain):
     """wait_for: no clock until the named nodes run; then a normal run, no late inputs.
 
     After robot_sim has finished, the other nodes stay up (as ROS nodes do; ``ros2 launch``
@@ -175,14 +194,14 @@ def test_robot_sim_waits_for_peers_started_late(tmp_path):
     procs.require_built_package()
     robot, robot_err = _start(_exe('robot_sim', *_params(
         "wait_for:=['magnet_driver', 'syringe_pump']", 'duration_s:=3.0',
-        'real_time_factor:=0.0')), tmp_path, 'robot_sim')
+        'real_time_factor:=0.0')), tmp_path, 'robot_sim', domain)
     others: list[subprocess.Popen] = []
     try:
         time.sleep(8.0)  # the peers' 8-s head start of the issue, the other way round
         assert robot.poll() is None, robot_err.read_text()
         assert 'running:' not in robot_err.read_text()
-        driver, driver_err = _start(_exe('magnet_driver'), tmp_path, 'magnet_driver')
-        pump, _ = _start(_exe('syringe_pump'), tmp_path, 'syringe_pump')
+        driver, driver_err = _start(_exe('magnet_driver'), tmp_path, 'magnet_driver', domain)
+        pump, _ = _start(_exe('syringe_pump'), tmp_path, 'syringe_pump', domain)
         others = [driver, pump]
         assert robot.wait(timeout=240.0) == 0, robot_err.read_text()[-3000:]
         text = robot_err.read_text()
@@ -199,23 +218,23 @@ def test_robot_sim_waits_for_peers_started_late(tmp_path):
         _stop(robot, *others)
 
 
-def test_robot_sim_wait_for_timeout_is_one_line():
+def test_robot_sim_wait_for_timeout_is_one_line(domain):
     procs.require_built_package()
     result = procs.run(_exe('robot_sim', *_params("wait_for:=['nobody']",
                                                   'wait_for_timeout_s:=2.0')),
-                       DOMAIN, timeout_s=240.0)
+                       domain, timeout_s=240.0)
     assert result.returncode == 2, result.stderr[-3000:]
     assert 'Traceback' not in result.stderr
     assert _error_lines(result.stderr) == [
         'robot_sim: error: wait_for: /nobody not running after 2 s (wait_for_timeout_s)']
 
 
-def test_wall_clock_mode_is_refused_in_one_line():
+def test_wall_clock_mode_is_refused_in_one_line(domain):
     """-p use_sim_time:=false would stamp in another time than the rig: refused, exit 2."""
     procs.require_built_package()
     for name in ('magnet_driver', 'sim_node'):
         result = procs.run(_exe(name, *_params('use_sim_time:=false', 'duration_s:=1.0')),
-                           DOMAIN, timeout_s=240.0)
+                           domain, timeout_s=240.0)
         assert result.returncode == 2, result.stderr[-3000:]
         assert 'Traceback' not in result.stderr
         errors = _error_lines(result.stderr)
@@ -224,7 +243,7 @@ def test_wall_clock_mode_is_refused_in_one_line():
 
 
 # -- a full sim_node log that every reader opens ---------------------------------------------
-def test_full_sim_node_log_decodes_with_rosbags(tmp_path):
+def test_full_sim_node_log_decodes_with_rosbags(tmp_path, domain):
     """A 60-s sim_node log: rosbags decodes every message; camera rate and top view in it.
 
     During the run ``ros2 param get`` (a hidden ``/_ros2cli_*`` node) talks to the rig: the log's
@@ -232,11 +251,12 @@ def test_full_sim_node_log_decodes_with_rosbags(tmp_path):
     """
     procs.require_built_package()
     rig, err = _start(_exe('sim_node', *_params('duration_s:=60.0', 'real_time_factor:=5.0',
-                                                 f'output_dir:={tmp_path}')), tmp_path, 'sim')
+                                                 f'output_dir:={tmp_path}')), tmp_path, 'sim',
+                      domain)
     try:
         assert procs.wait_for_text(err, 'running: real_time_factor', 240.0, rig), \
             err.read_text()[-3000:]
-        got = procs.run(procs.ros2() + ['param', 'get', '/sim_node', 'record'], DOMAIN,
+        got = procs.run(procs.ros2() + ['param', 'get', '/sim_node', 'record'], domain,
                         timeout_s=120.0)
         assert got.stdout == 'Boolean value is: True\n', got.stderr
         assert rig.wait(timeout=300.0) == 0, err.read_text()[-3000:]
