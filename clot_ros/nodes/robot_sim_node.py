@@ -34,7 +34,8 @@ Before any input arrives the magnets are at rest (φ = 0, ω = 0) and the flow i
 
 Parameters: :class:`clot_ros.rig.parameters.RobotSimParameters` (``real_time_factor`` and
 ``input_timeout_s`` at run time; ``duration_s``, ``seed``, ``magnet_distance_m``,
-``rig_config``, ``wait_for``, ``wait_for_timeout_s`` read-only). robot_sim never uses simulated
+``wait_for``, ``wait_for_timeout_s`` read-only) and ``rig_config`` (the rig file,
+:mod:`clot_ros.ros.rig_file`). robot_sim never uses simulated
 time itself: it is the clock.
 
 Start: after :data:`CLOCK_DISCOVERY_S` it refuses to start (:attr:`RobotSimNode.refusal`, one
@@ -68,19 +69,17 @@ from std_msgs.msg import Float64, Header
 from visualization_msgs.msg import MarkerArray
 
 from clot_ros.compile_kernels import compile_notice
-from clot_ros.physics.config import load_rig_config
 from clot_ros.physics.model import helix
 from clot_ros.physics.simulation import RigInputs, RigSimulation, RigState
 from clot_ros.rig import frames
 from clot_ros.rig.lockstep import (
-    TICK_HZ,
     TICK_NS,
     TICK_PERIOD_S,
     JointQueue,
     JointSample,
     LockstepScheduler,
 )
-from clot_ros.rig.parameters import RobotSimParameters, rig_defaults
+from clot_ros.rig.parameters import RobotSimParameters
 from clot_ros.rig.scene import rig_scene
 from clot_ros.rig.urdf import rig_urdf
 from clot_ros.ros import qos, tf, topics
@@ -94,15 +93,17 @@ from clot_ros.ros.messages import (
     to_point_cloud,
 )
 from clot_ros.ros.parameters import NodeParameters, param_specs
+from clot_ros.ros.rig_file import RunRig, run_rig
 from clot_ros.ros.runner import run_nodes
 from clot_ros.ros.topics import relative
 from clot_ros.schema import ConfigError
 
 NODE_NAME = 'robot_sim'
-VOLUME_EVERY_TICKS = TICK_HZ // 10  # 10 Hz
-SHAPE_EVERY_TICKS = TICK_HZ // 2  # 2 Hz
-MARKERS_EVERY_TICKS = TICK_HZ // 2  # 2 Hz
-DIAGNOSTICS_EVERY_TICKS = TICK_HZ  # 1 Hz
+# Periods from the rig table (clot_ros.ros.topics.RIG_TOPICS); the rest are every tick.
+VOLUME_EVERY_TICKS = topics.every_ticks(topics.CLOT_VOLUME)
+SHAPE_EVERY_TICKS = topics.every_ticks(topics.CLOT_SHAPE)
+MARKERS_EVERY_TICKS = topics.every_ticks(topics.RIG_MARKERS)
+DIAGNOSTICS_EVERY_TICKS = topics.every_ticks(topics.DIAGNOSTICS)
 WATCHDOG_PERIOD_S = 0.05
 HELIX_POINTS_PER_TURN = 24  # the tail's line strip in /rig/markers
 STARTUP_MATCH_TIMEOUT_S = 3.0
@@ -127,17 +128,20 @@ class RobotSimNode(Node):
     this node's publishers and subscriptions are matched to everything discovered).
     """
 
-    def __init__(self, autostart: bool = True, **kwargs: Any) -> None:
+    def __init__(self, autostart: bool = True, rig: RunRig | None = None,
+                 **kwargs: Any) -> None:
         super().__init__(NODE_NAME, **kwargs)
         if self.get_parameter('use_sim_time').value:
             self.get_logger().warning('robot_sim publishes /clock: ignoring use_sim_time')
             self.set_parameters([Parameter('use_sim_time', Parameter.Type.BOOL, False)])
-        shipped_rig = load_rig_config()  # the defaults (magnet_distance_m) come from it
+        # The run's rig file (sim_node's, or rig_config's): the model and magnet_distance_m's
+        # default.
+        self.rig = run_rig(self, rig)
+        config = self.rig.config
         self.params = NodeParameters(
-            self, param_specs(RobotSimParameters, rig_defaults(shipped_rig)),
+            self, param_specs(RobotSimParameters, self.rig.defaults()) + self.rig.specs(),
             on_change=self._on_params_changed)
         settings = self.settings = self.params.build(RobotSimParameters)
-        config = load_rig_config(settings.rig_config) if settings.rig_config else shipped_rig
         try:
             self.sim = RigSimulation(config, seed=settings.seed,
                                      magnet_distance_m=settings.magnet_distance_m)
@@ -165,33 +169,33 @@ class RobotSimNode(Node):
         self._window = (0.0, 0)  # (wall, tick) at the last diagnostics
         self.achieved_real_time_factor = 0.0
 
-        self._pub_clock = self.create_publisher(ClockMsg, topics.CLOCK, qos.RELIABLE_QOS)
+        self._pub_clock = self.create_publisher(ClockMsg, topics.CLOCK, qos.of(topics.CLOCK))
         self._pub_pose = self.create_publisher(PoseStamped, relative(topics.ROBOT_POSE),
-                                               qos.STATE_QOS)
+                                               qos.of(topics.ROBOT_POSE))
         self._pub_twist = self.create_publisher(TwistStamped, relative(topics.ROBOT_TWIST),
-                                                qos.STATE_QOS)
+                                                qos.of(topics.ROBOT_TWIST))
         self._pub_magnetic = self.create_publisher(WrenchStamped,
                                                    relative(topics.ROBOT_MAGNETIC_WRENCH),
-                                                   qos.STATE_QOS)
+                                                   qos.of(topics.ROBOT_MAGNETIC_WRENCH))
         self._pub_contact = self.create_publisher(WrenchStamped,
                                                   relative(topics.ROBOT_CONTACT_WRENCH),
-                                                  qos.STATE_QOS)
+                                                  qos.of(topics.ROBOT_CONTACT_WRENCH))
         self._pub_volume = self.create_publisher(Float64, relative(topics.CLOT_VOLUME),
-                                                 qos.STATE_QOS)
+                                                 qos.of(topics.CLOT_VOLUME))
         self._pub_rate = self.create_publisher(Float64, relative(topics.CLOT_REMOVAL_RATE),
-                                               qos.STATE_QOS)
+                                               qos.of(topics.CLOT_REMOVAL_RATE))
         self._pub_shape = self.create_publisher(PointCloud2, relative(topics.CLOT_SHAPE),
-                                                qos.LATCHED_QOS)
+                                                qos.of(topics.CLOT_SHAPE))
         self._pub_markers = self.create_publisher(MarkerArray, relative(topics.RIG_MARKERS),
-                                                  qos.LATCHED_QOS)
+                                                  qos.of(topics.RIG_MARKERS))
         self._pub_diagnostics = self.create_publisher(DiagnosticArray, topics.DIAGNOSTICS,
-                                                      qos.RELIABLE_QOS)
+                                                      qos.of(topics.DIAGNOSTICS))
         # TF: catheter -> robot every tick (serialised like the pose), the magnets' bases
         # once (latched), and the URDF (robot_state_publisher turns the magnets from it).
         self._cdr_tf = tf.robot_tf_template()
         tf_class = tf.tf_message_class()
         self._pub_tf = (None if tf_class is None else
-                        self.create_publisher(tf_class, topics.TF, tf.TF_QOS))
+                        self.create_publisher(tf_class, topics.TF, qos.of(topics.TF)))
         self.static_frames = tf.StaticFrames(self)
         self.static_frames.send(frames.magnet_base_transforms(settings.magnet_distance_m), 0)
         self._pub_description = tf.create_robot_description_publisher(

@@ -17,7 +17,8 @@ defaults to true)
     the first frame and again whenever the ROI or the settings change the CameraInfo.
 Parameters: the fields of :class:`~clot_ros.camera.config.CameraConfig` and
 :class:`~clot_ros.camera.config.EstimatorConfig` (same names, units and ranges; defaults from
-``config/camera.yaml``), all can be changed at run time; ``frame_processing`` (read-only,
+``config/camera.yaml``; the robot's dimensions from the rig file, ``rig_config``), all can be
+changed at run time; ``frame_processing`` (read-only,
 :class:`clot_ros.rig.parameters.VirtualCameraParameters`):
 ``worker_process`` (default) renders and measures the frames in a child process, so the
 executor thread, which sim_node's other nodes share, only hands each frame over and publishes
@@ -67,6 +68,7 @@ from clot_ros.ros.messages import (
     from_point_cloud,
 )
 from clot_ros.ros.parameters import NodeParameters, param_specs, use_sim_time_by_default
+from clot_ros.ros.rig_file import RunRig, run_rig
 from clot_ros.ros.runner import run_single
 from clot_ros.ros.tf import StaticFrames
 from clot_ros.ros.topics import relative
@@ -83,15 +85,17 @@ STATUS_PERIOD_S = 1.0  # simulated seconds between routine diagnostics
 class VirtualCameraNode(Node):
     """The virtual camera volume estimator (module docstring: topics, parameters, QoS)."""
 
-    def __init__(self, **kwargs: Any) -> None:
+    def __init__(self, rig: RunRig | None = None, **kwargs: Any) -> None:
         super().__init__(NODE_NAME, **kwargs)
         use_sim_time_by_default(self)  # frames are triggered on simulated time
-        camera, estimator = load_camera_config()  # a ConfigError: one line, exit 2
+        # The robot's silhouette comes from the run's rig file (a ConfigError: one line, exit 2).
+        self.rig = run_rig(self, rig)
+        camera, estimator = load_camera_config(rig=self.rig.config)
         self._robot = camera.robot
         camera_defaults = as_mapping(camera)
         specs = (param_specs(CameraConfig, camera_defaults, exclude=('robot',))
                  + param_specs(EstimatorConfig, as_mapping(estimator))
-                 + param_specs(VirtualCameraParameters))
+                 + param_specs(VirtualCameraParameters) + self.rig.specs())
         self.params = NodeParameters(self, specs, on_change=self._on_params_changed,
                                      check=self._check_settings)
         processing = str(self.params['frame_processing'])
@@ -116,16 +120,16 @@ class VirtualCameraNode(Node):
         self._images: dict[str, tuple[tuple, StampedCdr]] = {}
         self._last_status: float | None = None
         self._last_problem: tuple[str, float] | None = None
-        self._pub_images = {n: self.create_publisher(Image, relative(t[0]), qos.RELIABLE_QOS)
+        self._pub_images = {n: self.create_publisher(Image, relative(t[0]), qos.of(t[0]))
                             for n, t in VIEW_TOPICS.items()}
-        self._pub_infos = {n: self.create_publisher(CameraInfo, relative(t[1]), qos.LATCHED_QOS)
+        self._pub_infos = {n: self.create_publisher(CameraInfo, relative(t[1]), qos.of(t[1]))
                            for n, t in VIEW_TOPICS.items()}
         self._pub_volume = self.create_publisher(Float64, relative(topics.CAMERA_VOLUME),
-                                                 qos.STATE_QOS)
+                                                 qos.of(topics.CAMERA_VOLUME))
         self._pub_rate = self.create_publisher(Float64, relative(topics.CAMERA_REMOVAL_RATE),
-                                               qos.STATE_QOS)
+                                               qos.of(topics.CAMERA_REMOVAL_RATE))
         self._pub_diag = self.create_publisher(DiagnosticArray, topics.DIAGNOSTICS,
-                                               qos.RELIABLE_QOS)
+                                               qos.of(topics.DIAGNOSTICS))
         # catheter -> camera_<view>_optical on /tf_static, sent again when the ROI or the
         # camera settings (and so the CameraInfo) change.
         self.static_frames = StaticFrames(self)
@@ -133,9 +137,9 @@ class VirtualCameraNode(Node):
         # comes at 50 Hz, the shape at 2 Hz, frames at 10 Hz (raw=True skips rclpy's
         # per-message conversion to Python objects).
         self.create_subscription(PointCloud2, relative(topics.CLOT_SHAPE), self._on_shape,
-                                 qos.LATCHED_QOS, raw=True)
+                                 qos.of(topics.CLOT_SHAPE), raw=True)
         self.create_subscription(PoseStamped, relative(topics.ROBOT_POSE), self._on_pose,
-                                 qos.STATE_QOS, raw=True)
+                                 qos.of(topics.ROBOT_POSE), raw=True)
         self._timer = self.create_timer(1.0 / self._frame_rate(), self._on_frame)
 
     # --- where frames are processed ---------------------------------------------------
