@@ -101,8 +101,9 @@ def node_cost(n_frames: int) -> dict:
 
     from clot_ros.nodes.virtual_camera_node import VirtualCameraNode
     from clot_ros.ros import qos, topics
-    from clot_ros.ros.domains import reserve_domain
     from clot_ros.ros.messages import to_point_cloud
+    sys.path.insert(0, str(Path(__file__).resolve().parents[1] / 'test'))
+    from ros_domains import reserve_domain  # a test helper: test/ros_domains.py
 
     context = Context()
     rclpy.init(context=context, domain_id=reserve_domain())

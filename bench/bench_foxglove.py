@@ -31,6 +31,7 @@ import argparse
 import asyncio
 import json
 import os
+from pathlib import Path
 import signal
 import statistics
 import subprocess
@@ -38,7 +39,8 @@ import sys
 import tempfile
 import time
 
-from clot_ros.ros.domains import reserve_domain  # noqa: E402
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / 'test'))
+from ros_domains import reserve_domain  # noqa: E402 (a test helper: test/ros_domains.py)
 
 if 'ROS_DOMAIN_ID' not in os.environ:
     os.environ['ROS_DOMAIN_ID'] = str(reserve_domain())

@@ -52,8 +52,10 @@ from clot_ros.log import msgdefs  # noqa: E402
 from clot_ros.log.writer import LogWriter, create_log_file  # noqa: E402
 from clot_ros.nodes.recorder_node import RecorderNode  # noqa: E402
 from clot_ros.ros import qos  # noqa: E402
-from clot_ros.ros.domains import reserve_domain
 from clot_ros.ros.topics import RIG_TOPIC_TYPES  # noqa: E402
+
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / 'test'))
+from ros_domains import reserve_domain  # noqa: E402, I001 (a test helper: test/ros_domains.py)
 
 DT_NS = 10_000_000
 BURST = 50

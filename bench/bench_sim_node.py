@@ -30,13 +30,15 @@ import argparse
 import cProfile
 import json
 import os
+from pathlib import Path
 import pstats
 import statistics
 import sys
 import tempfile
 import time
 
-from clot_ros.ros.domains import reserve_domain  # noqa: E402
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / 'test'))
+from ros_domains import reserve_domain  # noqa: E402 (a test helper: test/ros_domains.py)
 
 if 'ROS_DOMAIN_ID' not in os.environ:
     os.environ['ROS_DOMAIN_ID'] = str(reserve_domain())

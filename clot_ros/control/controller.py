@@ -61,7 +61,7 @@ stops. **Off** commands nothing.
 """
 
 from collections import deque
-from dataclasses import dataclass, replace
+from dataclasses import dataclass, fields, replace
 import math
 
 import numpy as np
@@ -131,6 +131,10 @@ class ControllerState:
                 'converged': 'true' if self.converged else 'false',
                 'volume_ratio': number(self.volume_ratio),
                 'measured_rate_mm3_per_min': number(self.measured_rate_mm3_per_min)}
+
+
+# The keys of /controller/state's status (ControllerState.key_values), e.g. for protocols.
+STATE_KEYS = tuple(f.name for f in fields(ControllerState) if f.name not in ('level', 'message'))
 
 
 def check_config(config: Config) -> str | None:

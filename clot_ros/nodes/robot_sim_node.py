@@ -63,11 +63,11 @@ from clot_ros.physics.model import helix
 from clot_ros.physics.simulation import RigInputs, RigSimulation, RigState
 from clot_ros.rig import frames
 from clot_ros.rig.lockstep import (
-    TICK_NS,
     TICK_PERIOD_S,
     JointQueue,
     JointSample,
     LockstepScheduler,
+    tick_time_ns,
 )
 from clot_ros.rig.parameters import RobotSimParameters
 from clot_ros.rig.scene import rig_scene
@@ -373,7 +373,7 @@ class RobotSimNode(Node):
 
     # -- stepping -------------------------------------------------------------------------
     def _advance(self, tick: int) -> None:
-        joint = self._joints.at(tick * TICK_NS)
+        joint = self._joints.at(tick_time_ns(tick))
         inputs = RigInputs(joint.angle_rad, joint.velocity_rad_per_s, joint.stamp_ns * 1e-9,
                            self._flow, self._concentration)
         self.state = self.sim.advance(TICK_PERIOD_S, inputs)
@@ -386,7 +386,7 @@ class RobotSimNode(Node):
 
     def _on_finish(self, tick: int) -> None:
         self._watchdog.cancel()
-        t_ns = tick * TICK_NS
+        t_ns = tick_time_ns(tick)
         self._publish_shape(t_ns)
         self._publish_markers(t_ns)
         self._publish_volume()
@@ -422,7 +422,7 @@ class RobotSimNode(Node):
         return self.scheduler.wall_time_s
 
     def _publish_tick(self, tick: int) -> None:
-        t_ns = tick * TICK_NS
+        t_ns = tick_time_ns(tick)
         self._pub_clock.publish(self._cdr_clock.pack(t_ns))
         s = self.state
         pose = s.position_m.tolist() + s.orientation_xyzw.tolist()

@@ -17,8 +17,12 @@ estimated_optimum_hz}`` holds the optimum a seek found), checked against the sam
 from dataclasses import dataclass
 from typing import Any
 
-from clot_ros.rig import parameters as rig_parameters
-from clot_ros.rig.parameters import MagnetDriverParameters, SyringePumpParameters
+from clot_ros.control.controller import STATE_KEYS
+from clot_ros.rig.parameters import (
+    MagnetDriverParameters,
+    RateControllerParameters,
+    SyringePumpParameters,
+)
 from clot_ros.schema import setting
 
 MAX_WAIT_S = 1e7  # as robot_sim's duration_s: a protocol cannot outlast the longest run
@@ -28,35 +32,8 @@ ON_TIMEOUT = (ON_TIMEOUT_FAIL, ON_TIMEOUT_CONTINUE)
 # /controller/state (the rate_controller's DiagnosticArray): the status and its key-values.
 CONTROLLER_STATUS = 'rate_controller: state'
 CONTROLLER_CONVERGED_KEY = 'converged'
-CONTROLLER_STATE_KEYS = (
-    'control_mode', 'phase', 'set_point_hz', 'estimated_optimum_hz',
-    'gradient_mm3_per_min_per_hz', 'target_rate_mm3_per_min', 'error_mm3_per_min',
-    'converged', 'volume_ratio')
+CONTROLLER_STATE_KEYS = STATE_KEYS  # the key-values of clot_ros.control.ControllerState
 CONTROLLER_STATE_REF = 'controller_state'  # a set value {controller_state: KEY}
-
-
-@dataclass(frozen=True, kw_only=True)
-class PlannedRateControllerParameters:
-    """The rate_controller's parameters named in INTERFACE.md ("Additions planned").
-
-    Used only while :mod:`clot_ros.rig.parameters` has no ``RateControllerParameters`` (the
-    controller is built in parallel): names and types here, ranges checked by the running
-    node's parameter service before the protocol starts (:mod:`clot_ros.nodes.protocol_node`).
-    """
-
-    control_mode: str = setting('off, seek or track', default='off',
-                                choices=('off', 'seek', 'track'))
-    target_rate_mm3_per_min: float = setting('track: target removal rate (negative = '
-                                             'shrinking)', default=0.0, unit='mm3/min')
-    min_frequency_hz: float = setting('lower frequency bound', default=0.0, unit='Hz')
-    max_frequency_hz: float = setting('upper frequency bound', default=0.0, unit='Hz')
-    stop_at_volume_ratio: float = setting('stop rubbing at this estimated v/v0', default=0.0)
-
-
-def controller_parameters() -> type:
-    """Return the rate_controller's declarations (the planned names until they exist)."""
-    declared = getattr(rig_parameters, 'RateControllerParameters', None)
-    return declared if isinstance(declared, type) else PlannedRateControllerParameters
 
 
 @dataclass(frozen=True)
@@ -72,7 +49,7 @@ def set_kinds() -> dict[str, SetKind]:
     return {
         'set_magnets': SetKind('magnet_driver', MagnetDriverParameters),
         'set_pump': SetKind('syringe_pump', SyringePumpParameters),
-        'set_controller': SetKind('rate_controller', controller_parameters()),
+        'set_controller': SetKind('rate_controller', RateControllerParameters),
     }
 
 

@@ -212,7 +212,7 @@ class LockstepScheduler:
     def stop_after_next_tick(self) -> None:
         """End the run at the next tick, as if ``duration_ns`` ended there."""
         if not self.finished:
-            self.duration_ns = (self.tick + 1) * TICK_NS
+            self.duration_ns = tick_time_ns(self.tick + 1)
 
     def try_advance(self) -> None:
         """Integrate and publish the next tick if its inputs are in and it is due."""
@@ -231,10 +231,10 @@ class LockstepScheduler:
         self._advance(self.tick)
         self.tick += 1
         self._publish(self.tick)
-        if self.duration_ns > 0 and self.tick * TICK_NS >= self.duration_ns:
+        if self.duration_ns > 0 and tick_time_ns(self.tick) >= self.duration_ns:
             self._finish()
             return
-        self._gate.open(self.tick * TICK_NS)
+        self._gate.open(tick_time_ns(self.tick))
         self._rearm()
 
     def _begin(self) -> None:

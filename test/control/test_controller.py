@@ -14,7 +14,14 @@ import numpy as np
 import pytest
 
 from clot_ros.control import RateController
-from clot_ros.control.controller import BEYOND_REACH, HOLD, STALE_HOLD, STALE_STOP, STOPPED
+from clot_ros.control.controller import (
+    BEYOND_REACH,
+    HOLD,
+    STALE_HOLD,
+    STALE_STOP,
+    STATE_KEYS,
+    STOPPED,
+)
 from clot_ros.rig.parameters import RateControllerParameters
 
 FRAME_S = 0.1
@@ -264,3 +271,9 @@ def test_track_does_not_take_noise_at_the_curves_foot_for_an_optimum():
         plant = Plant(config, seed=seed)
         plant.run(900.0)
         assert plant.frequency_hz > 30.0, (seed, plant.commands)
+
+
+def test_the_state_keys_are_those_the_state_reports():
+    """STATE_KEYS (what protocols may read from /controller/state) is key_values()'s keys."""
+    state = RateController(RateControllerParameters(control_mode='seek')).state()
+    assert tuple(state.key_values()) == STATE_KEYS
