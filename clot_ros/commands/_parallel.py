@@ -15,12 +15,20 @@ in which workers finish: it is bit for bit the same for any number of workers. P
 completed trials goes to stderr. A lost cluster (scheduler gone, a worker killed
 repeatedly) becomes :class:`ClusterLost`: one line, after the results that did arrive were
 handed back (the commands keep them).
+
+Every wait on a cluster is bounded: reaching the scheduler and its handshake
+(:data:`CONNECT_TIMEOUT_S`; a port that is not a Dask scheduler is one line too), a cluster with
+no worker, at the start or while trials run (:data:`NO_WORKERS_TIMEOUT_S`), a scheduler that
+stops answering (the same bound). A scheduler that cannot import clot_ros (the trials' function
+is unpickled there too) is one line naming what to install where.
 """
 
 import argparse
 from collections.abc import Callable, Iterator, Sequence
 import logging
 import os
+import threading
+import time
 from types import TracebackType
 from typing import TYPE_CHECKING, Any
 
@@ -34,6 +42,12 @@ if TYPE_CHECKING:
 SCHEDULER_VARIABLE = 'DASK_SCHEDULER_ADDRESS'
 # Seconds to reach an existing scheduler before giving up with one line.
 CONNECT_TIMEOUT_S = 20.0
+# Seconds a cluster may have no worker (or its scheduler not answer) before the command gives
+# up with one line, keeping the finished trials: at the start (workers still connecting) and
+# while trials run (every worker lost).
+NO_WORKERS_TIMEOUT_S = 60.0
+# Seconds between two looks at the cluster's workers while trials run.
+CHECK_INTERVAL_S = 2.0
 # Most workers of an embedded cluster (each is a process of ~150 MB).
 MAX_WORKERS = 256
 # Seconds a client or the embedded cluster gets to close when the work is done.
@@ -97,20 +111,24 @@ class TrialPool:
 
         _quiet_logs()
         if self._scheduler is not None:
-            try:
-                self._client = Client(self._scheduler, timeout=CONNECT_TIMEOUT_S)
-            except (OSError, TimeoutError, ValueError) as exc:
-                raise UserError(f'cannot reach the Dask scheduler at {self._scheduler}: '
-                                f'{_one_line(exc)}') from None
+            self._client = _connect_to(self._scheduler)
+            self._wait_for_a_worker(done=0, total=calls)
         else:
             # No dashboard; the scheduler's HTTP routes (it always serves some) on a free
             # loopback port, not the default 8787: two commands (or test runs) at once on one
             # machine would otherwise collide and print a port warning.
-            self._cluster = LocalCluster(n_workers=workers, threads_per_worker=1,
-                                         processes=True, dashboard_address=None,
-                                         scheduler_kwargs={'dashboard_address': '127.0.0.1:0'},
-                                         silence_logs=logging.ERROR)
-            self._client = Client(self._cluster)
+            try:
+                self._cluster = LocalCluster(
+                    n_workers=workers, threads_per_worker=1, processes=True,
+                    dashboard_address=None,
+                    scheduler_kwargs={'dashboard_address': '127.0.0.1:0'},
+                    silence_logs=logging.ERROR)
+                self._client = Client(self._cluster)
+            except BaseException:  # a Ctrl-C while it starts: nothing of it is left behind
+                from distributed.deploy.spec import SpecCluster
+                for cluster in list(SpecCluster._instances):
+                    _abandon(cluster)
+                raise
             # The embedded scheduler runs in this process and hooks distributed's GC diagnosis
             # into gc.callbacks: a Ctrl-C that lands during a collection is raised inside that
             # callback, where Python prints "Exception ignored" and drops it, so the command
@@ -127,7 +145,7 @@ class TrialPool:
         # tasks); whatever finished was handed back already.
         stopping = kind is not None
         if cluster is not None and stopping:
-            _kill_workers(cluster)
+            _abandon(cluster)
         for closable in (client, None if stopping else cluster):
             if closable is not None:
                 try:
@@ -180,10 +198,27 @@ class TrialPool:
         index_of = {future.key: index for index, future in enumerate(futures)}
         done = 0
         try:
-            for future in as_completed(futures):
+            finished = as_completed(futures)
+            checked = time.monotonic()
+            unseen_since: float | None = None  # since when the cluster shows no worker
+            while not finished.is_empty():
+                if not finished.has_ready():
+                    time.sleep(0.05)  # as as_completed's own wait: it polls every 0.1 s
+                    if time.monotonic() - checked >= CHECK_INTERVAL_S:
+                        count = self._count_workers()
+                        checked = time.monotonic()
+                        if count:
+                            unseen_since = None
+                        elif unseen_since is None:
+                            unseen_since = checked
+                        elif checked - unseen_since >= NO_WORKERS_TIMEOUT_S:
+                            raise self._no_workers(count, done, len(calls))
+                    continue
+                future = next(finished)
                 try:
                     result = future.result()
                 except BaseException as exc:  # asyncio's CancelledError is a BaseException
+                    _raise_if_scheduler_cannot_import(exc, self._scheduler)
                     if _is_cluster_failure(exc):
                         raise ClusterLost(
                             f'lost the Dask cluster ({self.description}): '
@@ -199,6 +234,91 @@ class TrialPool:
             pending = [future for future in futures if not future.done()]
             if pending:
                 self._client.cancel(pending)
+
+
+    def _count_workers(self) -> int | None:
+        """Return the cluster's workers now (None: the scheduler did not answer in time)."""
+        try:
+            return len(self._client.sync(self._client.scheduler.ncores,
+                                         callback_timeout=CHECK_INTERVAL_S + 5.0))
+        except Exception:  # noqa: BLE001 - no answer, whatever the reason
+            return None
+
+    def _wait_for_a_worker(self, done: int, total: int) -> None:
+        """Return once the cluster has a worker; ClusterLost after NO_WORKERS_TIMEOUT_S."""
+        deadline = time.monotonic() + NO_WORKERS_TIMEOUT_S
+        count = self._count_workers()
+        while not count:
+            if time.monotonic() >= deadline:
+                raise self._no_workers(count, done, total)
+            time.sleep(0.5)
+            count = self._count_workers()
+
+    def _no_workers(self, count: int | None, done: int, total: int) -> ClusterLost:
+        what = 'has no workers' if count == 0 else 'does not answer'
+        return ClusterLost(
+            f'the Dask cluster ({self.description}) {what} (waited '
+            f'{NO_WORKERS_TIMEOUT_S:g} s); {done} of {total} trials finished and kept'
+            + ('; start workers with: dask worker ' + self._scheduler
+               if count == 0 and self._scheduler else ''))
+
+
+def _connect_to(address: str) -> Any:
+    """Return a Client of the scheduler at ``address`` within CONNECT_TIMEOUT_S, else one line.
+
+    The client is made in a thread of its own: distributed's own timeout does not cover a
+    server that accepts the connection and never answers the handshake.
+    """
+    from distributed import Client
+
+    box: dict[str, Any] = {}
+
+    def connect() -> None:
+        try:
+            box['client'] = Client(address, timeout=CONNECT_TIMEOUT_S)
+        except BaseException as exc:  # noqa: BLE001 - reported by the caller, in one line
+            box['error'] = exc
+
+    thread = threading.Thread(target=connect, name='clot-ros dask connect', daemon=True)
+    thread.start()
+    thread.join(CONNECT_TIMEOUT_S + 5.0)
+    if thread.is_alive():
+        raise UserError(f'the Dask scheduler at {address} did not answer in '
+                        f'{CONNECT_TIMEOUT_S:g} s (is a Dask scheduler listening there?)')
+    error = box.get('error')
+    if isinstance(error, (OSError, TimeoutError)):
+        raise UserError(f'cannot reach the Dask scheduler at {address}: '
+                        f'{_one_line(error)}') from None
+    if error is not None:  # e.g. an HTTP server's reply read as Dask frames: MemoryError
+        raise UserError(f'{address} does not answer as a Dask scheduler (its reply is not '
+                        f"Dask's protocol: {type(error).__name__})") from None
+    return box['client']
+
+
+def _raise_if_scheduler_cannot_import(exc: BaseException, scheduler: str | None) -> None:
+    """One line for a scheduler (or worker) that cannot import what a trial needs."""
+    missing = exc if isinstance(exc, ImportError) else exc.__cause__
+    if not isinstance(missing, ImportError) and 'deserialization of the task graph' not in \
+            str(exc):
+        return
+    name = getattr(missing, 'name', None) or 'clot_ros'
+    where = f'the Dask scheduler at {scheduler}' if scheduler else 'the Dask cluster'
+    raise UserError(f'{where} cannot import {name}: install clot_ros (and its dependencies) '
+                    'where the scheduler runs, as well as on every worker') from None
+
+
+def _abandon(cluster: Any) -> None:
+    """Kill an embedded cluster's workers and leave it to the process's exit.
+
+    distributed's atexit hook would close it again and, for a worker that was still starting
+    when it was killed, print ``AssertionError: Status.init`` (its scheduler lives in this
+    process and ends with it).
+    """
+    _kill_workers(cluster)
+    cluster.shutdown_on_close = False
+    # a worker killed while its nanny was starting it leaves a failed start-up task, which
+    # asyncio reports ("Task exception was never retrieved") when it is collected at exit
+    logging.getLogger('asyncio').setLevel(logging.CRITICAL)
 
 
 def _kill_workers(cluster: Any) -> None:

@@ -181,3 +181,148 @@ def test_ctrl_c_keeps_finished_points_and_a_rerun_continues(tmp_path):
     assert points.read_text().splitlines()[:len(kept)] == kept  # never recomputed
     rows = (out / 'results.csv').read_text().splitlines()
     assert len(rows) == 1 + 6 and rows[0].startswith('frequency_hz,seed,')
+
+
+# -- every wait on a cluster is bounded ------------------------------------------------------
+
+SHORT_WAIT_S = 4.0  # the bounds of _parallel, shortened for these tests (60 s and 20 s shipped)
+
+
+def clot_ros_with_short_waits(*args: object, env: dict[str, str] | None = None
+                              ) -> subprocess.CompletedProcess[str]:
+    """``clot-ros ARGS`` (its main) with NO_WORKERS_TIMEOUT_S and CONNECT_TIMEOUT_S short."""
+    code = ('import sys; from clot_ros.commands import _parallel as p\n'
+            f'p.NO_WORKERS_TIMEOUT_S = p.CONNECT_TIMEOUT_S = {SHORT_WAIT_S}\n'
+            'from clot_ros.cli import main; raise SystemExit(main(sys.argv[1:]))')
+    return subprocess.run([sys.executable, '-c', code, *map(str, args)], capture_output=True,
+                          text=True, env=env or _env(), timeout=RUN_TIMEOUT_S, check=False,
+                          cwd=ROOT)
+
+
+def _one_error_line(result: subprocess.CompletedProcess[str]) -> str:
+    assert result.returncode == 2, result.stderr[-3000:]
+    assert 'Traceback' not in result.stderr, result.stderr[-3000:]
+    lines = result.stderr.strip().splitlines()
+    assert len(lines) == 1 and lines[0].startswith('clot-ros study: error: '), lines
+    return lines[0]
+
+
+def _scheduler(directory: Path, env: dict[str, str], cwd: Path) -> tuple[
+        subprocess.Popen[str], str]:
+    scheduler_file = directory / 'scheduler.json'
+    process = subprocess.Popen(
+        [sys.executable, '-m', 'distributed.cli.dask_scheduler', '--host', '127.0.0.1',
+         '--port', '0', '--no-dashboard', '--scheduler-file', str(scheduler_file)],
+        env=env, stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL, text=True, cwd=cwd)
+    deadline = time.monotonic() + START_TIMEOUT_S
+    while not (scheduler_file.exists() and scheduler_file.read_text().strip()):
+        assert time.monotonic() < deadline and process.poll() is None, 'no dask scheduler'
+        time.sleep(0.2)
+    return process, json.loads(scheduler_file.read_text())['address']
+
+
+def test_a_cluster_without_workers_or_that_loses_them_all_is_one_line(cluster, tmp_path):
+    out = tmp_path / 'study'
+    args = ['study', '--vary', 'frequency_hz=30:40:2', '--trials', '2', '--duration-s', '30',
+            '--integration', 'full', '--quiet', '-o', out, '--scheduler', cluster.address]
+    code = ('import sys; from clot_ros.commands import _parallel as p\n'
+            f'p.NO_WORKERS_TIMEOUT_S = {SHORT_WAIT_S}\n'
+            'from clot_ros.cli import main; raise SystemExit(main(sys.argv[1:]))')
+    process = subprocess.Popen([sys.executable, '-c', code, *map(str, args)], env=_env(),
+                               cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
+                               text=True)
+    points = out / 'points.jsonl'
+    deadline = time.monotonic() + RUN_TIMEOUT_S
+    while not (points.exists() and points.read_text().count('\n') >= 1):
+        assert time.monotonic() < deadline and process.poll() is None, process.communicate()
+        time.sleep(0.1)
+    for worker in cluster.workers:  # every worker gone; the scheduler stays, waiting
+        worker.kill()
+    _, err = process.communicate(timeout=RUN_TIMEOUT_S)
+    assert process.returncode == 2, err
+    assert 'Traceback' not in err
+    assert len(err.strip().splitlines()) == 1 and 'has no workers (waited 4 s)' in err, err
+    assert 'trials finished and kept' in err and 'run the same command again' in err
+    assert points.read_text().count('\n') >= 1  # the finished points stay
+    # and a cluster that never had one: the same line, the directory holds the study only
+    started = time.monotonic()
+    empty = clot_ros_with_short_waits('study', '--vary', 'frequency_hz=30', '--duration-s',
+                                      '0.2', '-o', tmp_path / 'empty', '--quiet', '--scheduler',
+                                      cluster.address)
+    assert 'has no workers (waited 4 s); 0 of 1 trials' in _one_error_line(empty)
+    assert time.monotonic() - started < 60.0
+
+
+def test_a_port_that_is_not_a_dask_scheduler_is_one_line(tmp_path):
+    import socket
+    import threading
+
+    silent, http = socket.socket(), socket.socket()
+    accepted: list[socket.socket] = []
+
+    def serve(server: socket.socket, reply: bytes | None) -> None:
+        while True:
+            try:
+                connection, _ = server.accept()
+            except OSError:
+                return
+            accepted.append(connection)
+            if reply is not None:
+                try:
+                    connection.recv(65536)
+                    connection.sendall(reply)
+                except OSError:
+                    pass
+
+    try:
+        for server, reply in ((silent, None), (http, b'HTTP/1.1 400 Bad Request\r\n'
+                                               b'Content-Length: 11\r\n\r\nbad request')):
+            server.bind(('127.0.0.1', 0))
+            server.listen(16)
+            threading.Thread(target=serve, args=(server, reply), daemon=True).start()
+        for server, fragment in ((silent, 'did not answer in 4 s'),
+                                 (http, 'does not answer as a Dask scheduler')):
+            address = f'tcp://127.0.0.1:{server.getsockname()[1]}'
+            started = time.monotonic()
+            result = clot_ros_with_short_waits('study', '--vary', 'frequency_hz=30',
+                                               '--duration-s', '0.2', '-o', tmp_path / 'o',
+                                               '--quiet', '--scheduler', address)
+            assert fragment in _one_error_line(result) and address in result.stderr
+            assert time.monotonic() - started < 60.0
+    finally:
+        for s in (silent, http, *accepted):
+            s.close()
+
+
+def test_a_scheduler_that_cannot_import_clot_ros_is_one_line(tmp_path):
+    bare = dict(_env(), PYTHONPATH='')  # the scheduler's machine: no clot_ros
+    scheduler, address = _scheduler(tmp_path, bare, cwd=tmp_path)
+    worker = _dask('worker', address, '--nthreads', '1', '--no-nanny', '--no-dashboard',
+                   '--host', '127.0.0.1')
+    try:
+        result = clot_ros('study', '--vary', 'frequency_hz=30', '--duration-s', '0.2', '-o',
+                          tmp_path / 'o', '--quiet', '--scheduler', address)
+        line = _one_error_line(result)
+        assert f'the Dask scheduler at {address} cannot import clot_ros' in line, line
+        assert 'where the scheduler runs' in line
+    finally:
+        _stop(worker)
+        _stop(scheduler)
+
+
+def test_ctrl_c_while_the_embedded_cluster_starts_is_one_line(tmp_path):
+    # from before the cluster exists to its first trials: each a single line, status 130
+    for delay_s in (0.5, 1.5, 2.5, 3.0, 3.3, 3.6, 5.0):
+        process = subprocess.Popen(
+            [sys.executable, '-m', 'clot_ros', 'study', '--vary', 'frequency_hz=30:40:2',
+             '--duration-s', '1', '-o', str(tmp_path / f'c{delay_s}'), '--workers', '2',
+             '--quiet'], env=_env(), cwd=ROOT, stdout=subprocess.DEVNULL,
+            stderr=subprocess.PIPE, text=True)
+        time.sleep(delay_s)  # the attack's timing, not a wait for a state
+        process.send_signal(signal.SIGINT)
+        _, err = process.communicate(timeout=RUN_TIMEOUT_S)
+        if process.returncode == 0:
+            continue  # finished before the Ctrl-C (a fast machine)
+        assert process.returncode == 130, (delay_s, err)
+        assert 'Traceback' not in err and 'AssertionError' not in err, (delay_s, err)
+        assert len(err.strip().splitlines()) == 1, (delay_s, err)
