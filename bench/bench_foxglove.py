@@ -23,7 +23,7 @@ dropped.
     python bench/bench_foxglove.py                   # 3 rounds, 20 s windows, then rtf 1
     python bench/bench_foxglove.py --repeat 5 --window-s 60
 
-Uses a private ROS_DOMAIN_ID (``clot_ros.ros.domains``) and a temporary log folder, like
+Uses a private ROS_DOMAIN_ID (``test/ros_domains.py``) and a temporary log folder, like
 bench_sim_node. Figures on a loaded machine are noisy: the ranges say how much.
 """
 

@@ -10,7 +10,7 @@ the median over rounds of the ratio with / without (1.0 = free).
     python bench/bench_protocol.py                      # full rig, 60 s, 3 rounds
     python bench/bench_protocol.py --no-camera --step-s 1
 
-Uses a private ROS_DOMAIN_ID (domain_coordinator, ``clot_ros.ros.domains``) on loopback and a
+Uses a private ROS_DOMAIN_ID (domain_coordinator, ``test/ros_domains.py``) on loopback and a
 temporary folder for the logs.
 """
 

@@ -19,7 +19,7 @@ median real-time factor and the median, over rounds, of the speed ratio with/wit
 camera (issue 4: at least 0.75), both on stderr and in the JSON on stdout.
 
 Uses a private ROS_DOMAIN_ID on loopback (default: one reserved for this process with
-domain_coordinator, ``clot_ros.ros.domains``, so that two benchmarks or test suites on one
+domain_coordinator, ``test/ros_domains.py``, so that two benchmarks or test suites on one
 machine do not receive each other's rig: with a shared domain each run records and steps on
 the other's messages too) and writes logs to a
 temporary folder. Each row also reports the recorder's message count, the check that no other
