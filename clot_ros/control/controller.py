@@ -4,7 +4,7 @@
 the driver's actual frequency (``add_frequency``) and step-out reports (``add_step_out``) —
 and, on each ``update(time_s)`` of simulated time, returns a new frequency set point or None.
 The node (:mod:`clot_ros.nodes.rate_controller_node`) and ``clot-ros control``
-(:mod:`clot_ros.control.offline`) run this same class.
+(:mod:`clot_ros.rig.offline`) run this same class.
 
 **Measuring a point.** After each set-point change the controller discards ``settle_s`` of
 camera volumes (the clot's response: the removal rate settles within ~10-20 s of a change,
@@ -61,7 +61,7 @@ stops. **Off** commands nothing.
 """
 
 from collections import deque
-from dataclasses import dataclass, replace
+from dataclasses import dataclass, fields, replace
 import math
 
 import numpy as np
@@ -131,6 +131,10 @@ class ControllerState:
                 'converged': 'true' if self.converged else 'false',
                 'volume_ratio': number(self.volume_ratio),
                 'measured_rate_mm3_per_min': number(self.measured_rate_mm3_per_min)}
+
+
+# The keys of /controller/state's status (ControllerState.key_values), e.g. for protocols.
+STATE_KEYS = tuple(f.name for f in fields(ControllerState) if f.name not in ('level', 'message'))
 
 
 def check_config(config: Config) -> str | None:

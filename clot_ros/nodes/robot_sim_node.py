@@ -6,23 +6,12 @@ states and the pump's flow and concentration into ``RigInputs``, lets
 time) at a time in lock-step with its input publishers, and publishes the state. Its outputs
 depend only on the content of its inputs (stamps, values), never on their arrival times.
 
-Published (rates in simulated time; QoS profiles from :mod:`clot_ros.ros.qos`):
-
-| topic | type | rate | QoS |
-|---|---|---|---|
-| ``/clock`` | rosgraph_msgs/Clock | 50 Hz (every tick) | RELIABLE (volatile, depth 10) |
-| ``/robot/pose`` | geometry_msgs/PoseStamped | 50 Hz | STATE (reliable, volatile, depth 50) |
-| ``/robot/twist`` | geometry_msgs/TwistStamped | 50 Hz | STATE |
-| ``/robot/magnetic_wrench`` | geometry_msgs/WrenchStamped (frame ``robot``) | 50 Hz | STATE |
-| ``/robot/contact_wrench`` | geometry_msgs/WrenchStamped (frame ``robot``) | 50 Hz | STATE |
-| ``/tf`` | tf2_msgs/TFMessage: catheter → robot (as ``/robot/pose``) | 50 Hz | TF (depth 100) |
-| ``/tf_static`` | tf2_msgs/TFMessage: catheter → magnet_{1,2}_base | once | LATCHED |
-| ``/robot_description`` | std_msgs/String: the URDF (clot_ros.rig.urdf) | once | LATCHED |
-| ``/clot/volume_mm3`` | std_msgs/Float64 | 10 Hz | STATE |
-| ``/clot/removal_rate_mm3_per_min`` | std_msgs/Float64 | 10 Hz | STATE |
-| ``/clot/shape`` | sensor_msgs/PointCloud2 | 2 Hz | LATCHED (reliable, transient local, depth 1) |
-| ``/rig/markers`` | visualization_msgs/MarkerArray | 2 Hz | LATCHED |
-| ``/diagnostics`` | diagnostic_msgs/DiagnosticArray | 1 Hz | RELIABLE |
+Published: its rows of the rig table (:data:`clot_ros.ros.topics.RIG_TOPICS`, docs/topics.md):
+``/clock``, ``/robot/*`` (pose, twist, both wrenches every tick; ``/robot/stepped_out``,
+std_msgs/Bool, at 1 Hz: the typed step-out signal the rate controller reads), ``/tf``
+(catheter → robot), ``/tf_static`` (catheter → magnet_{1,2}_base, once),
+``/robot_description`` (the URDF, :mod:`clot_ros.rig.urdf`), ``/clot/*`` (volume and removal
+rate at 10 Hz, shape at 2 Hz), ``/rig/markers`` (2 Hz) and ``/diagnostics`` (1 Hz).
 
 The wrenches act on the robot: force and torque (about the head's centre, the ``robot``
 frame's origin) in the axes of the ``robot`` frame (:mod:`clot_ros.rig.frames`).
@@ -47,7 +36,8 @@ Topic names are relative (:func:`clot_ros.ros.topics.relative`): in the node's n
 
 ``/diagnostics`` carries ``robot_sim: simulation`` (target and achieved real-time factor,
 simulated time, late inputs) and ``robot_sim: robot`` (WARN while the robot has stepped out
-of the rotating field, contact with the clot, clot volume).
+of the rotating field, contact with the clot, clot volume), for people; programs read
+``/robot/stepped_out``.
 """
 
 from collections.abc import Callable
@@ -65,7 +55,7 @@ from rclpy.parameter import Parameter
 from rclpy.task import Future
 from rosgraph_msgs.msg import Clock as ClockMsg
 from sensor_msgs.msg import JointState, PointCloud2
-from std_msgs.msg import Float64, Header
+from std_msgs.msg import Bool, Float64, Header
 from visualization_msgs.msg import MarkerArray
 
 from clot_ros.compile_kernels import compile_notice
@@ -73,12 +63,11 @@ from clot_ros.physics.model import helix
 from clot_ros.physics.simulation import RigInputs, RigSimulation, RigState
 from clot_ros.rig import frames
 from clot_ros.rig.lockstep import (
-    TICK_HZ,
-    TICK_NS,
     TICK_PERIOD_S,
     JointQueue,
     JointSample,
     LockstepScheduler,
+    tick_time_ns,
 )
 from clot_ros.rig.parameters import RobotSimParameters
 from clot_ros.rig.scene import rig_scene
@@ -100,10 +89,12 @@ from clot_ros.ros.topics import relative
 from clot_ros.schema import ConfigError
 
 NODE_NAME = 'robot_sim'
-VOLUME_EVERY_TICKS = TICK_HZ // 10  # 10 Hz
-SHAPE_EVERY_TICKS = TICK_HZ // 2  # 2 Hz
-MARKERS_EVERY_TICKS = TICK_HZ // 2  # 2 Hz
-DIAGNOSTICS_EVERY_TICKS = TICK_HZ  # 1 Hz
+# Periods from the rig table (clot_ros.ros.topics.RIG_TOPICS); the rest are every tick.
+VOLUME_EVERY_TICKS = topics.every_ticks(topics.CLOT_VOLUME)
+SHAPE_EVERY_TICKS = topics.every_ticks(topics.CLOT_SHAPE)
+MARKERS_EVERY_TICKS = topics.every_ticks(topics.RIG_MARKERS)
+DIAGNOSTICS_EVERY_TICKS = topics.every_ticks(topics.DIAGNOSTICS)
+STEPPED_OUT_EVERY_TICKS = topics.every_ticks(topics.ROBOT_STEPPED_OUT)
 WATCHDOG_PERIOD_S = 0.05
 HELIX_POINTS_PER_TURN = 24  # the tail's line strip in /rig/markers
 STARTUP_MATCH_TIMEOUT_S = 3.0
@@ -169,33 +160,35 @@ class RobotSimNode(Node):
         self._window = (0.0, 0)  # (wall, tick) at the last diagnostics
         self.achieved_real_time_factor = 0.0
 
-        self._pub_clock = self.create_publisher(ClockMsg, topics.CLOCK, qos.RELIABLE_QOS)
+        self._pub_clock = self.create_publisher(ClockMsg, topics.CLOCK, qos.of(topics.CLOCK))
         self._pub_pose = self.create_publisher(PoseStamped, relative(topics.ROBOT_POSE),
-                                               qos.STATE_QOS)
+                                               qos.of(topics.ROBOT_POSE))
         self._pub_twist = self.create_publisher(TwistStamped, relative(topics.ROBOT_TWIST),
-                                                qos.STATE_QOS)
+                                                qos.of(topics.ROBOT_TWIST))
         self._pub_magnetic = self.create_publisher(WrenchStamped,
                                                    relative(topics.ROBOT_MAGNETIC_WRENCH),
-                                                   qos.STATE_QOS)
+                                                   qos.of(topics.ROBOT_MAGNETIC_WRENCH))
         self._pub_contact = self.create_publisher(WrenchStamped,
                                                   relative(topics.ROBOT_CONTACT_WRENCH),
-                                                  qos.STATE_QOS)
+                                                  qos.of(topics.ROBOT_CONTACT_WRENCH))
+        self._pub_stepped_out = self.create_publisher(Bool, relative(topics.ROBOT_STEPPED_OUT),
+                                                      qos.of(topics.ROBOT_STEPPED_OUT))
         self._pub_volume = self.create_publisher(Float64, relative(topics.CLOT_VOLUME),
-                                                 qos.STATE_QOS)
+                                                 qos.of(topics.CLOT_VOLUME))
         self._pub_rate = self.create_publisher(Float64, relative(topics.CLOT_REMOVAL_RATE),
-                                               qos.STATE_QOS)
+                                               qos.of(topics.CLOT_REMOVAL_RATE))
         self._pub_shape = self.create_publisher(PointCloud2, relative(topics.CLOT_SHAPE),
-                                                qos.LATCHED_QOS)
+                                                qos.of(topics.CLOT_SHAPE))
         self._pub_markers = self.create_publisher(MarkerArray, relative(topics.RIG_MARKERS),
-                                                  qos.LATCHED_QOS)
+                                                  qos.of(topics.RIG_MARKERS))
         self._pub_diagnostics = self.create_publisher(DiagnosticArray, topics.DIAGNOSTICS,
-                                                      qos.RELIABLE_QOS)
+                                                      qos.of(topics.DIAGNOSTICS))
         # TF: catheter -> robot every tick (serialised like the pose), the magnets' bases
         # once (latched), and the URDF (robot_state_publisher turns the magnets from it).
         self._cdr_tf = tf.robot_tf_template()
         tf_class = tf.tf_message_class()
         self._pub_tf = (None if tf_class is None else
-                        self.create_publisher(tf_class, topics.TF, tf.TF_QOS))
+                        self.create_publisher(tf_class, topics.TF, qos.of(topics.TF)))
         self.static_frames = tf.StaticFrames(self)
         self.static_frames.send(frames.magnet_base_transforms(settings.magnet_distance_m), 0)
         self._pub_description = tf.create_robot_description_publisher(
@@ -380,7 +373,7 @@ class RobotSimNode(Node):
 
     # -- stepping -------------------------------------------------------------------------
     def _advance(self, tick: int) -> None:
-        joint = self._joints.at(tick * TICK_NS)
+        joint = self._joints.at(tick_time_ns(tick))
         inputs = RigInputs(joint.angle_rad, joint.velocity_rad_per_s, joint.stamp_ns * 1e-9,
                            self._flow, self._concentration)
         self.state = self.sim.advance(TICK_PERIOD_S, inputs)
@@ -393,10 +386,11 @@ class RobotSimNode(Node):
 
     def _on_finish(self, tick: int) -> None:
         self._watchdog.cancel()
-        t_ns = tick * TICK_NS
+        t_ns = tick_time_ns(tick)
         self._publish_shape(t_ns)
         self._publish_markers(t_ns)
         self._publish_volume()
+        self._publish_stepped_out()
         self._publish_diagnostics(t_ns)
         self.get_logger().info(f'finished after {self.sim_time_s:.2f} s of simulated time')
         if not self.finished_future.done():  # else: refused (another /clock) meanwhile
@@ -428,7 +422,7 @@ class RobotSimNode(Node):
         return self.scheduler.wall_time_s
 
     def _publish_tick(self, tick: int) -> None:
-        t_ns = tick * TICK_NS
+        t_ns = tick_time_ns(tick)
         self._pub_clock.publish(self._cdr_clock.pack(t_ns))
         s = self.state
         pose = s.position_m.tolist() + s.orientation_xyzw.tolist()
@@ -450,8 +444,13 @@ class RobotSimNode(Node):
             self._publish_shape(t_ns)
         if tick % MARKERS_EVERY_TICKS == 0:
             self._publish_markers(t_ns)
+        if tick % STEPPED_OUT_EVERY_TICKS == 0:
+            self._publish_stepped_out()
         if tick % DIAGNOSTICS_EVERY_TICKS == 0:
             self._publish_diagnostics(t_ns)
+
+    def _publish_stepped_out(self) -> None:
+        self._pub_stepped_out.publish(Bool(data=bool(self.state.stepped_out)))
 
     def _publish_volume(self) -> None:
         self._pub_volume.publish(Float64(data=float(self.state.clot_volume_mm3)))
