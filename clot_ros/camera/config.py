@@ -102,7 +102,7 @@ class CameraConfig:
                                         unit='m', low=0.001, high=10.0)
     # Region of interest (AOI) read out of the sensor, pixels. 132 × 72 px cover 10.6 mm of
     # catheter (the clot plus 2.6 mm in front of it, where the robot works) by 5.8 mm (the
-    # 5 mm catheter plus margin); sized for the per-frame budget (README).
+    # 5 mm catheter plus margin); sized for the per-frame budget (docs/camera.md).
     width_px: int = setting(
         'ROI width (pixels, along x). Below 8 the camera skips frames with a diagnostic.',
         unit='px', low=0, high=4096)

@@ -8,7 +8,7 @@ of its arguments: trial k is seeded by its own clot seed) to :class:`TrialPool`:
   N single-threaded worker processes (the numba kernels hold the GIL);
 - ``--scheduler tcp://HOST:PORT``, or ``DASK_SCHEDULER_ADDRESS`` when neither option is
   given: an existing cluster (``dask scheduler`` / ``dask worker``, dask-jobqueue,
-  dask-kubernetes; README.md).
+  dask-kubernetes; docs/offline.md).
 
 Results are handed back with their index, so a command's output does not depend on the order
 in which workers finish: it is bit for bit the same for any number of workers. Progress over

@@ -6,7 +6,7 @@ closed loop with the rig physics and the virtual camera, tick by tick as sim_nod
 (:func:`clot_ros.rig.offline.run_closed_loop`), so the same seed and inputs give the node's
 set points. The magnets start from rest toward ``--start-frequency-hz`` (magnet_driver's
 default); the controller starts from where they settle. ``--param NAME=VALUE`` sets any other
-rate_controller parameter (README: rate_controller). Text output: one line per set-point
+rate_controller parameter (docs/nodes.md: rate_controller). Text output: one line per set-point
 change, then a summary; ``--json`` one object (``set_points``, ``converged_at_s``,
 ``removed_mm3``, ``final_state``, ...). Progress on stderr (``--quiet``: none).
 """

@@ -51,7 +51,7 @@ STEP_KEYS = ('kind', 'name')
 
 
 def kinds() -> tuple[str, ...]:
-    """Every step kind, in the order the README lists them."""
+    """Every step kind, in the order docs/nodes.md (protocol) lists them."""
     return (*set_kinds(), *WAIT_KINDS)
 
 

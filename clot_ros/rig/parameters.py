@@ -4,8 +4,9 @@ One frozen dataclass per node: each field is a parameter of the same name, with 
 default, unit, range and description (:func:`clot_ros.schema.setting`). The nodes declare them
 through :func:`clot_ros.ros.parameters.param_specs`; ``config/params.yaml`` and
 ``launch/rig.launch.py`` are checked against them (``test/rig/test_parameters.py``), and
-README's parameter tables list them. The virtual camera's imaging and estimation parameters
-are the fields of :class:`clot_ros.camera.config.CameraConfig` and
+docs/parameters.md lists them (generated: ``python -m clot_ros.ros.reference``). The virtual
+camera's imaging and estimation parameters are the fields of
+:class:`clot_ros.camera.config.CameraConfig` and
 :class:`~clot_ros.camera.config.EstimatorConfig` (defaults: ``config/camera.yaml``);
 ``magnet_distance_m``'s default is the distance of the run's rig file
 (:class:`clot_ros.ros.rig_file.RunRig`), whose path every rig-model node declares as

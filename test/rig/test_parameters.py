@@ -1,6 +1,6 @@
 """The nodes' parameters are declared once (clot_ros.rig.parameters); the files agree with it.
 
-config/params.yaml, launch/rig.launch.py and README.md repeat some defaults and names for
+config/params.yaml, launch/rig.launch.py and docs/parameters.md repeat some defaults and names for
 their readers; these tests fail when one of them drifts from the declaration.
 """
 
@@ -71,12 +71,12 @@ def test_launch_arguments_default_to_the_declared_defaults(argument, schema):
     assert float(defaults[argument]) == _default(schema, argument)
 
 
-def test_every_parameter_is_documented_in_the_readme():
-    readme = (ROOT / 'README.md').read_text()
+def test_every_parameter_is_in_the_parameter_reference():
+    reference = (ROOT / 'docs' / 'parameters.md').read_text()  # generated: test_reference.py
     for schema in list(NODES.values()) + [CameraConfig, EstimatorConfig]:
         for field in fields(schema):
             if field.name != 'robot':
-                assert f'`{field.name}`' in readme, f'README.md does not name {field.name}'
+                assert f'`{field.name}`' in reference, f'docs/parameters.md lacks {field.name}'
 
 
 def test_every_parameter_has_a_description():
