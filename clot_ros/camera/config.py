@@ -15,6 +15,7 @@ import functools
 from pathlib import Path
 from typing import Any
 
+from clot_ros.camera.worker import FRAME_PROCESSING, WORKER_PROCESS
 from clot_ros.physics.config import RigConfig, load_rig_config
 from clot_ros.schema import (
     ConfigError,
@@ -277,6 +278,16 @@ class EstimatorConfig:
         problems = validate_estimator_config(self)
         if problems:
             raise ValueError('; '.join(problems))
+
+
+@dataclass(frozen=True, kw_only=True)
+class VirtualCameraParameters:
+    """``virtual_camera``'s own parameter; the others are the camera and estimator configs."""
+
+    frame_processing: str = setting(
+        'Where frames are rendered and measured: worker_process (a child process, off the '
+        'executor thread) or node_thread (in the frame callback). Read-only.',
+        default=WORKER_PROCESS, choices=FRAME_PROCESSING, read_only=True)
 
 
 def _problems(cfg: Any) -> list[str]:

@@ -19,7 +19,7 @@ Parameters: the fields of :class:`~clot_ros.camera.config.CameraConfig` and
 :class:`~clot_ros.camera.config.EstimatorConfig` (same names, units and ranges; defaults from
 ``config/camera.yaml``; the robot's dimensions from the rig file, ``rig_config``), all can be
 changed at run time; ``frame_processing`` (read-only,
-:class:`clot_ros.rig.parameters.VirtualCameraParameters`):
+:class:`clot_ros.camera.config.VirtualCameraParameters`):
 ``worker_process`` (default) renders and measures the frames in a child process, so the
 executor thread, which sim_node's other nodes share, only hands each frame over and publishes
 what comes back (:mod:`clot_ros.camera.worker`); ``node_thread`` does it in the callback.
@@ -42,7 +42,12 @@ from sensor_msgs.msg import CameraInfo, Image, PointCloud2
 from std_msgs.msg import Float64, Header
 
 from clot_ros.camera import raster
-from clot_ros.camera.config import CameraConfig, EstimatorConfig, load_camera_config
+from clot_ros.camera.config import (
+    CameraConfig,
+    EstimatorConfig,
+    VirtualCameraParameters,
+    load_camera_config,
+)
 from clot_ros.camera.estimate import Calibration
 from clot_ros.camera.frame_costs import FrameCosts
 from clot_ros.camera.image_encoding import EncodedImage
@@ -57,7 +62,6 @@ from clot_ros.camera.worker import (
 )
 from clot_ros.physics.clot_geometry import ClotShape
 from clot_ros.rig.frames import camera_optical_transform
-from clot_ros.rig.parameters import VirtualCameraParameters
 from clot_ros.ros import qos, topics
 from clot_ros.ros.cdr import StampedCdr, pose_from_cdr
 from clot_ros.ros.messages import (

@@ -1,13 +1,12 @@
-"""The ROS parameters of every clot_ros node, declared once (settings schema, no rclpy).
+"""The ROS parameters of the clot_ros nodes, declared once (settings schema, no rclpy).
 
 One frozen dataclass per node: each field is a parameter of the same name, with its type,
 default, unit, range and description (:func:`clot_ros.schema.setting`). The nodes declare them
 through :func:`clot_ros.ros.parameters.param_specs`; ``config/params.yaml`` and
 ``launch/rig.launch.py`` are checked against them (``test/rig/test_parameters.py``), and
 docs/parameters.md lists them (generated: ``python -m clot_ros.ros.reference``). The virtual
-camera's imaging and estimation parameters are the fields of
-:class:`clot_ros.camera.config.CameraConfig` and
-:class:`~clot_ros.camera.config.EstimatorConfig` (defaults: ``config/camera.yaml``);
+camera's live with the camera (``clot_ros/camera/config.py``: ``VirtualCameraParameters``,
+and the fields of ``CameraConfig`` and ``EstimatorConfig``, defaults ``config/camera.yaml``);
 ``magnet_distance_m``'s default is the distance of the run's rig file
 (:class:`clot_ros.ros.rig_file.RunRig`), whose path every rig-model node declares as
 ``rig_config``.
@@ -16,7 +15,6 @@ camera's imaging and estimation parameters are the fields of
 from dataclasses import dataclass
 from typing import Any
 
-from clot_ros.camera.worker import FRAME_PROCESSING, WORKER_PROCESS
 from clot_ros.rig.devices import AGENT_SALINE, AGENTS, FULL_DOSE_IU, SYRINGE_VOLUME_ML
 from clot_ros.schema import setting
 
@@ -96,16 +94,6 @@ class SimNodeParameters:
                            default=True, read_only=True)
     camera: bool = setting('Run the virtual camera; false = no images and no camera estimates.',
                            default=True, read_only=True)
-
-
-@dataclass(frozen=True, kw_only=True)
-class VirtualCameraParameters:
-    """``virtual_camera``'s own parameter; the others are the camera and estimator configs."""
-
-    frame_processing: str = setting(
-        'Where frames are rendered and measured: worker_process (a child process, off the '
-        'executor thread) or node_thread (in the frame callback). Read-only.',
-        default=WORKER_PROCESS, choices=FRAME_PROCESSING, read_only=True)
 
 
 @dataclass(frozen=True, kw_only=True)

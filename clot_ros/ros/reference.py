@@ -10,7 +10,12 @@ from collections.abc import Callable
 import typing
 from typing import Any
 
-from clot_ros.camera.config import CameraConfig, EstimatorConfig, load_camera_config
+from clot_ros.camera.config import (
+    CameraConfig,
+    EstimatorConfig,
+    VirtualCameraParameters,
+    load_camera_config,
+)
 from clot_ros.rig import parameters as p
 from clot_ros.ros.parameters import ParamSpec, param_specs
 from clot_ros.ros.rig_file import load_run_rig
@@ -30,7 +35,7 @@ def node_specs() -> dict[str, list[ParamSpec]]:
         'robot_sim': lambda: param_specs(p.RobotSimParameters, rig.defaults()) + rig.specs(),
         'virtual_camera': lambda: (param_specs(CameraConfig, camera_defaults, exclude=('robot',))
                                    + param_specs(EstimatorConfig, as_mapping(estimator))
-                                   + param_specs(p.VirtualCameraParameters) + rig.specs()),
+                                   + param_specs(VirtualCameraParameters) + rig.specs()),
         'recorder': lambda: param_specs(p.RecorderParameters, {'topics': ['(every rig topic)']})
         + rig.specs(),
         'replay': lambda: param_specs(p.ReplayParameters),
@@ -65,7 +70,8 @@ def reference_markdown() -> str:
     """Return docs/parameters.md."""
     lines = ['# Node parameters', '',
              "Generated from the declarations (`clot_ros/rig/parameters.py`, the camera's",
-             '`CameraConfig` and `EstimatorConfig`, `clot_ros/ros/rig_file.py`) by',
+             '`VirtualCameraParameters`, `CameraConfig`, `EstimatorConfig`,',
+             '`clot_ros/ros/rig_file.py`) by',
              '`python -m clot_ros.ros.reference > docs/parameters.md`;',
              '`test/ros/test_reference.py` fails when they differ. Defaults are those of the',
              'shipped rig (config/rig.yaml, config/camera.yaml); "live" parameters can be set',

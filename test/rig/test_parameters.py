@@ -11,7 +11,7 @@ from pathlib import Path
 import pytest
 import yaml
 
-from clot_ros.camera.config import CameraConfig, EstimatorConfig
+from clot_ros.camera.config import CameraConfig, EstimatorConfig, VirtualCameraParameters
 from clot_ros.physics.config import load_rig_config
 from clot_ros.rig import parameters
 from clot_ros.ros.rig_file import load_run_rig
@@ -22,7 +22,7 @@ NODES = {
     'magnet_driver': parameters.MagnetDriverParameters,
     'syringe_pump': parameters.SyringePumpParameters,
     'robot_sim': parameters.RobotSimParameters,
-    'virtual_camera': parameters.VirtualCameraParameters,
+    'virtual_camera': VirtualCameraParameters,
     'recorder': parameters.RecorderParameters,
     'replay': parameters.ReplayParameters,
     'foxglove_bridge': parameters.FoxgloveBridgeParameters,

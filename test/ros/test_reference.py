@@ -3,7 +3,7 @@
 from dataclasses import fields
 from pathlib import Path
 
-from clot_ros.camera.config import CameraConfig, EstimatorConfig
+from clot_ros.camera.config import CameraConfig, EstimatorConfig, VirtualCameraParameters
 from clot_ros.rig import parameters
 from clot_ros.ros import reference
 
@@ -21,7 +21,7 @@ def test_every_declared_parameter_is_in_the_reference():
     named = {spec.name for node in specs.values() for spec in node}
     schemas = [getattr(parameters, name) for name in dir(parameters)
                if name.endswith('Parameters') and isinstance(getattr(parameters, name), type)]
-    for schema in schemas + [CameraConfig, EstimatorConfig]:
+    for schema in schemas + [CameraConfig, EstimatorConfig, VirtualCameraParameters]:
         for field in fields(schema):
             if field.name != 'robot':  # the camera's robot comes from the rig file
                 assert field.name in named, f'{schema.__name__}.{field.name}'
