@@ -103,7 +103,7 @@ class RunFile:
         self.writer: LogWriter | None = None
         self.closed = False
         self.failure: Failure | None = None
-        self._parameters: Parameters = {}
+        self._values: Parameters = {}
         self._parameters_dirty = False
         self._last_fsync = time.monotonic()
         self._synced_count = 0
@@ -129,7 +129,7 @@ class RunFile:
 
     def set_parameters(self, parameters: Parameters) -> None:
         """Take the run's parameters: written at the next housekeeping, and at the end."""
-        self._parameters = parameters
+        self._values = parameters
         self._parameters_dirty = True
 
     def housekeeping(self, now: float) -> None:
@@ -139,7 +139,7 @@ class RunFile:
             return
         try:
             if self._parameters_dirty:
-                write_parameters(writer, self._parameters)
+                write_parameters(writer, self._values)
                 self._parameters_dirty = False
             if now - self._last_fsync >= FSYNC_PERIOD_S:
                 if writer.message_count != self._synced_count:
@@ -165,8 +165,8 @@ class RunFile:
             return None
         self.writer = writer
         self._header(writer)  # OSError: handled by write()
-        if self._parameters:
-            write_parameters(writer, self._parameters)
+        if self._values:
+            write_parameters(writer, self._values)
             self._parameters_dirty = False
         return writer
 
@@ -183,7 +183,7 @@ class RunFile:
         if writer is None:
             return None
         try:
-            write_parameters(writer, self._parameters)
+            write_parameters(writer, self._values)
             writer.close()
         except OSError as exc:
             self.closed = False
@@ -215,7 +215,7 @@ class RunFile:
         reason = exc.strerror or str(exc) or type(exc).__name__
         path = self.path
         writer = self.writer
-        last_ns = writer.abort(self._parameters) if writer is not None else None
+        last_ns = writer.abort(self._values) if writer is not None else None
         if path is None:
             where = f'no log could be created in {self.output_dir}'
         elif last_ns is None:
