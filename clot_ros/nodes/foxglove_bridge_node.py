@@ -14,15 +14,23 @@ builds it). With ``foxglove_port`` >= 0 it serves the Foxglove WebSocket protoco
 - a message's log time is its header stamp (simulated time), else the node's clock (the
   latest ``/clock``); the server time (the latest log time, else the node's clock) is
   broadcast at 10 Hz of simulated time;
-- clients may publish on the command topics only (:data:`clot_ros.ros.foxglove.CLIENT_TOPICS`:
-  ``/pump/cmd_flow_rate_ml_per_h``, ``/magnets/cmd_frequency_hz``; CDR std_msgs/Float64 or
-  JSON ``{"data": 12.5}``); the value is checked against the range of the parameter it
-  commands before it is sent on;
-- Foxglove's Parameters panel gets and sets every node's parameters (``/node.name``) through
-  the nodes' own parameter services (:mod:`clot_ros.ros.remote_parameters`), so ranges and
-  read-only flags hold; a refusal comes back as the running value, and the node's reason as a
-  server status (warning) to the clients; changes (``/parameter_events``) reach the clients
-  subscribed to them;
+- clients drive nothing unless ``foxglove_client_control`` is true (the SDK cannot check a
+  connection's ``Origin``: any local process or web page could otherwise drive the rig);
+  then they may publish on the command topics of ``foxglove_writable`` (default both of
+  :data:`clot_ros.ros.foxglove.CLIENT_TOPICS`: ``/pump/cmd_flow_rate_ml_per_h``,
+  ``/magnets/cmd_frequency_hz``; CDR std_msgs/Float64 or JSON ``{"data": 12.5}``), the value
+  checked against the range of the parameter it commands before it is sent on, and set the
+  parameters ``foxglove_writable`` names (default none);
+- Foxglove's Parameters panel gets every node's parameters (``/node.name``), and sets the
+  writable ones, through the nodes' own parameter services
+  (:mod:`clot_ros.ros.remote_parameters`), so ranges and read-only flags hold; a refusal
+  comes back as the running value, and the reason as a server status (warning) to the
+  clients; changes (``/parameter_events``) reach the clients subscribed to them;
+- one client's requests are bounded (:mod:`clot_ros.ros.foxglove`: names per parameter
+  request, advertised channels, commands per second); a ROS subscription outlives its last
+  client by ``UNSUBSCRIBE_LINGER_S``, so subscribe/unsubscribe churn costs nothing; refusals
+  are logged (and sent on ``/diagnostics`` at once) at most once per
+  ``REFUSAL_LOG_PERIOD_S``, the next line counting the ones in between;
 - anything wrong a client sends (an unknown topic, bad data, an out-of-range value) is
   refused, the rig runs on, and ``/diagnostics`` (``foxglove_bridge: server``) says WARN with
   the reason at once; otherwise OK at 1 Hz with the URL and the subscribed topics;
@@ -53,17 +61,25 @@ from clot_ros.ros.cdr import header_stamp_ns
 from clot_ros.ros.foxglove import (
     CLIENT_ENCODINGS,
     CLIENT_TOPICS,
+    MAX_CLIENT_CHANNELS,
+    MAX_COMMANDS_PER_S,
+    MAX_PARAMETER_NAMES,
     MESSAGE_ENCODING,
     PARAMETER_TIMEOUT_S,
+    REFUSAL_LINES_BURST,
+    REFUSAL_LOG_PERIOD_S,
     SCHEMA_ENCODING,
+    UNSUBSCRIBE_LINGER_S,
     ClientChannelInfo,
     Event,
     ParameterRequest,
+    RateLimit,
     bridge_topics,
     command_value,
     sdk_listener,
     sdk_parameter,
     topic_qos,
+    writable_surface,
 )
 from clot_ros.ros.messages import diagnostic_array, diagnostic_status
 from clot_ros.ros.parameters import NodeParameters, param_specs, use_sim_time_by_default
@@ -95,6 +111,7 @@ class _Topic:
         self.channel = channel
         self.clients: set[int] = set()
         self.subscription: Subscription | None = None
+        self.idle_since: float | None = None  # wall s the last client left (subscribed)
 
 
 class FoxgloveBridgeNode(Node):
@@ -109,6 +126,12 @@ class FoxgloveBridgeNode(Node):
             use_sim_time_by_default(self)
         self.params = NodeParameters(self, param_specs(FoxgloveBridgeParameters))
         self.settings = self.params.build(FoxgloveBridgeParameters)
+        try:
+            self._writable_topics, self._writable_parameters = writable_surface(
+                self.settings.foxglove_writable)
+        except ValueError as exc:
+            raise StartupError(f'{NODE_NAME}: {exc}') from None
+        self._control = self.settings.foxglove_client_control
         self.server: Any = None
         self.port: int | None = None
         self.url = ''
@@ -122,6 +145,12 @@ class FoxgloveBridgeNode(Node):
         self._addresses: set[str] = set()  # connected clients (host:port, from the SDK)
         self._drops: dict[str, tuple[int, float]] = {}  # address -> (reports, last, wall s)
         self._param_names: set[str] = set()  # parameters clients watch for updates
+        self._command_limits: dict[int, RateLimit] = {}  # client -> its commands' bucket
+        self._refusal_lines = RateLimit(1.0 / REFUSAL_LOG_PERIOD_S, REFUSAL_LINES_BURST)
+        self._logged_at = 0.0  # wall s of the last refusal line
+        self._refusal_line = ''  # that line
+        self._unlogged = 0  # refusals since that line
+        self._lingering = False  # a subscription waits for its linger time to end
         if self.settings.foxglove_port == FOXGLOVE_PORT_OFF:
             return  # off: the rig pays nothing
         try:  # the SDK only where the bridge serves: the rig runs without it
@@ -152,8 +181,9 @@ class FoxgloveBridgeNode(Node):
             self.server = foxglove.start_server(
                 name=NODE_NAME, host=self.settings.foxglove_host,
                 port=self.settings.foxglove_port,
-                capabilities=[Capability.ClientPublish, Capability.Time,
-                              Capability.Parameters],
+                capabilities=[*([Capability.ClientPublish]
+                                if self._control and self._writable_topics else []),
+                              Capability.Time, Capability.Parameters],
                 # sdk_listener() subclasses the SDK's ServerListener (typed as ours here)
                 server_listener=cast('ServerListener', self._listener),
                 supported_encodings=list(CLIENT_ENCODINGS),
@@ -164,7 +194,11 @@ class FoxgloveBridgeNode(Node):
                                f'{self.settings.foxglove_port}: {exc}') from None
         self.port = int(self.server.port)
         self.url = f'ws://{self.settings.foxglove_host}:{self.port}'
-        self.get_logger().info(f'serving {self.url} ({len(self._topics)} channels)')
+        control = (f'clients may publish on {", ".join(sorted(self._writable_topics))} and '
+                   f'set {len(self._writable_parameters)} parameter(s)' if self._control
+                   else 'clients watch only (foxglove_client_control false)')
+        self.get_logger().info(f'serving {self.url} ({len(self._topics)} channels; '
+                               f'{control})')
         self._timer = self.create_timer(TIMER_PERIOD_S, self._on_timer)
         self._events_timer = self.create_timer(
             EVENT_POLL_S, self._on_events, clock=Clock(clock_type=ClockType.STEADY_TIME))
@@ -177,6 +211,11 @@ class FoxgloveBridgeNode(Node):
                 self._handle(event)
             except Exception as exc:  # a client must never take the rig down
                 self._reject(f'{event.kind} from client {event.client}: {exc}')
+        if self._lingering:
+            self._end_lingering()
+        if self._unlogged and self._refusal_lines.allow():  # the count of a flood, at 1/s
+            self._unlogged -= 1  # the last one is the line's own
+            self._log_refusal(self.last_rejection)
 
     def _handle(self, event: Event) -> None:
         if event.kind == 'refused':
@@ -194,12 +233,11 @@ class FoxgloveBridgeNode(Node):
             self._update_subscription(topic)
         elif event.kind == 'advertise':
             assert event.info is not None
-            if event.info.topic not in CLIENT_TOPICS:
-                self._reject(f'client {event.client}: publishing on {event.info.topic} refused '
-                             f'(only {", ".join(CLIENT_TOPICS)})')
-            self._client_channels[(event.client, event.channel)] = event.info
+            self._on_advertise(event.client, event.channel, event.info)
         elif event.kind == 'unadvertise':
             self._client_channels.pop((event.client, event.channel), None)
+            if not any(client == event.client for client, _ in self._client_channels):
+                self._command_limits.pop(event.client, None)
         elif event.kind == 'data':
             self._on_client_data(event)
         elif event.kind in ('get_parameters', 'set_parameters'):
@@ -225,7 +263,30 @@ class FoxgloveBridgeNode(Node):
                 f'foxglove_queue_limit = {self.settings.foxglove_queue_limit} waiting)')
             self._publish_diagnostics()
 
+    def _on_advertise(self, client: int, channel: int, info: ClientChannelInfo) -> None:
+        if not self._control:
+            self._reject(f'client {client}: publishing on {info.topic} refused (clients may '
+                         'not drive the rig: foxglove_client_control is false)')
+            return
+        if info.topic not in self._writable_topics:
+            self._reject(f'client {client}: publishing on {info.topic} refused (only '
+                         f'{", ".join(sorted(self._writable_topics)) or "none"}: '
+                         'foxglove_writable)')
+            return
+        if sum(c == client for c, _ in self._client_channels) >= MAX_CLIENT_CHANNELS:
+            self._reject(f'client {client}: more than {MAX_CLIENT_CHANNELS} channels '
+                         f'advertised at once; {info.topic} refused')
+            return
+        self._client_channels[(client, channel)] = info
+
     def _on_parameter_request(self, client: int, kind: str, request: ParameterRequest) -> None:
+        count = len(request.names) + len(request.values)
+        if count > MAX_PARAMETER_NAMES:
+            request.answer([])
+            self._refuse_parameter(f'client {client}: {kind} of {count} parameters refused '
+                                   f'(at most {MAX_PARAMETER_NAMES} per request)')
+            return
+
         def done(values: list[Value], refused: list[str]) -> None:
             request.answer(values)
             if kind == 'set_parameters' or request.names:
@@ -234,14 +295,34 @@ class FoxgloveBridgeNode(Node):
 
         if kind == 'get_parameters':
             self._remote.get(request.names, done)
+            return
+        allowed = [(n, v) for n, v in request.values
+                   if self._control and n in self._writable_parameters]
+        denied = [n for n, _ in request.values
+                  if not (self._control and n in self._writable_parameters)]
+        why = ('clients may not drive the rig: foxglove_client_control is false'
+               if not self._control else 'not in foxglove_writable')
+        gathered: list[Value] = []
+        reasons = [f'{n}: not writable by clients ({why})' for n in denied]
+        parts = [2]
+
+        def part(values: list[Value], refused: list[str]) -> None:
+            gathered.extend(values)
+            reasons.extend(refused)
+            parts[0] -= 1
+            if parts[0] == 0:
+                done(gathered, reasons)
+
+        self._remote.set(allowed, part)
+        if denied:  # their running values come back (get of [] would be every parameter)
+            self._remote.get(denied, part)
         else:
-            self._remote.set(request.values, done)
+            part([], [])
 
     def _refuse_parameter(self, reason: str) -> None:
         """Refuse a parameter request: WARN on /diagnostics, a warning to the clients."""
         from foxglove import StatusLevel
-        self._reject(reason)
-        if self.server is not None:
+        if self._reject(reason) and self.server is not None:
             self.server.publish_status(f'refused: {reason}', StatusLevel.Warning)
 
     def _on_parameters_watch(self, subscribe: bool, names: tuple[str, ...]) -> None:
@@ -260,15 +341,31 @@ class FoxgloveBridgeNode(Node):
             self.server.publish_parameter_values([sdk_parameter(n, v) for n, v in watched])
 
     def _update_subscription(self, topic: _Topic) -> None:
-        if topic.clients and topic.subscription is None:
-            # Channels carry the rig names (the Foxglove layout's); the ROS topic is resolved
-            # in the bridge's namespace.
-            topic.subscription = self.create_subscription(
-                msgdefs.message_class(topic.type_name), topics.relative(topic.name),
-                self._forward(topic), topic_qos(topic.name), raw=True)
-        elif not topic.clients and topic.subscription is not None:
-            self.destroy_subscription(topic.subscription)
-            topic.subscription = None
+        if topic.clients:
+            topic.idle_since = None
+            if topic.subscription is None:
+                # Channels carry the rig names (the Foxglove layout's); the ROS topic is
+                # resolved in the bridge's namespace.
+                topic.subscription = self.create_subscription(
+                    msgdefs.message_class(topic.type_name), topics.relative(topic.name),
+                    self._forward(topic), topic_qos(topic.name), raw=True)
+        elif topic.subscription is not None and topic.idle_since is None:
+            topic.idle_since = time.monotonic()  # destroyed once UNSUBSCRIBE_LINGER_S passed
+            self._lingering = True
+
+    def _end_lingering(self) -> None:
+        """Destroy the subscriptions whose last client left UNSUBSCRIBE_LINGER_S ago."""
+        now = time.monotonic()
+        self._lingering = False
+        for topic in self._topics.values():
+            if topic.idle_since is None or topic.subscription is None:
+                continue
+            if now - topic.idle_since >= UNSUBSCRIBE_LINGER_S:
+                self.destroy_subscription(topic.subscription)
+                topic.subscription = None
+                topic.idle_since = None
+            else:
+                self._lingering = True
 
     def _forward(self, topic: _Topic) -> Any:
         log = topic.channel.log
@@ -295,6 +392,11 @@ class FoxgloveBridgeNode(Node):
         if info.topic not in CLIENT_TOPICS:
             self._reject(f'client {event.client}: publishing on {info.topic} refused')
             return
+        limit = self._command_limits.setdefault(event.client, RateLimit(MAX_COMMANDS_PER_S))
+        if not limit.allow():
+            self._reject(f'client {event.client}: {info.topic}: more than '
+                         f'{MAX_COMMANDS_PER_S:g} commands per second; dropped')
+            return
         try:
             value = command_value(info.topic, info.encoding, event.data)
         except ValueError as exc:
@@ -302,11 +404,27 @@ class FoxgloveBridgeNode(Node):
             return
         self._pub_cmd[info.topic].publish(Float64(data=value))
 
-    def _reject(self, reason: str) -> None:
+    def _reject(self, reason: str) -> bool:
+        """Count a refusal; log it (and send /diagnostics) unless one was just logged.
+
+        Return whether it was logged (a burst of REFUSAL_LINES_BURST, then at most one line
+        per REFUSAL_LOG_PERIOD_S).
+        """
         self.rejected += 1
         self.last_rejection = reason
         self._new_rejection = True
-        self.get_logger().warning(f'refused: {reason}')
+        if not self._refusal_lines.allow():
+            self._unlogged += 1
+            return False
+        self._log_refusal(reason)
+        return True
+
+    def _log_refusal(self, reason: str) -> None:
+        more = f' ({self._unlogged} more refused before it)' if self._unlogged else ''
+        self._unlogged = 0
+        self._logged_at = time.monotonic()
+        self._refusal_line = f'refused: {reason}{more}'
+        self.get_logger().warning(self._refusal_line)
         self._publish_diagnostics()
 
     def _on_timer(self) -> None:
@@ -330,7 +448,8 @@ class FoxgloveBridgeNode(Node):
         clients = set().union(*(t.clients for t in self._topics.values()))
         clients.update(client for client, _ in self._client_channels)
         if self._new_rejection:
-            level, message = DiagnosticStatus.WARN, f'refused: {self.last_rejection}'
+            level, message = DiagnosticStatus.WARN, self._refusal_line or (
+                f'refused: {self.last_rejection}')
         else:
             level = DiagnosticStatus.OK
             message = f'serving {self.url}: {len(subscribed)} topics subscribed'

@@ -164,6 +164,16 @@ class FoxgloveBridgeParameters:
         'messages buffered per client; the oldest message is dropped beyond it (a client '
         'that falls that far behind on control messages is disconnected)', default=1024,
         low=1, high=1_000_000, read_only=True)
+    foxglove_client_control: bool = setting(
+        'let clients drive the rig: publish commands and set parameters (those of '
+        'foxglove_writable). The server cannot check who connects: any local process, and '
+        'any web page open in a browser on this machine, can then do it (README, Foxglove '
+        'bridge security). Off: clients watch and read parameters only', default=False,
+        read_only=True)
+    foxglove_writable: list[str] = setting(
+        'with foxglove_client_control: the command topics clients may publish on and the '
+        'parameters (/node.parameter) they may set; unset or empty: the flow and frequency '
+        'commands only (no parameter)', default=None, read_only=True)
 
 
 @dataclass(frozen=True, kw_only=True)

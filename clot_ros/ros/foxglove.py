@@ -23,6 +23,7 @@ import math
 import re
 import struct
 import threading
+import time
 from typing import TYPE_CHECKING, Any
 
 from rclpy.qos import QoSProfile
@@ -60,6 +61,20 @@ _SDK_INFO_EVENTS = (
 # answer within the bridge's own timeout, PARAMETER_TIMEOUT_S, before this).
 PARAMETER_WAIT_S = 10.0
 PARAMETER_TIMEOUT_S = 8.0
+
+# Limits on what one client may ask (every one refused beyond, the rig runs on). The rig has
+# ~100 parameters in all; a Publish panel sends a command at most every few hundred ms.
+MAX_PARAMETER_NAMES = 500  # names in one getParameters / setParameters request
+MAX_CLIENT_CHANNELS = 16  # channels one client may advertise at once
+MAX_COMMANDS_PER_S = 20.0  # messages per second one client may publish (a burst of as many)
+# Wall seconds a ROS subscription stays after its last client left: a client that subscribes
+# and unsubscribes in a loop costs one subscription per topic, not one per request.
+UNSUBSCRIBE_LINGER_S = 2.0
+# Refusals: a WARN line (and an immediate /diagnostics message) each, up to a burst of
+# REFUSAL_LINES_BURST, then at most one per REFUSAL_LOG_PERIOD_S wall seconds; the next line
+# says how many more were refused in between.
+REFUSAL_LINES_BURST = 10
+REFUSAL_LOG_PERIOD_S = 1.0
 _CDR_HEADERS = (b'\x00\x00', b'\x00\x01')  # plain CDR, big / little endian
 _FLOAT64 = {b'\x00\x00': struct.Struct('>d'), b'\x00\x01': struct.Struct('<d')}
 
@@ -116,6 +131,49 @@ def command_value(topic: str, encoding: str, data: bytes) -> float:
     if reason is not None or not math.isfinite(value):
         raise ValueError(reason or f'{name} = {value} is not finite')
     return value
+
+
+def writable_surface(names: list[str] | None) -> tuple[frozenset[str], frozenset[str]]:
+    """Return (topics, parameters) of ``foxglove_writable``; ValueError naming a bad entry.
+
+    Unset or empty: the command topics (:data:`CLIENT_TOPICS`), no parameter.
+    """
+    from clot_ros.ros.remote_parameters import split_name
+
+    if not names:
+        return frozenset(CLIENT_TOPICS), frozenset()
+    writable_topics, parameters = set(), set()
+    for name in names:
+        if name in CLIENT_TOPICS:
+            writable_topics.add(name)
+            continue
+        try:
+            split_name(name)
+        except ValueError:
+            raise ValueError(f'foxglove_writable: {name!r} is neither a command topic '
+                             f'({", ".join(CLIENT_TOPICS)}) nor /node.parameter') from None
+        parameters.add(name)
+    return frozenset(writable_topics), frozenset(parameters)
+
+
+class RateLimit:
+    """A token bucket: ``rate`` per second, bursts of ``burst`` (default ``rate``; wall clock)."""
+
+    def __init__(self, rate: float, burst: float | None = None) -> None:
+        self._rate = rate
+        self._burst = rate if burst is None else burst
+        self._tokens = self._burst
+        self._last = time.monotonic()
+
+    def allow(self) -> bool:
+        """Take a token if there is one."""
+        now = time.monotonic()
+        self._tokens = min(self._burst, self._tokens + (now - self._last) * self._rate)
+        self._last = now
+        if self._tokens >= 1.0:
+            self._tokens -= 1.0
+            return True
+        return False
 
 
 @dataclass(frozen=True)

@@ -10,6 +10,10 @@ a dot, the parameter's name: ``/magnet_driver.frequency_hz``), as ROS's foxglove
 own checks hold: ranges, read-only flags and clot_ros's one-line reasons. Every call is
 asynchronous and its answer handled on the executor thread; a node that does not answer in
 ``timeout_s`` counts as refused (:meth:`RemoteParameters.expire`, called by a timer).
+
+A name whose node is not in the ROS graph is refused at once, without a service client: the
+clients kept are those of nodes in the graph (dropped once a node leaves it), so no name a
+caller sends leaves state behind.
 """
 
 from collections.abc import Callable
@@ -27,6 +31,9 @@ from rclpy.task import Future
 
 # (parameter name, its value as a Python object; None: not set)
 Value = tuple[str, Any]
+# The nodes in the ROS graph (fully qualified names); an alias: RemoteParameters.set shadows
+# the builtin in its class body.
+Graph = set[str]
 NODE_SEPARATOR = '.'
 
 
@@ -89,11 +96,29 @@ class RemoteParameters:
             self._clients[key] = client
         return client
 
+    def _graph(self) -> Graph:
+        """Return the nodes in the graph now; drop the idle clients of nodes gone from it."""
+        nodes = set(self._node.get_fully_qualified_node_names())
+        busy = {client for _, client, _ in self._pending.values()}
+        for key, client in list(self._clients.items()):
+            if key[0] not in nodes and client not in busy:
+                del self._clients[key]
+                self._node.destroy_client(client)
+        return nodes
+
     def _call(self, srv_type: Any, node: str, service: str, request: Any, join: _Join,
-              answer: Callable[[Any], None]) -> None:
-        """Call ``node``'s ``service``; ``answer(response)``, else a refusal; then finish."""
-        client = self._client(srv_type, node, service)
+              answer: Callable[[Any], None], graph: Graph | None = None) -> None:
+        """Call ``node``'s ``service``; ``answer(response)``, else a refusal; then finish.
+
+        ``graph``: the nodes in the graph (looked up if not given); a node not in it is
+        refused without creating a client.
+        """
         join.start()
+        if node not in (self._graph() if graph is None else graph):
+            join.refused.append(f'{node}: no such node')
+            join.finish()
+            return
+        client = self._client(srv_type, node, service)
         if not client.service_is_ready():
             join.refused.append(f'{node}: no {service} service (no such node?)')
             join.finish()
@@ -135,6 +160,7 @@ class RemoteParameters:
         """
         join = _Join(done)
         join.start()  # held until every call is issued
+        graph = self._graph()
         if names:
             by_node: dict[str, list[str]] = {}
             for name in names:
@@ -145,10 +171,10 @@ class RemoteParameters:
                     continue
                 by_node.setdefault(node, []).append(parameter)
             for node, parameters in by_node.items():
-                self._get_node(node, parameters, join)
+                self._get_node(node, parameters, join, graph)
         else:
-            for node in self._node.get_fully_qualified_node_names():
-                self._list_node(node, join)
+            for node in sorted(graph):
+                self._list_node(node, join, graph)
         join.finish()
 
     def get_node(self, node: str,
@@ -165,19 +191,20 @@ class RemoteParameters:
         self._list_node(node, join)
         join.finish()
 
-    def _list_node(self, node: str, join: _Join) -> None:
+    def _list_node(self, node: str, join: _Join, graph: Graph | None = None) -> None:
         def answer(response: Any) -> None:
             self._get_node(node, list(response.result.names), join)
         self._call(ListParameters, node, 'list_parameters', ListParameters.Request(), join,
-                   answer)
+                   answer, graph)
 
-    def _get_node(self, node: str, parameters: list[str], join: _Join) -> None:
+    def _get_node(self, node: str, parameters: list[str], join: _Join,
+                  graph: Graph | None = None) -> None:
         def answer(response: Any) -> None:
             for parameter, value in zip(parameters, response.values, strict=True):
                 message = ParameterMsg(name=parameter, value=value)
                 join.values.append((full_name(node, parameter), to_python(message)))
         self._call(GetParameters, node, 'get_parameters',
-                   GetParameters.Request(names=parameters), join, answer)
+                   GetParameters.Request(names=parameters), join, answer, graph)
 
     def set(self, values: list[Value],
             done: Callable[[list[Value], list[str]], None]) -> None:
@@ -188,6 +215,7 @@ class RemoteParameters:
         """
         join = _Join(done)
         join.start()
+        graph = self._graph() if values else Graph()
         by_node: dict[str, list[Parameter]] = {}
         for name, value in values:
             try:
@@ -196,14 +224,15 @@ class RemoteParameters:
             except (ValueError, TypeError) as exc:  # a value rclpy has no type for
                 join.refused.append(f'{name}: {exc}')
         for node, parameters in by_node.items():
-            self._set_node(node, parameters, join)
+            self._set_node(node, parameters, join, graph)
         join.finish()
 
-    def _set_node(self, node: str, parameters: list[Parameter], join: _Join) -> None:
+    def _set_node(self, node: str, parameters: list[Parameter], join: _Join,
+                  graph: Graph) -> None:
         def answer(response: Any) -> None:
             for parameter, result in zip(parameters, response.results, strict=True):
                 if not result.successful:
                     join.refused.append(f'{full_name(node, parameter.name)}: {result.reason}')
             self._get_node(node, [p.name for p in parameters], join)
         request = SetParameters.Request(parameters=[p.to_parameter_msg() for p in parameters])
-        self._call(SetParameters, node, 'set_parameters', request, join, answer)
+        self._call(SetParameters, node, 'set_parameters', request, join, answer, graph)

@@ -13,7 +13,8 @@ SERVING = re.compile(r'\[foxglove_bridge\]: serving ws://127\.0\.0\.1:(\d+)')
 
 
 def with_serving_sim_node(tmp_path: Path, domain: int, real_time_factor: float,
-                          session: Callable[[int], Any]) -> tuple[int, Any, str]:
+                          session: Callable[[int], Any], parameters: tuple[str, ...] = ()
+                          ) -> tuple[int, Any, str]:
     """Run ``session(port)`` against a running sim_node, then stop it with Ctrl-C.
 
     Returns (sim_node's exit status, what ``session`` returned, its stderr). Asserts that the
@@ -23,6 +24,8 @@ def with_serving_sim_node(tmp_path: Path, domain: int, real_time_factor: float,
     args = procs.ros2() + ['run', 'clot_ros', 'sim_node', '--ros-args', '-p',
                            'foxglove_port:=0', '-p', f'real_time_factor:={real_time_factor}',
                            '-p', f'output_dir:={tmp_path}']
+    for parameter in parameters:  # NAME:=VALUE
+        args += ['-p', parameter]
     err = tmp_path / 'stderr.txt'
     with open(err, 'w') as stderr, open(tmp_path / 'stdout.txt', 'w') as stdout:
         proc = subprocess.Popen(args, env=procs.env(domain), stdout=stdout, stderr=stderr)

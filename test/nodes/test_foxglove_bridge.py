@@ -42,7 +42,7 @@ WATCHED = (topics.CLOCK, topics.ROBOT_POSE, topics.CAMERA_IMAGE, topics.CLOT_VOL
 def _bridge_rig(rig_factory):
     rig = rig_factory(DOMAIN)
     bridge = rig.add(FoxgloveBridgeNode(context=rig.context, parameter_overrides=[
-        Parameter('foxglove_port', value=0)]))
+        Parameter('foxglove_port', value=0), Parameter('foxglove_client_control', value=True)]))
     fake = rig.add(Node('fake_rig', context=rig.context))
     pubs = {
         topics.CLOCK: fake.create_publisher(Clock, topics.CLOCK, qos.RELIABLE_QOS),

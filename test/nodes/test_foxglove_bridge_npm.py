@@ -96,7 +96,8 @@ def test_official_npm_client_matches_the_recorders_log(tmp_path):
         assert procs.wait_for_text(tmp_path / 'stderr.txt', 'Connection reset', 30.0), (
             (tmp_path / 'stderr.txt').read_text()[-3000:])
 
-    code, _, err = with_serving_sim_node(tmp_path, DOMAIN, 1.0, session)
+    code, _, err = with_serving_sim_node(tmp_path, DOMAIN, 1.0, session,
+                                         ('foxglove_client_control:=true',))
     assert code == 0, err[-3000:]
     got = json.loads(out_json.read_text())
     assert got['subprotocol'] == 'foxglove.sdk.v1'

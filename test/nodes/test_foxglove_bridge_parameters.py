@@ -113,7 +113,8 @@ def test_parameters_panel_goes_through_the_nodes_services(rig_factory):
     rig = rig_factory(DOMAIN)
     magnets = rig.add(MagnetDriverNode(context=rig.context))
     bridge = rig.add(FoxgloveBridgeNode(context=rig.context, parameter_overrides=[
-        Parameter('foxglove_port', value=0)]))
+        Parameter('foxglove_port', value=0), Parameter('foxglove_client_control', value=True),
+        Parameter('foxglove_writable', value=[FREQUENCY, DISTANCE])]))
     watcher = rig.add(Node('watcher', context=rig.context))
     diagnostics: list = []
     watcher.create_subscription(DiagnosticArray, topics.DIAGNOSTICS, diagnostics.append,
