@@ -1,6 +1,6 @@
 """The nodes' parameters are declared once (clot_ros.rig.parameters); the files agree with it.
 
-config/params.yaml, launch/rig.launch.py and README.md repeat some defaults and names for
+config/params.yaml, launch/rig.launch.py and docs/parameters.md repeat some defaults and names for
 their readers; these tests fail when one of them drifts from the declaration.
 """
 
@@ -9,7 +9,7 @@ from pathlib import Path
 
 import yaml
 
-from clot_ros.camera.config import CameraConfig, EstimatorConfig
+from clot_ros.camera.config import CameraConfig, EstimatorConfig, VirtualCameraParameters
 from clot_ros.physics.config import load_rig_config
 from clot_ros.rig import parameters
 from clot_ros.ros import launch_plan
@@ -21,7 +21,7 @@ NODES = {
     'magnet_driver': parameters.MagnetDriverParameters,
     'syringe_pump': parameters.SyringePumpParameters,
     'robot_sim': parameters.RobotSimParameters,
-    'virtual_camera': parameters.VirtualCameraParameters,
+    'virtual_camera': VirtualCameraParameters,
     'recorder': parameters.RecorderParameters,
     'replay': parameters.ReplayParameters,
     'foxglove_bridge': parameters.FoxgloveBridgeParameters,
@@ -63,12 +63,12 @@ def test_launch_arguments_name_declared_parameters_and_default_to_the_params_fil
     assert 'default_value=NOT_GIVEN' in source and launch_plan.NOT_GIVEN == ''
 
 
-def test_every_parameter_is_documented_in_the_readme():
-    readme = (ROOT / 'README.md').read_text()
+def test_every_parameter_is_in_the_parameter_reference():
+    reference = (ROOT / 'docs' / 'parameters.md').read_text()  # generated: test_reference.py
     for schema in list(NODES.values()) + [CameraConfig, EstimatorConfig]:
         for field in fields(schema):
             if field.name != 'robot':
-                assert f'`{field.name}`' in readme, f'README.md does not name {field.name}'
+                assert f'`{field.name}`' in reference, f'docs/parameters.md lacks {field.name}'
 
 
 def test_every_parameter_has_a_description():
