@@ -62,7 +62,7 @@ test-fast: venv
 lint: venv
 	$(VENV)/bin/ruff check .
 	$(VENV)/bin/mypy --config-file mypy.ini
-	@! grep -rnE '\._time_source\b|_parameter_overrides\b|_callback_type\b' clot_ros \
+	@! grep -rnE '\._time_source\b|_parameter_overrides\b|_callback_type\b|\._parameters\b|Node\.executor\.f(get|set)' clot_ros \
 	  --include='*.py' | grep -v '^clot_ros/ros/' || \
 	  { echo 'private rclpy API outside clot_ros/ros/ (above)' >&2; exit 1; }
 
