@@ -18,6 +18,12 @@ the wall clock. ``/clock`` carries the log's simulated time, so nodes with ``use
 the original timeline. QoS per topic: reliable / transient-local if every recorded publisher
 offered it (rosbag2's rule), keep-last with a queue deep enough for fast replay.
 
+``/tf_static`` goes out as tf2's static broadcaster publishes it: one latched message (depth
+1) holding every static transform replayed so far (by child frame, the latest wins), however many
+publishers recorded it (robot_sim's magnet bases, the camera's optical frames). A subscriber
+that joins late (RViz, a tf2 listener started after replay) gets the whole tree in its last
+message, not one recorded publisher's part.
+
 Bad input gives one error line and exit status 2 (missing file, not an MCAP, no ROS 2
 channels, nothing readable); a truncated or damaged log gives a warning and its readable part
 is replayed; a log that fails while playing gives one error line and exit status 1.
@@ -33,6 +39,7 @@ from rclpy.clock import Clock as RclpyClock
 from rclpy.clock import ClockType
 from rclpy.node import Node
 from rclpy.publisher import Publisher
+from rclpy.serialization import deserialize_message, serialize_message
 from rclpy.task import Future
 from rosgraph_msgs.msg import Clock
 
@@ -43,7 +50,7 @@ from clot_ros.ros.messages import time_msg, time_ns
 from clot_ros.ros.parameters import NodeParameters, param_specs
 from clot_ros.ros.qos import RELIABLE_QOS
 from clot_ros.ros.runner import StartupError, run_nodes
-from clot_ros.ros.topics import CLOCK, relative, rig_name
+from clot_ros.ros.topics import CLOCK, TF_STATIC, relative, rig_name
 
 NODE_NAME = 'replay'
 REORDER_WINDOW_NS = 1_000_000_000
@@ -56,6 +63,24 @@ CLOCK_CHECK_PERIOD_S = 0.5
 
 class ReplayError(StartupError):
     """Nothing can be replayed; one line for the user."""
+
+
+class StaticTransforms:
+    """The union of the ``/tf_static`` messages replayed so far, as one TFMessage.
+
+    What tf2_ros's StaticTransformBroadcaster does for its own transforms: one entry per child
+    frame (a later transform of the same child replaces it), all sent in every message.
+    """
+
+    def __init__(self, message_class: Any) -> None:
+        self._class = message_class
+        self._by_child: dict[str, Any] = {}
+
+    def add(self, data: bytes) -> bytes:
+        """Merge one recorded message (CDR); return the union so far (CDR)."""
+        for transform in deserialize_message(data, self._class).transforms:
+            self._by_child[transform.child_frame_id] = transform
+        return serialize_message(self._class(transforms=list(self._by_child.values())))
 
 
 class ReplayNode(Node):
@@ -101,6 +126,7 @@ class ReplayNode(Node):
                 wanted.append(recorded)
         counts = {t['topic']: t['count'] for t in summary['topics']}
         self._players: dict[str, Publisher] = {}
+        self._static: dict[str, StaticTransforms] = {}  # /tf_static: replayed as one union
         for topic in wanted:
             channel = ros_channels.get(topic)
             if channel is None or not counts.get(topic):
@@ -111,8 +137,12 @@ class ReplayNode(Node):
                 self.get_logger().warning(f'{topic}: {exc}; skipped')
                 continue
             qos = qos_yaml.replay_qos(channel.qos_profiles())
+            if topic == TF_STATIC:  # one message holds them all: a late joiner gets only it
+                qos.depth = 1
             self._players[topic] = self.create_publisher(
                 cls, relative(rig_name(topic, self.log_namespace)), qos)
+            if topic == TF_STATIC:
+                self._static[topic] = StaticTransforms(cls)
         if not self._players:
             raise ReplayError(f'{self.path}: no messages to replay on '
                               f'{", ".join(wanted) or "any topic"}')
@@ -170,7 +200,7 @@ class ReplayNode(Node):
         try:
             while self._next is not None and self._next.log_time_ns <= now_ns:
                 msg = self._next
-                self._players[msg.channel.topic].publish(msg.data)
+                self._publish(msg)
                 self.published += 1
                 self.last_log_time_ns = msg.log_time_ns
                 self._next = next(self._pending, None)
@@ -238,9 +268,15 @@ class ReplayNode(Node):
                     last_clock is None or msg.log_time_ns - last_clock >= CLOCK_MIN_STEP_NS):
                 last_clock = msg.log_time_ns
                 self._clock_pub.publish(Clock(clock=time_msg(msg.log_time_ns)))
-            self._players[msg.channel.topic].publish(msg.data)
+            self._publish(msg)
             self.published += 1
             self.last_log_time_ns = msg.log_time_ns
+
+    def _publish(self, msg: LogMessage) -> None:
+        """Publish one logged message as recorded (``/tf_static``: the union so far)."""
+        topic = msg.channel.topic
+        static = self._static.get(topic)
+        self._players[topic].publish(msg.data if static is None else static.add(msg.data))
 
     def stop(self) -> None:
         """Stop the player thread (idempotent)."""

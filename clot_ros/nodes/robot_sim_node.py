@@ -188,7 +188,7 @@ class RobotSimNode(Node):
         self._cdr_tf = tf.robot_tf_template()
         tf_class = tf.tf_message_class()
         self._pub_tf = (None if tf_class is None else
-                        self.create_publisher(tf_class, topics.TF, qos.of(topics.TF)))
+                        self.create_publisher(tf_class, relative(topics.TF), qos.of(topics.TF)))
         self.static_frames = tf.StaticFrames(self)
         self.static_frames.send(frames.magnet_base_transforms(settings.magnet_distance_m), 0)
         self._pub_description = tf.create_robot_description_publisher(

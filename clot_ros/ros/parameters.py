@@ -53,8 +53,8 @@ _ARRAY_TYPES = {bool: Parameter.Type.BOOL_ARRAY, int: Parameter.Type.INTEGER_ARR
 
 
 USE_SIM_TIME = 'use_sim_time'
-USE_SIM_TIME_READ_ONLY = ('use_sim_time is read-only once the node runs: every rig node shares '
-                          "robot_sim's /clock (set it at start-up: -p use_sim_time:=false)")
+USE_SIM_TIME_READ_ONLY = ("use_sim_time is read-only: every rig node runs on robot_sim's "
+                          '/clock (the wall clock is not supported, at start-up either)')
 
 
 class ParameterError(Exception):

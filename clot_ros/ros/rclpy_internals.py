@@ -10,6 +10,11 @@ other module of clot_ros touches a private rclpy attribute (``make lint`` greps 
   We read them to validate start-up values before declaring (so that a bad one stops the node
   with one line instead of being refused or silently replaced) and to coerce an integer given
   for a double parameter.
+- :func:`initialise_empty_array`: rclpy's public API cannot declare an array parameter with
+  the value ``[]`` (no type to infer; declared by type it stays NOT_SET, and get_parameters then
+  answers nothing for the node); the value goes into ``Node._parameters`` and a
+  ``/parameter_events`` change through ``Node._parameter_event_publisher`` (the declaration's
+  event said NOT_SET), so GetParameters and the event stream agree.
 - :func:`time_source`: ``Node._time_source`` is the node's TimeSource (the ``/clock``
   subscription that drives its ROS clock); sim_node shares one among its nodes.
 - :func:`init_error`: rclpy raises the C extension's ``RCLError`` / ``UnknownROSArgsError``
@@ -23,6 +28,7 @@ other module of clot_ros touches a private rclpy attribute (``make lint`` greps 
 
 from typing import Any
 
+from rcl_interfaces.msg import ParameterEvent
 from rclpy.executors import Executor
 from rclpy.impl.implementation_singleton import rclpy_implementation as _rclpy
 from rclpy.node import Node
@@ -57,6 +63,13 @@ def initialise_empty_array(node: Node, name: str, type_: Parameter.Type) -> Para
     """
     parameter = Parameter(name, type_, [])
     node._parameters[name] = parameter  # rclpy 7.1: Node._parameters, name -> Parameter
+    # The declaration's /parameter_events message carried NOT_SET: tell the followers of the
+    # event stream (the recorder, Foxglove's Parameters panel) the value GetParameters answers.
+    events = node._parameter_event_publisher  # rclpy 7.1: created in Node.__init__
+    if events is not None:
+        events.publish(ParameterEvent(stamp=node.get_clock().now().to_msg(),
+                                      node=node.get_fully_qualified_name(),
+                                      changed_parameters=[parameter.to_parameter_msg()]))
     return parameter
 
 

@@ -100,7 +100,8 @@ class StaticFrames:
         if self._cls is None:
             node.get_logger().warning(MISSING_TF2_MSGS)
         else:
-            self._pub = node.create_publisher(self._cls, topics.TF_STATIC, TF_STATIC_QOS)
+            self._pub = node.create_publisher(self._cls, topics.relative(topics.TF_STATIC),
+                                              TF_STATIC_QOS)
 
     @property
     def publisher(self) -> Publisher | None:

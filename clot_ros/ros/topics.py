@@ -10,7 +10,14 @@ and the generated reference (docs/topics.md: ``python -m clot_ros.ros.topics > d
 The names below are the rig's names in the default namespace (what a log of a rig without a
 namespace holds). Nodes create their publishers and subscriptions with :func:`relative` names,
 resolved in the node's namespace (``-r __ns:=/rigA``: ``/rigA/robot/pose``), except the
-:data:`GLOBAL_TOPICS`: simulated time, TF, diagnostics and parameter events are domain-wide.
+:data:`GLOBAL_TOPICS`: simulated time, diagnostics and parameter events are domain-wide.
+
+TF moves with the namespace (namespaced TF, the multi-robot practice of ROS 2's navigation
+stack; no frame prefix): a rig in ``/rigA`` broadcasts on ``/rigA/tf`` and ``/rigA/tf_static``
+with the same frame names as every rig, so two rigs side by side never mix their trees and each
+rig's log holds its own TF only. A rig in the default namespace keeps ``/tf`` and
+``/tf_static``; a TF tool for a namespaced rig is remapped to it (``rviz2 --ros-args -r
+/tf:=/rigA/tf -r /tf_static:=/rigA/tf_static``).
 """
 
 from dataclasses import dataclass
@@ -53,7 +60,8 @@ ROBOT_DESCRIPTION = '/robot_description'
 
 PARAMETER_EVENTS = '/parameter_events'
 # Domain-wide names: not moved by a node's namespace (one rig, one /clock, per ROS domain).
-GLOBAL_TOPICS = frozenset((CLOCK, DIAGNOSTICS, '/tf', '/tf_static', PARAMETER_EVENTS))
+# TF is not among them: it moves with the namespace (module docstring).
+GLOBAL_TOPICS = frozenset((CLOCK, DIAGNOSTICS, PARAMETER_EVENTS))
 
 
 def relative(name: str) -> str:
@@ -205,8 +213,8 @@ def reference_markdown() -> str:
              'Generated from `clot_ros/ros/topics.py` (`RIG_TOPICS`) by',
              '`python -m clot_ros.ros.topics > docs/topics.md`; `test/ros/test_topic_table.py`',
              'fails when this page and the table differ. Names are those of a rig in the default',
-             'namespace; every topic but `/clock`, `/diagnostics`, `/tf`, `/tf_static` moves with',
-             "a node's namespace.", '',
+             "namespace; every topic but `/clock`, `/diagnostics` moves with a node's namespace",
+             '(`/tf`, `/tf_static` too: namespaced TF, the same frame names in every rig).', '',
              '| topic | type | QoS | published by | rate |', '|---|---|---|---|---|']
     for spec in RIG_TOPICS:
         lines.append(f'| `{spec.name}` | `{spec.type_name}` | {spec.qos} ({QOS_TEXT[spec.qos]}) '

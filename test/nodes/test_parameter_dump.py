@@ -269,9 +269,11 @@ def test_launch_node_set_parameters_dump_log_and_ctrl_c(tmp_path, monkeypatch):
     finally:
         observer.close()
         try:
-            _ctrl_c_twice(started, tmp_path)
+            outputs = _ctrl_c_twice(started, tmp_path)
         finally:
             procs.kill_if_running(*started)
+    for name, output in zip(lines, outputs):  # issue 23, finding 7: a normal start is quiet
+        assert 'no /clock' not in output, f'{name}:\n{output}'
     assert set(reference) == set(fqns)
     for fqn in fqns:
         assert dumped[fqn] == reference[fqn], fqn

@@ -212,7 +212,8 @@ def test_robot_sim_waits_for_peers_started_late(tmp_path, domain):
         time.sleep(6.0)
         notice = driver_err.read_text()
         assert notice.count('no /clock for') == 1  # said once
-        assert 'robot_sim' in notice and '-p use_sim_time:=false' in notice
+        assert 'ros2 run clot_ros robot_sim' in notice
+        assert 'use_sim_time:=false' not in notice  # no advice the package refuses
         assert all(p.poll() is None for p in others)  # still up
     finally:
         _stop(robot, *others)
