@@ -62,7 +62,7 @@ from clot_ros.camera.worker import (
 )
 from clot_ros.physics.clot_geometry import ClotShape
 from clot_ros.rig.frames import camera_optical_transform
-from clot_ros.ros import qos, topics
+from clot_ros.ros import qos, stop_signals, topics
 from clot_ros.ros.cdr import StampedCdr, pose_from_cdr
 from clot_ros.ros.messages import (
     camera_info,
@@ -207,8 +207,14 @@ class VirtualCameraNode(Node):
         self._collect_timed(block=True)
 
     def close(self) -> None:
-        """Stop the worker process (publishing what it had finished)."""
-        self.flush()
+        """Stop the worker process (publishing what it had finished).
+
+        After Ctrl-C / SIGTERM the frame in flight is dropped instead of waited for: the first
+        frames load the worker's kernels (seconds on a busy machine), longer than ``ros2
+        launch`` waits before it escalates to SIGTERM.
+        """
+        if not stop_signals.requested():
+            self.flush()
         self._frames_runner.close()
 
     def destroy_node(self) -> None:
