@@ -410,10 +410,11 @@ def serve(conn: Channel) -> int:
 
 def main(argv: list[str] | None = None) -> int:
     """``python -m clot_ros.camera.worker --fd N``: serve frame requests on socket ``N``."""
-    # Ctrl-C and a group SIGTERM (timeout, systemd, launch) are the node's to handle: the
-    # worker ends when the node closes its channel (or the node's process is gone).
-    signal.signal(signal.SIGINT, signal.SIG_IGN)
-    signal.signal(signal.SIGTERM, signal.SIG_IGN)
+    # Ctrl-C, a group SIGTERM (timeout, systemd, launch) and SIGHUP (a closed terminal) are
+    # the node's to handle: the worker ends when the node closes its channel (or the node's
+    # process is gone).
+    for number in (signal.SIGINT, signal.SIGTERM, signal.SIGHUP):
+        signal.signal(number, signal.SIG_IGN)
     parser = argparse.ArgumentParser(description=main.__doc__)
     parser.add_argument('--fd', type=int, required=True)
     args = parser.parse_args(argv)

@@ -24,6 +24,8 @@ if TYPE_CHECKING:  # imported when a command runs (the CLI starts without it)
 
 CLOT_VOLUME = '/clot/volume_mm3'
 CAMERA_VOLUME = '/camera/volume_mm3'
+DIAGNOSTICS = '/diagnostics'
+SIMULATION_STATUS = 'robot_sim: simulation'
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
@@ -84,12 +86,37 @@ def volumes(summary: dict, topic: str) -> tuple[float | None, float | None]:
     return (values[0], values[-1]) if values else (None, None)
 
 
+def late_inputs(summary: dict) -> tuple[int, str] | None:
+    """Return (ticks robot_sim went on without an input, when and which), else None.
+
+    From the last ``robot_sim: simulation`` status on /diagnostics (None: the log has none).
+    """
+    try:
+        from diagnostic_msgs.msg import DiagnosticArray
+        from rclpy.serialization import deserialize_message
+    except ImportError:  # a machine without ROS: the log's diagnostics cannot be decoded
+        return None
+    for message in reversed(summary['kept'].get(DIAGNOSTICS, [])):
+        try:
+            array = deserialize_message(message.data, DiagnosticArray)
+        except Exception:  # noqa: BLE001 - a damaged message: look at an earlier one
+            continue
+        for status in array.status:
+            if status.name == SIMULATION_STATUS:
+                values = {v.key: v.value for v in status.values}
+                try:
+                    return int(values.get('late_inputs', '0')), values.get('late_inputs_at', '')
+                except ValueError:
+                    return None
+    return None
+
+
 def _fmt(value: Any, unit: str = '', spec: str = 'g') -> str:
     return 'unknown' if value is None else f'{value:{spec}}{unit}'
 
 
 def run(args: argparse.Namespace) -> int:
-    log, summary = read_log(args.log, keep_topics=(CLOT_VOLUME, CAMERA_VOLUME))
+    log, summary = read_log(args.log, keep_topics=(CLOT_VOLUME, CAMERA_VOLUME, DIAGNOSTICS))
     if not summary['complete']:
         lost = [r['messages_lost'] for r in summary['damaged']]
         regions = f'{len(lost)} damaged region{"s" if len(lost) != 1 else ""}, ' + (
@@ -128,6 +155,14 @@ def run(args: argparse.Namespace) -> int:
             change = (v1 - v0) / v0 * 100 if v0 else float('nan')
             lines.append(f'{label:<10} volume {v0:.3f} mm3 -> {v1:.3f} mm3 '
                          f'({v1 - v0:+.3f} mm3, {change:+.1f} %) [{topic}]')
+    late = late_inputs(summary)
+    if late is None:
+        lines.append(f'inputs:    unknown (no {SIMULATION_STATUS} status on {DIAGNOSTICS})')
+    elif late[0]:
+        lines.append(f'inputs:    NOT deterministic: robot_sim went on without an input at '
+                     f'{late[0]} tick(s) ({late[1] or "times not recorded"})')
+    else:
+        lines.append('inputs:    every tick had its inputs (deterministic)')
     lines.append(f'topics:    {len(summary["topics"])}, {summary["messages"]} messages')
     width = max([len(t['topic']) for t in summary['topics']] + [5])
     twidth = max([len(t['type']) for t in summary['topics']] + [4])

@@ -96,6 +96,29 @@ MARKERS_EVERY_TICKS = topics.every_ticks(topics.RIG_MARKERS)
 DIAGNOSTICS_EVERY_TICKS = topics.every_ticks(topics.DIAGNOSTICS)
 STEPPED_OUT_EVERY_TICKS = topics.every_ticks(topics.ROBOT_STEPPED_OUT)
 WATCHDOG_PERIOD_S = 0.05
+# Input messages taken per subscription when the input timeout is up (a tick needs one each).
+DRAIN_LIMIT = 100
+# Late ticks whose time and topics are kept for /diagnostics and the summary (the count goes on).
+MAX_LATE_TICKS_KEPT = 20
+
+
+def late_inputs_text(late: list[tuple[float, tuple[str, ...]]], count: int) -> str:
+    """``t=1.24 s /pump/flow_rate_ml_per_h; ...`` for the late ticks kept ('' if none)."""
+    text = '; '.join(f't={t:.2f} s {" ".join(missing)}' for t, missing in late)
+    return text + (f'; ... ({count - len(late)} more)' if count > len(late) else '')
+
+
+def take_message(sub: Any) -> Any:
+    """Take one message DDS holds for ``sub`` (None: none, or the subscription is gone)."""
+    handle = getattr(sub, 'handle', None)
+    if handle is None:
+        return None
+    try:
+        with handle:
+            taken = handle.take_message(sub.msg_type, sub.raw)
+    except Exception:  # noqa: BLE001 - destroyed meanwhile
+        return None
+    return None if taken is None else taken[0]
 HELIX_POINTS_PER_TURN = 24  # the tail's line strip in /rig/markers
 STARTUP_MATCH_TIMEOUT_S = 3.0
 # Wall seconds after start-up before the clock may start: time for DDS discovery to show another
@@ -158,6 +181,8 @@ class RobotSimNode(Node):
         self._flow = 0.0
         self._concentration = 0.0
         self._window = (0.0, 0)  # (wall, tick) at the last diagnostics
+        # (simulated s, missing topics) of the first ticks the rig went on without an input
+        self.late_ticks: list[tuple[float, tuple[str, ...]]] = []
         self.achieved_real_time_factor = 0.0
 
         self._pub_clock = self.create_publisher(ClockMsg, topics.CLOCK, qos.of(topics.CLOCK))
@@ -206,7 +231,7 @@ class RobotSimNode(Node):
             INPUTS_STAMPED, INPUTS_UNSTAMPED, wall_clock_s=time.monotonic,
             connected_inputs=self._connected_inputs, advance=self._advance,
             publish=self._publish_tick, set_pacing=self._set_pacing, on_begin=self._on_begin,
-            on_late=self._on_late, on_finish=self._on_finish,
+            on_late=self._on_late, on_finish=self._on_finish, drain_inputs=self._drain_inputs,
             duration_ns=round(settings.duration_s * 1e9),
             real_time_factor=settings.real_time_factor,
             input_timeout_s=settings.input_timeout_s,
@@ -341,6 +366,15 @@ class RobotSimNode(Node):
             self._pacing.cancel()
 
     # -- inputs ---------------------------------------------------------------------------
+    def _drain_inputs(self) -> None:
+        """Hand the input messages DDS holds for us (not yet delivered) to their callbacks."""
+        for sub in self._subs.values():
+            for _ in range(DRAIN_LIMIT):
+                msg = take_message(sub)
+                if msg is None:
+                    break
+                sub.callback(msg)
+
     def _connected_inputs(self) -> set[str]:
         return {topic for topic, sub in self._subs.items() if sub.get_publisher_count() > 0}
 
@@ -379,6 +413,8 @@ class RobotSimNode(Node):
         self.state = self.sim.advance(TICK_PERIOD_S, inputs)
 
     def _on_late(self, missing: list[str], tick: int) -> None:
+        if len(self.late_ticks) < MAX_LATE_TICKS_KEPT:
+            self.late_ticks.append((tick * TICK_PERIOD_S, tuple(missing)))
         self.get_logger().warning(
             f'no input on {", ".join(missing)} for t = {tick * TICK_PERIOD_S:.2f} s '
             f'after {self.settings.input_timeout_s} s: going on without it',
@@ -488,6 +524,7 @@ class RobotSimNode(Node):
             'real_time_factor': f'{self.settings.real_time_factor:g}',
             'achieved_real_time_factor': f'{self.achieved_real_time_factor:.3f}',
             'late_inputs': str(self.late_inputs),
+            'late_inputs_at': late_inputs_text(self.late_ticks, self.late_inputs),
             'seed': str(self.settings.seed)})
         if s.stepped_out:
             level = DiagnosticStatus.WARN

@@ -192,6 +192,10 @@ def summary_line(nodes: Sequence[Node], completed: bool) -> str:
     final = robot.state.clot_volume_mm3
     rate = (final - initial) / (sim_s / 60.0) if sim_s > 0.0 else 0.0
     factor = f'{sim_s / wall_s:.1f}x real time' if wall_s > 0.0 else 'not started'
+    if robot.late_inputs:
+        first_s, missing = robot.late_ticks[0]
+        factor += (f'; NOT deterministic: went on without an input at {robot.late_inputs} '
+                   f'tick(s), first t = {first_s:.2f} s ({" ".join(missing)})')
     how = 'done' if completed else 'interrupted'
     log = log_path or 'none'
     protocol = protocol_of(nodes)

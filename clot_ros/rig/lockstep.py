@@ -20,7 +20,10 @@ So robot_sim's outputs depend only on the content and order of its inputs, never
 fast they arrive: the same seed and the same input messages give the same outputs, at any
 ``real_time_factor`` and machine load. A missing publisher cannot stall the rig: after
 ``input_timeout_s`` of wall time robot_sim goes on with the values it has, and counts a late
-input on ``/diagnostics``.
+input on ``/diagnostics``. A timeout that fires while the inputs sit queued (a busy executor
+ran the watchdog first) is not a timeout: the inputs already received are taken
+(``drain_inputs``) before the tick is declared late, so determinism is lost only when an input
+really did not come.
 
 :class:`LockstepScheduler` is that loop, with the wall clock injected and the node's work
 (integrate, publish, arm a pacing timer) as callbacks, so that it is tested without ROS.
@@ -122,6 +125,8 @@ class LockstepScheduler:
         expiry calls :meth:`on_pacing_tick` (as fast as possible: a zero period);
     :param on_begin, on_late, on_finish: the run started; inputs ``missing`` for tick k
         after ``input_timeout_s`` (the rig goes on without them); ``duration_ns`` reached.
+    :param drain_inputs: hands the input samples already received but not yet delivered to
+        :meth:`offer` (called once the wall time is up, before a tick is declared late).
 
     ``real_time_factor`` and ``input_timeout_s`` may change at any time
     (:meth:`set_real_time_factor` after the node re-created its timer, armed).
@@ -135,6 +140,7 @@ class LockstepScheduler:
                  on_begin: Callable[[], None] = lambda: None,
                  on_late: Callable[[list[str], int], None] = lambda missing, tick: None,
                  on_finish: Callable[[int], None] = lambda tick: None,
+                 drain_inputs: Callable[[], None] = lambda: None,
                  duration_ns: int = 0, real_time_factor: float = 1.0,
                  input_timeout_s: float = 2.0, startup_timeout_s: float = 3.0) -> None:
         self._gate = InputGate(stamped_inputs, unstamped_inputs)
@@ -146,6 +152,8 @@ class LockstepScheduler:
         self._on_begin = on_begin
         self._on_late = on_late
         self._on_finish = on_finish
+        self._drain_inputs = drain_inputs
+        self._draining = False
         self.duration_ns = duration_ns
         self.real_time_factor = real_time_factor
         self.input_timeout_s = input_timeout_s
@@ -194,7 +202,8 @@ class LockstepScheduler:
     def offer(self, topic: str, stamp_ns: int | None = None) -> None:
         """Count an input sample (``stamp_ns`` for stamped inputs); step if it was the last."""
         self._gate.offer(topic, stamp_ns)
-        self.try_advance()
+        if not self._draining:
+            self.try_advance()
 
     def on_pacing_tick(self) -> None:
         self._due = True
@@ -223,6 +232,13 @@ class LockstepScheduler:
             if self._now() - self._gate_wall_s < self.input_timeout_s:
                 self._set_pacing(self.real_time_factor > 0.0)
                 return
+            self._draining = True  # queued behind the watchdog: not late
+            try:
+                self._drain_inputs()
+            finally:
+                self._draining = False
+            missing = self._gate.missing(self._connected)
+        if missing:
             self.late_inputs += 1
             self._on_late(missing, self.tick)
         if self.real_time_factor > 0.0 and not self._due:

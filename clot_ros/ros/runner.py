@@ -1,11 +1,13 @@
 """The Jazzy-correct ``main()`` of every rig executable: start, spin, shut down cleanly.
 
-- SIGINT (Ctrl-C) and SIGTERM end the run normally: nodes are closed (``close()`` when they
-  have one, e.g. the recorder finalising its MCAP file), destroyed, and the process exits 0
-  without a traceback. rclpy's own handlers are off (``SignalHandlerOptions.NO``): they
-  raise ``KeyboardInterrupt`` inside whatever callback runs, which the EventsExecutor reports
-  as a FATAL log with a stack. Ours only set a flag that the spin loop checks; a second
-  signal while finalising is ignored.
+- SIGINT (Ctrl-C), SIGTERM and SIGHUP (a closed terminal or ssh session) end the run
+  normally: nodes are closed (``close()`` when they have one, e.g. the recorder finalising its
+  MCAP file), destroyed, and the process exits 0 without a traceback (the summary line says
+  ``interrupted``); so does a SIGTERM or SIGHUP during start-up (:mod:`clot_ros.nodes` keeps
+  one that arrives during the imports). rclpy's own handlers are off
+  (``SignalHandlerOptions.NO``): they raise ``KeyboardInterrupt`` inside whatever callback
+  runs, which the EventsExecutor reports as a FATAL log with a stack. Ours only set a flag
+  that the spin loop checks; a second signal while finalising is ignored.
 - A bad start-up parameter (:class:`~clot_ros.ros.parameters.ParameterError`, or one of
   rclpy's parameter exceptions) or a bad configuration prints one line and exits 2.
 - Executor: ``rclpy.experimental.EventsExecutor`` (5x cheaper per message than the
@@ -62,11 +64,20 @@ def _on_signal(signum: int, frame: FrameType | None) -> None:
     _stop_signal.append(signum)
 
 
+STOP_SIGNALS = (signal.SIGINT, signal.SIGTERM, signal.SIGHUP)
+
+
 def install_signal_handlers() -> None:
-    """Route SIGINT and SIGTERM to a flag that :func:`spin_until` checks."""
-    _stop_signal.clear()
-    signal.signal(signal.SIGINT, _on_signal)
-    signal.signal(signal.SIGTERM, _on_signal)
+    """Route SIGINT, SIGTERM and SIGHUP to a flag that :func:`spin_until` checks.
+
+    A SIGTERM or SIGHUP kept during the executable's imports (:mod:`clot_ros.nodes`) counts.
+    """
+    from clot_ros.nodes import EARLY_SIGNALS
+
+    _stop_signal[:] = EARLY_SIGNALS
+    EARLY_SIGNALS.clear()
+    for number in STOP_SIGNALS:
+        signal.signal(number, _on_signal)
 
 
 def stop_requested() -> bool:

@@ -49,6 +49,7 @@ def test_info_human_form(log):
     assert 'frequency 35 Hz' in out and 'flow 10 ml/h (saline)' in out
     assert 'volume 94.250 mm3 -> 94.100 mm3' in out
     assert '/camera/image_raw' in out and 'complete' in out
+    assert 'inputs:    unknown (no robot_sim: simulation status' in out  # a fake rig's log
 
 
 def test_truncated_and_damaged_logs_read_as_far_as_they_go(log, tmp_path):

@@ -154,3 +154,57 @@ def test_robot_sim_alone_runs_without_inputs_and_paces_wall_clock(rig_factory):
     assert [m.ns for m in markers[-1].markers] == ['catheter', 'clot', 'robot', 'robot_tail',
                                                    'field']  # the head and its helix
     assert all(m.header.frame_id == 'catheter' for m in markers[-1].markers)
+
+
+DOMAIN_BUSY = reserve_domain()
+DOMAIN_BUSY_REFERENCE = reserve_domain()
+
+
+class Hog(Node):
+    """Holds robot_sim's executor thread past input_timeout_s, again and again."""
+
+    def __init__(self, context, hold_s: float) -> None:
+        super().__init__('test_hog', context=context)
+        from rclpy.clock import Clock as RosClock
+        from rclpy.clock import ClockType
+        self.holds = 0
+        self._hold_s = hold_s
+        self.create_timer(0.2, self._hold, clock=RosClock(clock_type=ClockType.STEADY_TIME))
+
+    def _hold(self) -> None:
+        import time
+        self.holds += 1
+        time.sleep(self._hold_s)  # the executor thread is busy: inputs queue up behind it
+
+
+def _run_with_inputs_elsewhere(rig_factory, domain: int, hog_s: float | None):
+    """robot_sim in one executor (with a Hog), the driver and pump in another; its poses."""
+    inputs = rig_factory(domain)
+    inputs.add(MagnetDriverNode(context=inputs.context, parameter_overrides=[
+        Parameter('frequency_hz', value=35.0), Parameter('ramp_hz_per_s', value=50.0)]))
+    inputs.add(SyringePumpNode(context=inputs.context))
+    inputs.spin_in_background()
+    rig = rig_factory(domain)
+    tap = rig.add(Tap(rig.context))
+    hog = rig.add(Hog(rig.context, hog_s)) if hog_s is not None else None
+    robot = rig.add(RobotSimNode(autostart=False, context=rig.context, parameter_overrides=[
+        *_sim_overrides(), Parameter('input_timeout_s', value=0.3)]))
+    assert rig.spin_until(lambda: len(robot._connected_inputs()) == 3, 60.0)
+    robot.start()
+    assert rig.spin_until(lambda: robot.finished, 120.0), (robot.started, robot.tick)
+    assert rig.spin_until(lambda: len(tap.poses) >= robot.tick + 1, 10.0)
+    result = (robot.late_inputs, list(robot.late_ticks), list(tap.poses),
+              hog.holds if hog is not None else 0)
+    rig.close()
+    inputs.close()
+    return result
+
+
+def test_a_busy_executor_does_not_make_queued_inputs_late(rig_factory):
+    late, _, original, _ = _run_with_inputs_elsewhere(rig_factory, DOMAIN_BUSY_REFERENCE,
+                                                      None)
+    assert late == 0
+    late, late_ticks, poses, holds = _run_with_inputs_elsewhere(rig_factory, DOMAIN_BUSY, 0.6)
+    assert holds >= 3  # the executor was held past input_timeout_s that often
+    assert late == 0, late_ticks
+    assert poses == original  # the same run, bit for bit

@@ -1,9 +1,12 @@
 """sim_node as a user runs it: `ros2 run clot_ros sim_node --ros-args ...` in a subprocess."""
 
 import os
+from pathlib import Path
 import re
 import signal
 import subprocess
+import sys
+import time
 
 import node_procs as procs
 import pytest
@@ -42,6 +45,9 @@ def test_sim_node_exits_zero_after_duration_with_one_summary_line(tmp_path):
         assert log_path.startswith(str(tmp_path)) and log_path.endswith('.mcap')
         with open(log_path, 'rb') as stream:
             assert stream.read(8) == b'\x89MCAP0\r\n'
+        info = procs.run([sys.executable, '-m', 'clot_ros', 'info', log_path], DOMAIN,
+                         timeout_s=120.0)
+        assert 'inputs:    every tick had its inputs (deterministic)' in info.stdout, info
 
 
 @pytest.mark.parametrize('signum', [signal.SIGINT, signal.SIGTERM])
@@ -145,3 +151,56 @@ def test_magnet_driver_alone_stops_on_sigint(tmp_path):
             procs.kill_if_running(proc)
     assert code == 0
     assert 'Traceback' not in err.read_text()
+
+
+def _catches(pid: int, signum: int) -> bool:
+    """Whether process ``pid`` has a handler for ``signum`` (its /proc status SigCgt)."""
+    try:
+        status = Path(f'/proc/{pid}/status').read_text()
+    except OSError:
+        return False
+    caught = int(next(line.split()[1] for line in status.splitlines()
+                      if line.startswith('SigCgt:')), 16)
+    return bool(caught >> (signum - 1) & 1)
+
+
+@pytest.mark.parametrize('signum, when', [(signal.SIGHUP, 'running'),
+                                          (signal.SIGTERM, 'start-up')])
+def test_sighup_and_a_sigterm_during_start_up_end_the_run_like_ctrl_c(tmp_path, signum, when):
+    """A closed terminal (SIGHUP to the session) or a SIGTERM while sim_node still imports.
+
+    Both: exit 0, one summary line (interrupted), and a log `clot-ros info` reads complete.
+    """
+    procs.require_built_package()
+    err = tmp_path / 'stderr.txt'
+    with open(err, 'w') as stderr, open(tmp_path / 'stdout.txt', 'w') as stdout:
+        proc = subprocess.Popen(
+            _sim_node('real_time_factor:=1.0', f'output_dir:={tmp_path}'),
+            env=procs.env(DOMAIN), stdout=stdout, stderr=stderr, start_new_session=True)
+        try:
+            if when == 'running':
+                assert procs.wait_for_text(err, '[robot_sim]: running', 240.0, proc), (
+                    err.read_text()[-3000:])
+                os.killpg(proc.pid, signum)  # the whole session, camera worker included
+            else:  # as soon as its handler is in: during the imports, before any node
+                deadline = time.monotonic() + 60.0
+                while not _catches(proc.pid, signum):
+                    assert time.monotonic() < deadline and proc.poll() is None
+                    time.sleep(0.005)
+                # before rclpy is even loaded (the runner's handlers come after it)
+                assert '_rclpy_pybind11' not in Path(f'/proc/{proc.pid}/maps').read_text()
+                proc.send_signal(signum)
+            code = proc.wait(timeout=120.0)
+        finally:
+            procs.kill_if_running(proc)
+    text = err.read_text()
+    assert code == 0, (code, text[-3000:])
+    assert 'Traceback' not in text and '[ERROR]' not in text, text[-3000:]
+    summary = (tmp_path / 'stdout.txt').read_text().strip().splitlines()
+    assert len(summary) == 1 and SUMMARY.match(summary[0]), summary
+    assert SUMMARY.match(summary[0]).group(1) == 'interrupted'
+    log_path = SUMMARY.match(summary[0]).group(6)
+    if log_path != 'none':  # a stop before the first message leaves no log
+        info = procs.run([sys.executable, '-m', 'clot_ros', 'info', log_path, '--json'],
+                         DOMAIN, timeout_s=120.0)
+        assert info.returncode == 0 and '"complete": true' in info.stdout, info

@@ -12,6 +12,7 @@ class FakeRig:
 
     def __init__(self, connected=(JOINTS, FLOW), real_time_factor=0.0, duration_ticks=0):
         self.now_s = 100.0
+        self.queued: list[tuple[str, int | None]] = []  # received, not delivered yet
         self.connected = set(connected)
         self.advanced: list[int] = []
         self.published: list[int] = []
@@ -23,8 +24,14 @@ class FakeRig:
             connected_inputs=lambda: self.connected, advance=self.advanced.append,
             publish=self.published.append, set_pacing=self.pacing.append,
             on_late=lambda missing, tick: self.late.append((missing, tick)),
-            on_finish=self.finished.append, duration_ns=duration_ticks * TICK_NS,
+            on_finish=self.finished.append, drain_inputs=self._drain,
+            duration_ns=duration_ticks * TICK_NS,
             real_time_factor=real_time_factor, input_timeout_s=2.0, startup_timeout_s=3.0)
+
+    def _drain(self) -> None:
+        queued, self.queued = self.queued, []
+        for topic, stamp_ns in queued:
+            self.scheduler.offer(topic, stamp_ns)
 
     def feed(self, tick: int) -> None:
         """Send the inputs of ``tick``: a joint state stamped at it, one pump value."""
@@ -120,3 +127,15 @@ def test_inputs_arriving_early_count_for_their_tick():
     assert rig.advanced == [0, 1, 2, 3]
     rig.scheduler.offer(FLOW)
     assert rig.advanced == [0, 1, 2, 3]  # tick 4's joint state has not come
+
+
+def test_inputs_queued_behind_the_watchdog_are_not_late():
+    rig = FakeRig()
+    rig.scheduler.request_start()
+    rig.scheduler.poll()
+    rig.scheduler.on_pacing_tick()
+    rig.queued = [(JOINTS, TICK_NS), (FLOW, None)]
+    rig.now_s += 2.5  # the wall time is up while both sit queued
+    rig.scheduler.poll()
+    assert rig.advanced == [0, 1] and rig.late == []
+    assert rig.scheduler.late_inputs == 0
