@@ -169,7 +169,8 @@ def _catches(pid: int, signum: int) -> bool:
 def test_sighup_and_a_sigterm_during_start_up_end_the_run_like_ctrl_c(tmp_path, signum, when):
     """A closed terminal (SIGHUP to the session) or a SIGTERM while sim_node still imports.
 
-    Both: exit 0, one summary line (interrupted), and a log `clot-ros info` reads complete.
+    Both: exit 0 without a traceback. Running: one summary line (interrupted) and a log
+    `clot-ros info` reads complete; still importing, nothing had started (no summary, no log).
     """
     procs.require_built_package()
     err = tmp_path / 'stderr.txt'
@@ -197,6 +198,9 @@ def test_sighup_and_a_sigterm_during_start_up_end_the_run_like_ctrl_c(tmp_path, 
     assert code == 0, (code, text[-3000:])
     assert 'Traceback' not in text and '[ERROR]' not in text, text[-3000:]
     summary = (tmp_path / 'stdout.txt').read_text().strip().splitlines()
+    if when == 'start-up':
+        assert summary == [] and not list(tmp_path.rglob('*.mcap')), summary
+        return
     assert len(summary) == 1 and SUMMARY.match(summary[0]), summary
     assert SUMMARY.match(summary[0]).group(1) == 'interrupted'
     log_path = SUMMARY.match(summary[0]).group(6)
