@@ -164,6 +164,7 @@ class RecorderNode(ExecutorAwareNode):
         self._driver_fqn = self.resolve_topic_name(MAGNET_DRIVER)
         self._second_clock_warned = False
         self.second_rig = False  # a second /clock publisher was seen (warned once)
+        self._clock_went_back = False  # a recorded /clock earlier than one before it
         self.compression: str = settings.compression
         flush_s = settings.flush_interval_s
         self._flush_ns = int(flush_s * 1e9)
@@ -330,6 +331,8 @@ class RecorderNode(ExecutorAwareNode):
             if stamp_ns is not None:
                 t_ns = stamp_ns
                 if topic.is_clock:
+                    if t_ns < self._timeline.sim_ns:
+                        self._clock_went_back = True  # two clocks interleave (or a restart)
                     self._timeline.on_clock(t_ns, source_ns)
                 elif self._timeline.is_unstamped(t_ns):
                     t_ns = -1  # a zero stamp long after the start: the publisher does not stamp
@@ -550,8 +553,13 @@ class RecorderNode(ExecutorAwareNode):
 
     # -- parameters ------------------------------------------------------------------------
     def _check_second_rig(self) -> None:
-        """Warn once when two nodes publish /clock: two rigs share this ROS domain."""
-        if self._second_clock_warned or not self._have_clock:
+        """Warn once when two rigs share this ROS domain: two /clock publishers, both ticking.
+
+        A second publisher that the graph lists is not enough (a participant that is gone can
+        stay listed for seconds): the recorded /clock must also have gone back in time, which
+        one clock never does and two interleaved always do.
+        """
+        if self._second_clock_warned or not self._have_clock or not self._clock_went_back:
             return
         clocks = self.count_publishers(CLOCK)
         if clocks > 1:

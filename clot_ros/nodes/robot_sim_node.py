@@ -27,11 +27,15 @@ Parameters: :class:`clot_ros.rig.parameters.RobotSimParameters` (``real_time_fac
 :mod:`clot_ros.ros.rig_file`). robot_sim never uses simulated
 time itself: it is the clock.
 
-Start: after :data:`CLOCK_DISCOVERY_S` it refuses to start (:attr:`RobotSimNode.refusal`, one
-line, exit 2) while another node publishes ``/clock`` (one rig per ROS domain: simulated time
-is domain-wide); then it waits for the ``wait_for`` nodes (refused after
-``wait_for_timeout_s``), then until matched (at most :data:`STARTUP_MATCH_TIMEOUT_S`). A
-``/clock`` publisher that appears later is an ERROR in the log (once) and on ``/diagnostics``.
+Start: it refuses to start (:attr:`RobotSimNode.refusal`, one line, exit 2) when another rig's
+``/clock`` ticks on this ROS domain (one rig per ROS domain: simulated time is domain-wide;
+decided on ``/clock`` messages received, not on the graph:
+:class:`clot_ros.ros.other_rig.ClockWatch`, which waits for discovery first); then it waits for
+the ``wait_for`` nodes (refused after ``wait_for_timeout_s``), then until matched (at most
+:data:`STARTUP_MATCH_TIMEOUT_S`). sim_node checks before it creates any node
+(:func:`clot_ros.ros.other_rig.no_ticking_clock`), so that a refused rig publishes nothing. A
+``/clock`` publisher that appears later (not one found silent before the start) is an ERROR in
+the log (once) and on ``/diagnostics``.
 Topic names are relative (:func:`clot_ros.ros.topics.relative`): in the node's namespace.
 
 ``/diagnostics`` carries ``robot_sim: simulation`` (target and achieved real-time factor,
@@ -82,6 +86,8 @@ from clot_ros.ros.messages import (
     time_ns,
     to_point_cloud,
 )
+from clot_ros.ros.other_rig import ClockWatch
+from clot_ros.ros.other_rig import refusal as other_rig_refusal
 from clot_ros.ros.parameters import NodeParameters, param_specs
 from clot_ros.ros.rig_file import RunRig, run_rig
 from clot_ros.ros.runner import run_nodes
@@ -98,13 +104,6 @@ STEPPED_OUT_EVERY_TICKS = topics.every_ticks(topics.ROBOT_STEPPED_OUT)
 WATCHDOG_PERIOD_S = 0.05
 HELIX_POINTS_PER_TURN = 24  # the tail's line strip in /rig/markers
 STARTUP_MATCH_TIMEOUT_S = 3.0
-# Wall seconds after start-up before the clock may start: time for DDS discovery to show another
-# /clock publisher (a second rig on this ROS domain), which makes robot_sim refuse to start.
-# 3 s: on the loaded 2-core development machine another process's /clock publisher was seen
-# up to ~3 s after robot_sim's creation (1 s was too short there). One found after the start
-# (slower discovery) is reported as an ERROR by both rigs; the run goes on (neither rig can tell
-# which came first).
-CLOCK_DISCOVERY_S = 3.0
 # The scratch tick that loads the compiled kernels before the clock starts: 35 Hz, 10 ml/h.
 WARM_UP_INPUTS = RigInputs(0.0, 2.0 * math.pi * 35.0, 0.0, 10.0, 1.0)
 INPUTS_STAMPED = (topics.MAGNETS_JOINT_STATES,)
@@ -117,10 +116,12 @@ class RobotSimNode(Node):
     ``autostart=False`` leaves the clock at rest until :meth:`start` (sim_node starts it once
     every node of the process is matched). ``ready`` replaces the start-up check (default:
     this node's publishers and subscriptions are matched to everything discovered).
+    ``clock_silent``: another rig's /clock was checked for in this context already (sim_node's
+    :func:`~clot_ros.ros.other_rig.no_ticking_clock`); the silent publishers it found.
     """
 
     def __init__(self, autostart: bool = True, rig: RunRig | None = None,
-                 **kwargs: Any) -> None:
+                 clock_silent: frozenset[bytes] | None = None, **kwargs: Any) -> None:
         super().__init__(NODE_NAME, **kwargs)
         if self.get_parameter('use_sim_time').value:
             self.get_logger().warning('robot_sim publishes /clock: ignoring use_sim_time')
@@ -151,7 +152,13 @@ class RobotSimNode(Node):
         self.initial_volume_mm3 = self.state.clot_volume_mm3
         self.finished_future = Future()  # completes when duration_s has passed (or refused)
         self.refusal: str | None = None  # why robot_sim did not start (exit status 2)
-        self._created_s = time.monotonic()
+        # Another rig's /clock: watched until this node's own clock starts (then its ticks
+        # would count); a publisher that DDS lists but that sends nothing is no rig. In sim_node
+        # (clock_silent given) the check is done: no subscription (sim_node has one /clock
+        # subscription), only the graph without the silent publishers for the runtime check.
+        self._clock_watch = ClockWatch(self, time.monotonic(), silent=clock_silent or frozenset(),
+                                       discovered=clock_silent is not None,
+                                       subscribe=clock_silent is None)
         self._peers_seen_s: float | None = None
         self._clock_conflict_reported = False
         self._joints = JointQueue(JointSample(0, 0.0, 0.0))
@@ -241,13 +248,11 @@ class RobotSimNode(Node):
         if self.refusal is not None:
             return False
         now = time.monotonic()
-        if now - self._created_s < CLOCK_DISCOVERY_S:
+        verdict = self._clock_watch.verdict(now) if self._clock_watch.watching else False
+        if verdict:
+            self._refuse(other_rig_refusal(self._clock_watch.names()))
             return False
-        others = self.other_clock_publishers()
-        if others:
-            self._refuse(f'another node publishes {topics.CLOCK} on this ROS domain '
-                         f'({others}): one rig per ROS_DOMAIN_ID (simulated time is '
-                         f'domain-wide); stop it or set ROS_DOMAIN_ID')
+        if verdict is None:  # discovery not done, or a listed /clock not yet known as silent
             return False
         missing = self.missing_peers()
         if missing:
@@ -268,18 +273,12 @@ class RobotSimNode(Node):
         return [n for n in wanted if n not in running]
 
     def other_clock_publishers(self) -> str:
-        """Name the other nodes that publish /clock ('' when robot_sim is alone)."""
-        me = self.get_fully_qualified_name()
-        mine, others = 0, set()
-        for info in self.get_publishers_info_by_topic(topics.CLOCK):
-            fqn = info.node_namespace.rstrip('/') + '/' + info.node_name
-            if fqn == me:
-                mine += 1
-            else:
-                others.add(fqn)
-        if mine > 1:  # a second rig whose robot_sim has our name
-            others.add(f'another {me}')
-        return ', '.join(sorted(others))
+        """Name the other nodes that publish /clock ('' when robot_sim is alone).
+
+        Publishers found silent before the start (a destroyed participant DDS still listed)
+        are left out.
+        """
+        return self._clock_watch.names()
 
     def _refuse(self, reason: str) -> None:
         """Never start (before the clock runs); the run's future completes at once."""
@@ -312,6 +311,7 @@ class RobotSimNode(Node):
                    for sub in self._subs.values())
 
     def _on_begin(self) -> None:
+        self._clock_watch.close()  # from now on /clock carries this node's own ticks
         self._window = (time.monotonic(), 0)
         settings = self.settings
         self.get_logger().info(

@@ -13,6 +13,12 @@ The nodes on simulated time share one ``/clock`` subscription (:func:`share_cloc
 process each would otherwise take its own copy of every tick, the most frequent message of
 the rig. Their clocks, stamps and timers are the same; ``use_sim_time`` is read at start-up.
 
+Before it creates any node, sim_node looks for another rig's ``/clock`` ticking on its ROS
+domain (:func:`clot_ros.ros.other_rig.no_ticking_clock`, a hidden node ``/_clock_check`` that
+publishes nothing): if one ticks, it exits 2 with one line and has published nothing into
+that rig. A ``/clock`` publisher that DDS lists but that sends nothing (a participant that
+is gone) does not stop it.
+
 robot_sim starts the clock once every node's publishers and subscriptions are matched. When
 ``duration_s`` (> 0) of simulated time has passed, sim_node lets the last messages arrive,
 closes the recorder (finalising the MCAP log), prints one summary line on stdout and exits 0;
@@ -43,6 +49,7 @@ from clot_ros.nodes.robot_sim_node import RobotSimNode, refused
 from clot_ros.nodes.syringe_pump_node import SyringePumpNode
 from clot_ros.nodes.virtual_camera_node import VirtualCameraNode
 from clot_ros.rig.parameters import SimNodeParameters
+from clot_ros.ros.other_rig import no_ticking_clock
 from clot_ros.ros.parameters import NodeParameters, param_specs
 from clot_ros.ros.rclpy_internals import time_source
 from clot_ros.ros.rig_file import run_rig
@@ -105,7 +112,15 @@ def build(context: Context, camera: bool = True, recorder: bool = True) -> list[
     """Create the rig's nodes in ``context`` (``camera``/``recorder`` False: without them).
 
     The parameters ``camera`` and ``record`` (``-p record:=false``) leave them out too.
+    Raises :class:`~clot_ros.ros.other_rig.OtherRigRunning` (before any of them exists) when
+    another rig's /clock ticks on this ROS domain.
     """
+    with no_ticking_clock(context) as clock_silent:
+        return _build(context, camera, recorder, clock_silent)
+
+
+def _build(context: Context, camera: bool, recorder: bool,
+           clock_silent: frozenset[bytes]) -> list[Node]:
     nodes: list[Node] = []
     try:
         # First: a bad protocol file (-p protocol:=FILE) stops sim_node before anything starts.
@@ -118,7 +133,8 @@ def build(context: Context, camera: bool = True, recorder: bool = True) -> list[
         rig = own.rig  # one rig file for every node of the run
         nodes.append(MagnetDriverNode(rig=rig, context=context))
         nodes.append(SyringePumpNode(context=context))
-        robot = RobotSimNode(autostart=False, rig=rig, context=context)
+        robot = RobotSimNode(autostart=False, rig=rig, clock_silent=clock_silent,
+                             context=context)
         nodes.append(robot)
         if camera:
             nodes.append(VirtualCameraNode(rig=rig, context=context))

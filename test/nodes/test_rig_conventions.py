@@ -9,12 +9,16 @@ failed test left behind (or that DDS still lists after it was destroyed) never m
 test's rig.
 """
 
+from collections.abc import Iterator
+import contextlib
 import json
 from pathlib import Path
 import signal
 import subprocess
+import threading
 import time
 
+from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from mcap.reader import make_reader
 import node_procs as procs
 import pytest
@@ -22,8 +26,10 @@ import rclpy
 from rclpy.context import Context
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
+from rclpy.serialization import deserialize_message
 from ros_domains import reserve_domain
 from rosbags.highlevel import AnyReader
+from rosgraph_msgs.msg import Clock
 from std_msgs.msg import Float64
 
 from clot_ros.log.reader import LogReader
@@ -76,6 +82,42 @@ def _error_lines(text: str) -> list[str]:
 
 
 # -- one rig per ROS domain; namespaces -------------------------------------------------------
+def _level(level: bytes | int) -> int:
+    return level[0] if isinstance(level, bytes) else int(level)
+
+
+ERROR = _level(DiagnosticStatus.ERROR)
+
+
+@contextlib.contextmanager
+def _diagnostics(context: Context) -> Iterator[list[int]]:
+    """Collect the levels of robot_sim's ``simulation`` status on /diagnostics meanwhile."""
+    node = Node('test_diagnostics', context=context)
+    levels: list[int] = []
+
+    def on_diagnostics(msg: DiagnosticArray) -> None:
+        levels.extend(_level(s.level) for s in msg.status
+                      if s.name.endswith('robot_sim: simulation'))
+    node.create_subscription(DiagnosticArray, topics.DIAGNOSTICS, on_diagnostics,
+                             qos.of(topics.DIAGNOSTICS))
+    executor = SingleThreadedExecutor(context=context)
+    executor.add_node(node)
+    stop = threading.Event()
+
+    def spin() -> None:
+        while not stop.is_set():
+            executor.spin_once(timeout_sec=0.05)
+    thread = threading.Thread(target=spin, daemon=True)
+    thread.start()
+    try:
+        yield levels
+    finally:
+        stop.set()
+        thread.join(timeout=10.0)
+        executor.shutdown()
+        node.destroy_node()
+
+
 def _topic_names(context: Context, expected: set[str], timeout_s: float) -> set[str]:
     """Return the topic names on the domain once they include ``expected`` (or at timeout)."""
     probe = Node('test_probe', context=context)
@@ -91,11 +133,13 @@ def _topic_names(context: Context, expected: set[str], timeout_s: float) -> set[
         probe.destroy_node()
 
 
-def test_two_sim_nodes_in_two_namespaces_on_one_domain(tmp_path, domain):
+def test_a_second_sim_node_on_the_domain_is_refused_before_it_publishes(tmp_path, domain):
     """RigA's topics are under /rigA; a second rig on the domain refuses to start (one /clock).
 
-    rigA reports the intruder (ERROR from robot_sim, a warning from its recorder) and runs on;
-    its log holds the resolved names, which the readers and replay map back to rig names.
+    The second rig (same namespace, another frequency, as a user who started it twice) exits 2
+    with one line before it has created any rig node: nothing of it reaches rigA, whose
+    diagnostics stay OK and whose log holds its own 35 Hz only, and rigA logs no ERROR or WARN.
+    RigA's log holds the resolved names, which the readers and replay map back to rig names.
     """
     procs.require_built_package()
     a_dir = tmp_path / 'a'
@@ -113,37 +157,51 @@ def test_two_sim_nodes_in_two_namespaces_on_one_domain(tmp_path, domain):
         assert expected <= names, sorted(names)
         assert '/robot/pose' not in names and '/rigA/clock' not in names
 
-        b_dir = tmp_path / 'b'
-        result = procs.run(_exe('sim_node', '-r', '__ns:=/rigB', *_params(
-            'duration_s:=5.0', f'output_dir:={b_dir}')), domain, timeout_s=240.0, cwd=tmp_path)
-        assert result.returncode == 2, result.stderr[-3000:] + a_err.read_text()[-3000:]
-        assert 'Traceback' not in result.stderr
-        errors = _error_lines(result.stderr)
-        assert len(errors) == 1 and errors[0].startswith('sim_node: error: another node '
-                                                         'publishes /clock'), result.stderr
-        assert 'ROS_DOMAIN_ID' in errors[0] and '/rigA/robot_sim' in errors[0]
-        assert 'sim_node: done' not in result.stdout  # no summary for a run that never ran
-        assert not list(b_dir.glob('*.mcap'))  # and no log (its recorder heard rigA's clock)
-
-        # rigA's 1 Hz diagnostics and its recorder report rigB's robot_sim (seen in the graph;
-        # its node name may not be known yet: _NODE_NAME_UNKNOWN_)
-        for text in ('another node publishes /clock on this ROS domain (',
-                     'a second rig runs on this ROS domain'):
-            assert procs.wait_for_text(a_err, text, 60.0, rig_a), a_err.read_text()[-3000:]
+        with _diagnostics(context) as levels:
+            b_dir = tmp_path / 'b'
+            result = procs.run(_exe('sim_node', '-r', '__ns:=/rigA', *_params(
+                'duration_s:=5.0', 'frequency_hz:=20.0', f'output_dir:={b_dir}')), domain,
+                timeout_s=240.0, cwd=tmp_path)
+            assert result.returncode == 2, result.stderr[-3000:] + a_err.read_text()[-3000:]
+            assert 'Traceback' not in result.stderr
+            errors = _error_lines(result.stderr)
+            assert errors == [
+                "sim_node: error: another rig's /clock ticks on this ROS domain "
+                '(/rigA/robot_sim): one rig per ROS_DOMAIN_ID (simulated time is domain-wide); '
+                'stop it or set ROS_DOMAIN_ID'], result.stderr
+            assert 'sim_node: done' not in result.stdout  # no summary for a run that never ran
+            assert not b_dir.exists()  # no recorder, no log
+            # rigA's 1 Hz diagnostics after rigB is gone: three more, then stop rigA
+            seen = len(levels)
+            end = time.monotonic() + 60.0
+            while len(levels) < seen + 3:
+                assert time.monotonic() < end and rig_a.poll() is None, \
+                    a_err.read_text()[-3000:]
+                time.sleep(0.1)
+        assert levels and ERROR not in levels, levels  # (WARN: late inputs on a busy machine)
         rig_a.send_signal(signal.SIGINT)  # rigA ran all along (until stopped)
         assert rig_a.wait(timeout=240.0) == 0, a_err.read_text()[-3000:]
     finally:
         _stop(rig_a)
         rclpy.try_shutdown(context=context)
+    a_text = a_err.read_text()
+    reports = [line for line in a_text.splitlines()
+               if '[ERROR]' in line or ('[WARN]' in line and '/clock' in line)]
+    assert not reports, a_text[-3000:]
     logs = list(a_dir.glob('*.mcap'))
     assert len(logs) == 1
     log = LogReader(logs[0])
-    summary = log.scan(keep_topics=[topics.CLOT_VOLUME])
+    summary = log.scan(keep_topics=[topics.CLOT_VOLUME, topics.MAGNETS_FREQUENCY])
     recorded = {t['topic'] for t in summary['topics']}
     assert '/rigA/robot/pose' in recorded and '/clock' in recorded
     assert not recorded & {'/robot/pose', '/rigB/robot/pose'}
     assert log.info()['namespace'] == '/rigA'
     assert summary['kept'][topics.CLOT_VOLUME]  # found under /rigA
+    # rigA's driver ramps up to its 35 Hz and stays there: nothing of rigB's 20 Hz set point
+    frequencies = [deserialize_message(m.data, Float64).data
+                   for m in sorted(summary['kept'][topics.MAGNETS_FREQUENCY],
+                                   key=lambda m: m.log_time_ns)]
+    assert frequencies == sorted(frequencies) and frequencies[-1] == 35.0, frequencies
     assert set(summary['parameters']) >= {'/rigA/magnet_driver', '/rigA/robot_sim'}
     assert not any(n.startswith('/rigB') for n in summary['parameters'])
     info = procs.run(['clot-ros', 'info', str(logs[0]), '--json'], domain, timeout_s=120.0)
@@ -184,6 +242,31 @@ def test_two_sim_nodes_in_two_namespaces_on_one_domain(tmp_path, domain):
         rclpy.try_shutdown(context=context)
 
 
+def test_a_silent_clock_publisher_does_not_stop_a_rig(tmp_path, domain):
+    """A /clock publisher that sends nothing is no rig: sim_node runs beside it, no ERROR.
+
+    What a destroyed participant that DDS still lists looks like (issue 25: a failed test's
+    node refused every later rig of the module): the graph lists it, no tick ever comes.
+    """
+    procs.require_built_package()
+    context = Context()
+    rclpy.init(context=context, domain_id=domain)
+    node = None
+    try:
+        node = Node('test_silent_clock', context=context)
+        node.create_publisher(Clock, topics.CLOCK, qos.of(topics.CLOCK))
+        result = procs.run(_exe('sim_node', *_params(
+            'duration_s:=2.0', 'real_time_factor:=0.0', 'camera:=false', 'record:=false')),
+            domain, timeout_s=240.0, cwd=tmp_path)
+    finally:
+        if node is not None:
+            node.destroy_node()
+        rclpy.try_shutdown(context=context)
+    assert result.returncode == 0, result.stderr[-3000:]
+    assert 'sim_node: done: 2.00 s simulated' in result.stdout, result.stdout
+    assert '[ERROR]' not in result.stderr, result.stderr[-3000:]
+    # the rig did see it (else this test would test nothing)
+    assert '/clock publisher /test_silent_clock sent nothing' in result.stderr, result.stderr
 # -- robot_sim waits for its peers; the others outlive it ------------------------------------
 def test_robot_sim_waits_for_peers_started_late(tmp_path, domain):
     """wait_for: no clock until the named nodes run; then a normal run, no late inputs.
