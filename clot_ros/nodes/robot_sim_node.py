@@ -237,7 +237,7 @@ class RobotSimNode(Node):
     def start(self, ready: Callable[[], bool] | None = None) -> None:
         """Begin the run once ``ready()`` (default: all matched) or after a few seconds.
 
-        Never while another node publishes /clock (refused: :attr:`refusal`), nor before the
+        Never while another rig's /clock ticks (refused: :attr:`refusal`), nor before the
         ``wait_for`` nodes run (refused after ``wait_for_timeout_s``).
         """
         matched = ready or self._matched
