@@ -1,12 +1,12 @@
-"""The ROS parameters of every clot_ros node, declared once (settings schema, no rclpy).
+"""The ROS parameters of the clot_ros nodes, declared once (settings schema, no rclpy).
 
 One frozen dataclass per node: each field is a parameter of the same name, with its type,
 default, unit, range and description (:func:`clot_ros.schema.setting`). The nodes declare them
 through :func:`clot_ros.ros.parameters.param_specs`; ``config/params.yaml`` and
 ``launch/rig.launch.py`` are checked against them (``test/rig/test_parameters.py``), and
-README's parameter tables list them. The virtual camera's imaging and estimation parameters
-are the fields of :class:`clot_ros.camera.config.CameraConfig` and
-:class:`~clot_ros.camera.config.EstimatorConfig` (defaults: ``config/camera.yaml``);
+docs/parameters.md lists them (generated: ``python -m clot_ros.ros.reference``). The virtual
+camera's live with the camera (``clot_ros/camera/config.py``: ``VirtualCameraParameters``,
+and the fields of ``CameraConfig`` and ``EstimatorConfig``, defaults ``config/camera.yaml``);
 ``magnet_distance_m``'s default is the distance of the run's rig file
 (:class:`clot_ros.ros.rig_file.RunRig`), whose path every rig-model node declares as
 ``rig_config``.
@@ -15,7 +15,6 @@ are the fields of :class:`clot_ros.camera.config.CameraConfig` and
 from dataclasses import dataclass
 from typing import Any
 
-from clot_ros.camera.worker import FRAME_PROCESSING, WORKER_PROCESS
 from clot_ros.rig.devices import AGENT_SALINE, AGENTS, FULL_DOSE_IU, SYRINGE_VOLUME_ML
 from clot_ros.schema import setting
 
@@ -98,16 +97,6 @@ class SimNodeParameters:
 
 
 @dataclass(frozen=True, kw_only=True)
-class VirtualCameraParameters:
-    """``virtual_camera``'s own parameter; the others are the camera and estimator configs."""
-
-    frame_processing: str = setting(
-        'Where frames are rendered and measured: worker_process (a child process, off the '
-        'executor thread) or node_thread (in the frame callback). Read-only.',
-        default=WORKER_PROCESS, choices=FRAME_PROCESSING, read_only=True)
-
-
-@dataclass(frozen=True, kw_only=True)
 class RecorderParameters:
     """``recorder``: every rig topic to one MCAP file per run (all read-only)."""
 
@@ -164,6 +153,16 @@ class FoxgloveBridgeParameters:
         'messages buffered per client; the oldest message is dropped beyond it (a client '
         'that falls that far behind on control messages is disconnected)', default=1024,
         low=1, high=1_000_000, read_only=True)
+    foxglove_client_control: bool = setting(
+        'let clients drive the rig: publish commands and set parameters (those of '
+        'foxglove_writable). The server cannot check who connects: any local process, and '
+        'any web page open in a browser on this machine, can then do it (docs/nodes.md, '
+        'foxglove_bridge Security). Off: clients watch and read parameters only', default=False,
+        read_only=True)
+    foxglove_writable: list[str] = setting(
+        'with foxglove_client_control: the command topics clients may publish on and the '
+        'parameters (/node.parameter) they may set; unset or empty: the flow and frequency '
+        'commands only (no parameter)', default=None, read_only=True)
 
 
 @dataclass(frozen=True, kw_only=True)

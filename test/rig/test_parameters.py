@@ -1,19 +1,18 @@
 """The nodes' parameters are declared once (clot_ros.rig.parameters); the files agree with it.
 
-config/params.yaml, launch/rig.launch.py and README.md repeat some defaults and names for
+config/params.yaml, launch/rig.launch.py and docs/parameters.md repeat some defaults and names for
 their readers; these tests fail when one of them drifts from the declaration.
 """
 
-import ast
 from dataclasses import fields
 from pathlib import Path
 
-import pytest
 import yaml
 
-from clot_ros.camera.config import CameraConfig, EstimatorConfig
+from clot_ros.camera.config import CameraConfig, EstimatorConfig, VirtualCameraParameters
 from clot_ros.physics.config import load_rig_config
 from clot_ros.rig import parameters
+from clot_ros.ros import launch_plan
 from clot_ros.ros.rig_file import load_run_rig
 from clot_ros.schema import setting_of
 
@@ -22,7 +21,7 @@ NODES = {
     'magnet_driver': parameters.MagnetDriverParameters,
     'syringe_pump': parameters.SyringePumpParameters,
     'robot_sim': parameters.RobotSimParameters,
-    'virtual_camera': parameters.VirtualCameraParameters,
+    'virtual_camera': VirtualCameraParameters,
     'recorder': parameters.RecorderParameters,
     'replay': parameters.ReplayParameters,
     'foxglove_bridge': parameters.FoxgloveBridgeParameters,
@@ -48,35 +47,28 @@ def test_params_yaml_gives_the_declared_defaults():
             assert value == _default(schema, name), f'{key}: {name} = {value!r}'
 
 
-def _launch_defaults() -> dict[str, str]:
-    """DeclareLaunchArgument(name, default_value=...) of launch/rig.launch.py, read as code."""
-    tree = ast.parse((ROOT / 'launch' / 'rig.launch.py').read_text())
-    found = {}
-    for call in ast.walk(tree):
-        if isinstance(call, ast.Call) and getattr(call.func, 'id', '') == 'DeclareLaunchArgument':
-            name = call.args[0].value
-            for keyword in call.keywords:
-                if keyword.arg == 'default_value' and isinstance(keyword.value, ast.Constant):
-                    found[name] = keyword.value.value
-    return found
+def test_launch_arguments_name_declared_parameters_and_default_to_the_params_file():
+    """Each parameter argument of rig.launch.py names a parameter of the nodes it sets.
+
+    And it has no default of its own: not given, the params file's value (or the node's) holds.
+    """
+    declared = {node: {f.name for f in fields(schema)} for node, schema in NODES.items()}
+    declared['virtual_camera'] |= {f.name for f in fields(CameraConfig)}
+    for node in ('magnet_driver', 'robot_sim', 'virtual_camera', 'recorder'):
+        declared[node].add('rig_config')  # clot_ros.ros.rig_file
+    for argument, nodes in launch_plan.PARAMETER_ARGUMENTS.items():
+        for node in nodes:
+            assert argument in declared[node], f'{argument}: not a parameter of {node}'
+    source = (ROOT / 'launch' / 'rig.launch.py').read_text()
+    assert 'default_value=NOT_GIVEN' in source and launch_plan.NOT_GIVEN == ''
 
 
-@pytest.mark.parametrize('argument, schema', [
-    ('real_time_factor', parameters.RobotSimParameters),
-    ('duration_s', parameters.RobotSimParameters),
-    ('frequency_hz', parameters.MagnetDriverParameters),
-])
-def test_launch_arguments_default_to_the_declared_defaults(argument, schema):
-    defaults = _launch_defaults()
-    assert float(defaults[argument]) == _default(schema, argument)
-
-
-def test_every_parameter_is_documented_in_the_readme():
-    readme = (ROOT / 'README.md').read_text()
+def test_every_parameter_is_in_the_parameter_reference():
+    reference = (ROOT / 'docs' / 'parameters.md').read_text()  # generated: test_reference.py
     for schema in list(NODES.values()) + [CameraConfig, EstimatorConfig]:
         for field in fields(schema):
             if field.name != 'robot':
-                assert f'`{field.name}`' in readme, f'README.md does not name {field.name}'
+                assert f'`{field.name}`' in reference, f'docs/parameters.md lacks {field.name}'
 
 
 def test_every_parameter_has_a_description():
