@@ -254,6 +254,9 @@ class RobotSimNode(Node):
             return False
         if verdict is None:  # discovery not done, or a listed /clock not yet known as silent
             return False
+        silent = self._clock_watch.new_silent_line()
+        if silent is not None:
+            self.get_logger().info(silent)
         missing = self.missing_peers()
         if missing:
             timeout = self.settings.wait_for_timeout_s

@@ -63,6 +63,7 @@ class ClockWatch:
         self.node = node
         self.ticks = 0
         self.silent = silent
+        self._reported = silent  # silent publishers already said (new_silent_line)
         self._started_s = now_s - (DISCOVERY_S if discovered else 0.0)
         self._listed_since: float | None = None
         self._sub: Subscription | None = node.create_subscription(
@@ -114,6 +115,16 @@ class ClockWatch:
             self.silent = self.silent | frozenset(listed)
             return False
         return None
+
+    def new_silent_line(self) -> str | None:
+        """Return the INFO line for the publishers found silent since the last call, or None."""
+        fresh = self.silent - self._reported
+        if not fresh:
+            return None
+        self._reported = self._reported | fresh
+        names = ', '.join(sorted(set(_others_by_gid(self.node, fresh)))) or '(gone)'
+        return (f'{CLOCK} publisher {names} sent nothing for {SILENT_S:g} s: not a running rig '
+                f'(a participant that is gone, or a clock not started); going on')
 
     def close(self) -> None:
         """Drop the subscription (the node's own /clock starts: its ticks would count)."""
@@ -181,11 +192,9 @@ def no_ticking_clock(context: Context) -> Iterator[frozenset[bytes]]:
                     break
                 executor.spin_once(timeout_sec=POLL_S)
             watch.close()
-            if watch.silent:
-                names = ', '.join(sorted(set(_others_by_gid(probe, watch.silent)))) or '(gone)'
-                probe.get_logger().info(
-                    f'{CLOCK} publisher {names} sent nothing for {SILENT_S:g} s: not a running '
-                    f'rig (a participant that is gone, or a clock not started); going on')
+            line = watch.new_silent_line()
+            if line is not None:
+                probe.get_logger().info(line)
         finally:
             executor.remove_node(probe)
             executor.shutdown()

@@ -26,6 +26,7 @@ import rclpy
 from rclpy.context import Context
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
+from rclpy.qos import QoSProfile, QoSReliabilityPolicy
 from rclpy.serialization import deserialize_message
 from ros_domains import reserve_domain
 from rosbags.highlevel import AnyReader
@@ -218,8 +219,11 @@ def test_a_second_sim_node_on_the_domain_is_refused_before_it_publishes(tmp_path
     try:
         listener = Node('test_listener', context=context)
         volumes: list[float] = []
+        # as deep as the log (replay at rate 0 sends them at once; the test spins slowly)
         listener.create_subscription(Float64, '/rigC/clot/volume_mm3',
-                                     lambda m: volumes.append(m.data), qos.STATE_QOS)
+                                     lambda m: volumes.append(m.data),
+                                     QoSProfile(depth=1000,
+                                                reliability=QoSReliabilityPolicy.RELIABLE))
         replay, replay_err = _start(_exe('replay', '-r', '__ns:=/rigC', *_params(
             f'path:={logs[0]}', 'rate:=0.0', 'delay_s:=3.0',
             "topics:=['/clot/volume_mm3']")), tmp_path, 'replay', domain)
@@ -243,30 +247,44 @@ def test_a_second_sim_node_on_the_domain_is_refused_before_it_publishes(tmp_path
 
 
 def test_a_silent_clock_publisher_does_not_stop_a_rig(tmp_path, domain):
-    """A /clock publisher that sends nothing is no rig: sim_node runs beside it, no ERROR.
+    """A /clock publisher that sends nothing is no rig: robot_sim runs beside it, no ERROR.
 
     What a destroyed participant that DDS still lists looks like (issue 25: a failed test's
     node refused every later rig of the module): the graph lists it, no tick ever comes.
+    robot_sim waits for a peer (``wait_for``) that the test starts only once robot_sim has
+    discovered the silent publisher (its /clock watch matched it): however slow discovery is,
+    robot_sim has seen it before it may start. (sim_node's check before its nodes:
+    test/ros/test_other_rig.py.)
     """
     procs.require_built_package()
     context = Context()
     rclpy.init(context=context, domain_id=domain)
-    node = None
+    nodes: list[Node] = []
+    robot = None
     try:
-        node = Node('test_silent_clock', context=context)
-        node.create_publisher(Clock, topics.CLOCK, qos.of(topics.CLOCK))
-        result = procs.run(_exe('sim_node', *_params(
-            'duration_s:=2.0', 'real_time_factor:=0.0', 'camera:=false', 'record:=false')),
-            domain, timeout_s=240.0, cwd=tmp_path)
+        nodes.append(Node('test_silent_clock', context=context))
+        silent = nodes[0].create_publisher(Clock, topics.CLOCK, qos.of(topics.CLOCK))
+        robot, robot_err = _start(_exe('robot_sim', *_params(
+            "wait_for:=['test_peer']", 'wait_for_timeout_s:=600.0', 'duration_s:=1.0',
+            'real_time_factor:=0.0')), tmp_path, 'robot_sim', domain)
+        end = time.monotonic() + 240.0
+        while silent.get_subscription_count() < 1:  # robot_sim's watch has found it
+            assert time.monotonic() < end and robot.poll() is None, robot_err.read_text()
+            time.sleep(0.05)
+        nodes.append(Node('test_peer', context=context))
+        assert robot.wait(timeout=240.0) == 0, robot_err.read_text()[-3000:]
     finally:
-        if node is not None:
+        if robot is not None:
+            _stop(robot)
+        for node in nodes:
             node.destroy_node()
         rclpy.try_shutdown(context=context)
-    assert result.returncode == 0, result.stderr[-3000:]
-    assert 'sim_node: done: 2.00 s simulated' in result.stdout, result.stdout
-    assert '[ERROR]' not in result.stderr, result.stderr[-3000:]
-    # the rig did see it (else this test would test nothing)
-    assert '/clock publisher /test_silent_clock sent nothing' in result.stderr, result.stderr
+    text = robot_err.read_text()
+    assert 'finished after 1.00 s of simulated time' in text, text[-3000:]
+    assert '[ERROR]' not in text, text[-3000:]
+    assert '/clock publisher /test_silent_clock sent nothing for 3 s' in text, text[-3000:]
+
+
 # -- robot_sim waits for its peers; the others outlive it ------------------------------------
 def test_robot_sim_waits_for_peers_started_late(tmp_path, domain):
     """wait_for: no clock until the named nodes run; then a normal run, no late inputs.

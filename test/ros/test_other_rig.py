@@ -76,17 +76,23 @@ def other_clock(domain: int, ticking: bool) -> Iterator[Node]:
             node.destroy_node()
 
 
-def _listed(domain: int, timeout_s: float = 60.0) -> None:
-    """Wait until a fresh participant lists the other /clock publisher (discovery done)."""
-    with context_on(domain) as context:
-        probe = Node('_listed_probe', context=context)
-        try:
-            end = time.monotonic() + timeout_s
-            while not probe.count_publishers(topics.CLOCK):
-                assert time.monotonic() < end, 'the other /clock publisher never showed'
-                time.sleep(0.05)
-        finally:
-            probe.destroy_node()
+@contextlib.contextmanager
+def discovered(context: Context, timeout_s: float = 60.0) -> Iterator[None]:
+    """Wait until ``context``'s participant lists the other /clock publisher; keep it so.
+
+    A node of the context stays meanwhile (the participant, and what it discovered, lives as
+    long as one of its nodes does): the check then finds the publisher at once, however slow
+    discovery is on a loaded machine.
+    """
+    probe = Node('_listed_probe', context=context)
+    try:
+        end = time.monotonic() + timeout_s
+        while not probe.count_publishers(topics.CLOCK):
+            assert time.monotonic() < end, 'the other /clock publisher never showed'
+            time.sleep(0.05)
+        yield
+    finally:
+        probe.destroy_node()
 
 
 def test_alone_on_the_domain_after_discovery(domain):
@@ -99,7 +105,8 @@ def test_alone_on_the_domain_after_discovery(domain):
 
 def test_a_silent_clock_publisher_is_no_rig(domain):
     """Listed but sending nothing (what a destroyed participant still listed looks like)."""
-    with other_clock(domain, ticking=False) as node, context_on(domain) as context:
+    with other_clock(domain, ticking=False) as node, context_on(domain) as context, \
+            discovered(context):
         with other_rig.no_ticking_clock(context) as silent:
             assert len(silent) == 1  # it was listed: found silent, left out from now on
             probe = Node('_after', context=context)
@@ -116,8 +123,7 @@ def test_a_silent_clock_publisher_is_no_rig(domain):
 
 def test_a_ticking_clock_is_another_rig(domain):
     with other_clock(domain, ticking=True):
-        _listed(domain)
-        with context_on(domain) as context:
+        with context_on(domain) as context, discovered(context):
             start = time.monotonic()
             with pytest.raises(other_rig.OtherRigRunning) as refused:
                 with other_rig.no_ticking_clock(context):
