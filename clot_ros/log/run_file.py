@@ -107,6 +107,7 @@ class RunFile:
         self._parameters_dirty = False
         self._last_fsync = time.monotonic()
         self._synced_count = 0
+        self._inode: tuple[int, int] | None = None  # (device, inode) of the file created
 
     # -- writing ---------------------------------------------------------------------------
     def write(self, topic: str, t_ns: int, data: bytes) -> None:
@@ -146,8 +147,32 @@ class RunFile:
                     writer.flush(fsync=True)
                     self._synced_count = writer.message_count
                 self._last_fsync = now
+                self._check_still_there()
         except OSError as exc:
             self._stop(exc)
+
+    def _check_still_there(self) -> None:
+        """Stop (a Failure) when the file is no longer at its path: writes would go nowhere.
+
+        Removing the output directory (``rm -rf``) while recording leaves the open file
+        writable but unreachable: without this the run ended "done" naming a file that is gone.
+        """
+        if self.path is None or self._inode is None:
+            return
+        try:
+            info = os.stat(self.path)
+            here = (info.st_dev, info.st_ino) == self._inode
+        except FileNotFoundError:
+            here = False
+        if not here:
+            path, self.path = self.path, None
+            self.closed = True
+            if self.writer is not None:
+                self.writer.abort(self._values)  # into the unreachable file: releases it
+            self.failure = Failure(
+                'the log file was removed while recording (its directory deleted?)',
+                f'{path} no longer exists: nothing of this run is kept', None, path)
+            self._on_stop(self.failure)
 
     def _open(self) -> LogWriter | None:
         try:
@@ -156,6 +181,11 @@ class RunFile:
             self._stop(exc)
             return None
         self.path = str(path)
+        try:
+            info = os.stat(self.path)
+            self._inode = (info.st_dev, info.st_ino)
+        except OSError:
+            self._inode = None
         try:
             writer = LogWriter(stream, flush_interval_ns=self._flush_interval_ns,
                                compression=self._compression)
