@@ -14,7 +14,9 @@ from contextlib import contextmanager
 import signal
 from types import FrameType
 
-STOP_SIGNALS = (signal.SIGINT, signal.SIGTERM)
+# SIGHUP: a closed terminal or ssh session ends a run like Ctrl-C (its default action killed the
+# process: rc 129, no summary, a truncated log).
+STOP_SIGNALS = (signal.SIGINT, signal.SIGTERM, signal.SIGHUP)
 received: list[int] = []
 _interrupt = [False]
 
