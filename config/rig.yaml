@@ -126,6 +126,8 @@ simulation:
 averaging:                        # two-timescale integrator of long trials (docs/model.md)
   settle_turns: 4                 # full turns after each jump before measuring
   measure_turns: 12               # full turns of each orbit average
+  slip_measure_turns: 48          # ... when the settled robot phase-slips (past its step-out:
+                                  # its orbit repeats only every few turns; docs/model.md)
   max_front_step_m: 80.0e-6       # no front cell moves more in one jump (bench: 2 % agreement)
   max_drift_m: 80.0e-6            # the robot follows the front by at most this per jump
   max_jump_s: 60.0                # re-solve the orbit at least every minute
@@ -175,6 +177,8 @@ calibration:
   friction_bounds: [0.02, 0.5]                      # wet soft tissue / hydrogels
   removal_energy_bounds_j_per_m3: [1.0e3, 1.0e6]    # tau (eq. 11's balance) ... Gamma / 10 um
   surface_roughness_bounds_m: [2.0e-6, 50.0e-6]     # RBC (8 um) ... fibrin/RBC aggregates
+  rubbing_film_gap_bounds_m: [2.0e-6, 50.0e-6]      # h_eff, fitted when the closure is on:
+                                                    # the clot's roughness range (docs/model.md)
   max_evaluations: 200
   negligible_target_mm3_per_min: 0.025  # |rate| above this at the zero targets is penalised
   negligible_weight: 100.0              # (half the validation's "negligible" 0.05)

@@ -75,9 +75,16 @@ def advance_averaged(sim: RigSimulation, duration_s: float, inputs: RigInputs) -
         sim.advance(a.settle_turns * turn, inputs)
         t0, x0, integral0 = sim.orbit_totals()
         front0 = sim.clot_shape().x_front_m
-        sim.advance(a.measure_turns * turn, inputs)
+        # a phase-slipping robot (past its step-out) has no one-turn orbit: its slips recur
+        # every f / sqrt(f^2 - f_s^2) turns (Adler), so it is measured over more turns
+        # (while the time left holds two such solves; else the usual window)
+        measure = a.measure_turns
+        slip_solve_s = (a.settle_turns + a.slip_measure_turns) * turn
+        if sim.state.stepped_out and remaining_s - a.settle_turns * turn > 2.0 * slip_solve_s:
+            measure = a.slip_measure_turns
+        sim.advance(measure * turn, inputs)
         t1, x1, integral1 = sim.orbit_totals()
-        remaining_s -= solve_s
+        remaining_s -= (a.settle_turns + measure) * turn
         measured_s = t1 - t0
         shape = sim.clot_shape()
         speeds = (shape.x_front_m - front0) / measured_s

@@ -77,6 +77,9 @@ MECHANISMS_KEYS = ('clot.young_modulus_pa', 'clot.friction_coefficient',
 MECHANISMS_BOUND_NAMES = ('young_modulus_bounds_pa', 'friction_bounds',
                           'surface_roughness_bounds_m')
 ENERGY_KEY = 'clot.removal_energy_j_per_m3'
+# the rubbing-film closure's h_eff, fitted with them when the closure is on (gap > 0)
+FILM_GAP_KEY = 'clot.rubbing_film_gap_m'
+FILM_GAP_BOUND_NAME = 'rubbing_film_gap_bounds_m'
 
 
 @dataclass(frozen=True)
@@ -300,18 +303,25 @@ class _BoundedCoordinates:
     """The mechanisms model's: z and MECHANISMS_KEYS' values inside their physical bounds.
 
     value = low (high / low)^s(z), s the logistic function: every z is inside the range. The
-    rates are proportional to 1 / ε_r (``linear_key``), kept in its bounds.
+    rates are proportional to 1 / ε_r (``linear_key``), kept in its bounds. With the
+    rubbing-film closure on (``clot.rubbing_film_gap_m`` > 0) its h_eff is fitted too, inside
+    ``calibration.rubbing_film_gap_bounds_m``.
     """
 
-    keys = MECHANISMS_KEYS
     linear_key = ENERGY_KEY
 
     def __init__(self, config: RigConfig) -> None:
-        self.bounds = [_ordered(getattr(config.calibration, name))
-                       for name in MECHANISMS_BOUND_NAMES]
-        self.energy_bounds = _ordered(config.calibration.removal_energy_bounds_j_per_m3)
         c = config.clot
-        start = (c.young_modulus_pa, c.friction_coefficient, c.surface_roughness_m)
+        names: tuple[str, ...] = MECHANISMS_BOUND_NAMES
+        self.keys: tuple[str, ...] = MECHANISMS_KEYS
+        start: tuple[float, ...] = (c.young_modulus_pa, c.friction_coefficient,
+                                    c.surface_roughness_m)
+        if c.rubbing_film_gap_m > 0.0:
+            names = (*names, FILM_GAP_BOUND_NAME)
+            self.keys = (*self.keys, FILM_GAP_KEY)
+            start = (*start, c.rubbing_film_gap_m)
+        self.bounds = [_ordered(getattr(config.calibration, name)) for name in names]
+        self.energy_bounds = _ordered(config.calibration.removal_energy_bounds_j_per_m3)
         self.x0 = np.array([self._to_z(v, b) for v, b in zip(start, self.bounds)])
 
     @staticmethod

@@ -216,6 +216,7 @@ class AveragingConfig:
 
     settle_turns: int = _at_least(1)        # full turns to reach the orbit after a jump
     measure_turns: int = _at_least(1)       # full turns the orbit average is taken over
+    slip_measure_turns: int = _at_least(1)  # ... while the robot phase-slips (stepped out)
     max_front_step_m: float = _positive()   # largest move of any front cell in one jump
     max_drift_m: float = _positive()        # largest axial move of the robot in one jump
     max_jump_s: float = _positive()         # longest jump
@@ -267,6 +268,7 @@ class CalibrationConfig:
     friction_bounds: tuple[float, float] = _positive()
     removal_energy_bounds_j_per_m3: tuple[float, float] = _positive()
     surface_roughness_bounds_m: tuple[float, float] = _positive()
+    rubbing_film_gap_bounds_m: tuple[float, float] = _positive()  # h_eff (closure on only)
     max_evaluations: int = _at_least(1)
     negligible_target_mm3_per_min: float = _non_negative()
     negligible_weight: float = _non_negative()

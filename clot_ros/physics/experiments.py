@@ -295,6 +295,35 @@ def step_out_frequency_hz(config: RigConfig) -> float:
     return 0.5 * (low + high)
 
 
+def rubbing_step_out_estimate_hz(config: RigConfig,
+                                 free_step_out_hz: float | None = None) -> float:
+    """Step-out of the robot rubbing the clot, from the free one and the rubbing film (Hz).
+
+    The free robot steps out where its rotational drag D_free takes the whole magnetic
+    torque, m |B| = 2π f_s D_free; rubbing adds the film's drag D_film
+    (:func:`model.rubbing_film_drag_n_m_s`), so f_s,rub = m |B| / (2π (D_free + D_film)),
+    with |B| the mean over a turn at the rig centre (an estimate: the field over a turn is an
+    ellipse, 3.6-7.1 mT, and the contact's own friction torque is left out, ~1 % of m |B|).
+    ``free_step_out_hz`` defaults to :func:`step_out_frequency_hz` (the measured one).
+    """
+    free = step_out_frequency_hz(config) if free_step_out_hz is None else free_step_out_hz
+    torque = model.robot_properties(config).moment_a_m2 * mean_field_at_origin_t(config)
+    film = model.rubbing_film_drag_n_m_s(config)
+    return 1.0 / (1.0 / free + 2.0 * math.pi * film / torque)
+
+
+def adler_mean_rate_hz(drive_hz: float, step_out_hz: float) -> float:
+    """Mean rotation rate of an overdamped rotor driven at ``drive_hz`` (Hz; Adler 1946).
+
+    Locked below its step-out; above it, it phase-slips and turns on average at
+    f - sqrt(f² - f_s²) (Helgesen et al., PRL 1990): 35.6 Hz driven at 45 Hz with f_s = 44.
+    """
+    f, fs = abs(drive_hz), abs(step_out_hz)
+    if f <= fs:
+        return f
+    return f - math.sqrt(f * f - fs * fs)
+
+
 def lysis_trials(config: RigConfig, trials: int, seed: int, duration_s: float,
                  integration: averaging.Integration = 'full') -> list[Trial]:
     """Group 1: full-dose streptokinase at the reference flow, magnets still; seeds seed + k."""

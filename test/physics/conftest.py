@@ -2,7 +2,9 @@
 
 ``config`` is the default (config/rig.yaml: the paper's clot-contact model);
 ``mechanisms_config`` the overlay config/rig_mechanisms.yaml (physics v2: contact nodes and
-fretting wear, ``clot.contact_model: mechanisms``).
+fretting wear, ``clot.contact_model: mechanisms``); ``experiment_config`` the overlay
+config/rig_experiment.yaml (physics v3: the mechanisms with the rubbing-film closure,
+calibrated on the experiment's 40-minute trials).
 """
 
 from pathlib import Path
@@ -12,6 +14,7 @@ import pytest
 from clot_ros.physics.config import default_config_path, load_rig_config
 
 MECHANISMS_FILE_NAME = 'rig_mechanisms.yaml'
+EXPERIMENT_FILE_NAME = 'rig_experiment.yaml'
 
 
 def mechanisms_config_path() -> Path:
@@ -26,3 +29,8 @@ def config():
 @pytest.fixture(scope='session')
 def mechanisms_config():
     return load_rig_config(mechanisms_config_path())
+
+
+@pytest.fixture(scope='session')
+def experiment_config():
+    return load_rig_config(default_config_path().parent / EXPERIMENT_FILE_NAME)
