@@ -126,7 +126,7 @@ simulation:
 averaging:                        # two-timescale integrator of long trials (docs/model.md)
   settle_turns: 4                 # full turns after each jump before measuring
   measure_turns: 12               # full turns of each orbit average
-  slip_measure_turns: 48          # ... when the settled robot phase-slips (past its step-out:
+  slip_measure_turns: 96          # ... when the settled robot phase-slips (past its step-out:
                                   # its orbit repeats only every few turns; docs/model.md)
   max_front_step_m: 80.0e-6       # no front cell moves more in one jump (bench: 2 % agreement)
   max_drift_m: 80.0e-6            # the robot follows the front by at most this per jump

@@ -12,7 +12,10 @@ clot:
   young_modulus_pa: 6000.0        # calibrated within [1, 10] kPa
   friction_coefficient: 0.1       # calibrated within [0.02, 0.5]
   surface_roughness_m: 50.0e-6    # calibrated, at the upper bound of [2, 50] um
-  removal_energy_j_per_m3: 1380.0  # calibrated within [1e3, 1e6]
+  removal_sigma: 20.0             # psi of eq. 18 uniform: the worn volume spread evenly over
+                                  # the front (the robot wanders); 2.0's 12 % deeper centre fed
+                                  # back into a bowl and the 40-min rate rose ~40 % (docs)
+  removal_energy_j_per_m3: 1132.0  # calibrated within [1e3, 1e6]: the 35 Hz mean of seeds 0-5
   # closure: the head-clot film while rubbing, pi mu a_h^4 Omega / (2 h_eff): the rubbing
   # step-out (docs/model.md, "Physics v3: closures")
-  rubbing_film_gap_m: 11.0e-6     # calibrated within [2, 50] um
+  rubbing_film_gap_m: 11.3e-6     # calibrated within [2, 50] um
