@@ -19,3 +19,7 @@ clot:
   # closure: the head-clot film while rubbing, pi mu a_h^4 Omega / (2 h_eff): the rubbing
   # step-out (docs/model.md, "Physics v3: closures")
   rubbing_film_gap_m: 11.3e-6     # calibrated within [2, 50] um
+
+averaging:
+  settle_turns: 16                # near the cliff the rubbing robot needs ~16 turns to re-lock
+                                  # after a jump (4: 38 Hz 7 % below full integration; docs)

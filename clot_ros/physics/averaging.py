@@ -80,11 +80,16 @@ def advance_averaged(sim: RigSimulation, duration_s: float, inputs: RigInputs) -
         # (while the time left holds two such solves; else the usual window)
         measure = a.measure_turns
         slip_solve_s = (a.settle_turns + a.slip_measure_turns) * turn
-        if sim.state.stepped_out and remaining_s - a.settle_turns * turn > 2.0 * slip_solve_s:
+        slipping = sim.state.stepped_out
+        if slipping and remaining_s - a.settle_turns * turn > 2.0 * slip_solve_s:
             measure = a.slip_measure_turns
         sim.advance(measure * turn, inputs)
         t1, x1, integral1 = sim.orbit_totals()
         remaining_s -= (a.settle_turns + measure) * turn
+        if sim.state.stepped_out != slipping:
+            # at the cliff's edge: it slipped or re-locked within the window, so there was
+            # no orbit to extrapolate; these turns stay fully integrated, no jump
+            continue
         measured_s = t1 - t0
         shape = sim.clot_shape()
         speeds = (shape.x_front_m - front0) / measured_s
