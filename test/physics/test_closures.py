@@ -97,3 +97,18 @@ def test_calibration_fits_the_film_gap_only_with_the_closure_on(experiment_confi
     for z in (-30.0, 0.0, 30.0):
         gap = coords.values([z] * len(coords.keys))[calibration.FILM_GAP_KEY]
         assert low <= gap <= high
+
+
+@pytest.mark.parametrize('frequency_hz', [35.0, 41.0])
+def test_averaged_trial_agrees_with_full_integration_at_the_cliff(experiment_config,
+                                                                  frequency_hz):
+    # 35 Hz: locked; 41 Hz: phase-slipping, measured over averaging.slip_measure_turns
+    # (docs/model.md, "Long trials near the cliff"; at the cliff's edge, 38 Hz, the robot
+    # slips now and then and short trials disagree: 12 % over 3 min, 1.3 % over 10)
+    c = experiment_config
+    rates = [experiments.run_trial(c, frequency_hz, 90.0, 0, c.validation.flow_rate_ml_per_h,
+                                   clot_sample=model.ClotSample(),
+                                   integration=integration).removal_rate_mm3_per_min
+             for integration in ('full', 'averaged')]
+    assert rates[0] < 0.0
+    assert rates[1] == pytest.approx(rates[0], rel=0.05, abs=0.005)
