@@ -10,7 +10,7 @@ the median over rounds of the ratio with / without (1.0 = free).
     python bench/bench_protocol.py                      # full rig, 60 s, 3 rounds
     python bench/bench_protocol.py --no-camera --step-s 1
 
-Uses a private ROS_DOMAIN_ID (domain_coordinator, ``clot_ros.ros.domains``) on loopback and a
+Uses a private ROS_DOMAIN_ID (domain_coordinator, ``test/ros_domains.py``) on loopback and a
 temporary folder for the logs.
 """
 
@@ -23,7 +23,8 @@ import sys
 import tempfile
 import time
 
-from clot_ros.ros.domains import reserve_domain  # noqa: E402
+sys.path.insert(0, str(Path(__file__).resolve().parents[1] / 'test'))
+from ros_domains import reserve_domain  # noqa: E402 (a test helper: test/ros_domains.py)
 
 if 'ROS_DOMAIN_ID' not in os.environ:
     os.environ['ROS_DOMAIN_ID'] = str(reserve_domain())

@@ -15,6 +15,7 @@ import functools
 from pathlib import Path
 from typing import Any
 
+from clot_ros.camera.worker import FRAME_PROCESSING, WORKER_PROCESS
 from clot_ros.physics.config import RigConfig, load_rig_config
 from clot_ros.schema import (
     ConfigError,
@@ -102,7 +103,7 @@ class CameraConfig:
                                         unit='m', low=0.001, high=10.0)
     # Region of interest (AOI) read out of the sensor, pixels. 132 × 72 px cover 10.6 mm of
     # catheter (the clot plus 2.6 mm in front of it, where the robot works) by 5.8 mm (the
-    # 5 mm catheter plus margin); sized for the per-frame budget (README).
+    # 5 mm catheter plus margin); sized for the per-frame budget (docs/camera.md).
     width_px: int = setting(
         'ROI width (pixels, along x). Below 8 the camera skips frames with a diagnostic.',
         unit='px', low=0, high=4096)
@@ -277,6 +278,16 @@ class EstimatorConfig:
         problems = validate_estimator_config(self)
         if problems:
             raise ValueError('; '.join(problems))
+
+
+@dataclass(frozen=True, kw_only=True)
+class VirtualCameraParameters:
+    """``virtual_camera``'s own parameter; the others are the camera and estimator configs."""
+
+    frame_processing: str = setting(
+        'Where frames are rendered and measured: worker_process (a child process, off the '
+        'executor thread) or node_thread (in the frame callback). Read-only.',
+        default=WORKER_PROCESS, choices=FRAME_PROCESSING, read_only=True)
 
 
 def _problems(cfg: Any) -> list[str]:

@@ -6,23 +6,12 @@ states and the pump's flow and concentration into ``RigInputs``, lets
 time) at a time in lock-step with its input publishers, and publishes the state. Its outputs
 depend only on the content of its inputs (stamps, values), never on their arrival times.
 
-Published (rates in simulated time; QoS profiles from :mod:`clot_ros.ros.qos`):
-
-| topic | type | rate | QoS |
-|---|---|---|---|
-| ``/clock`` | rosgraph_msgs/Clock | 50 Hz (every tick) | RELIABLE (volatile, depth 10) |
-| ``/robot/pose`` | geometry_msgs/PoseStamped | 50 Hz | STATE (reliable, volatile, depth 50) |
-| ``/robot/twist`` | geometry_msgs/TwistStamped | 50 Hz | STATE |
-| ``/robot/magnetic_wrench`` | geometry_msgs/WrenchStamped (frame ``robot``) | 50 Hz | STATE |
-| ``/robot/contact_wrench`` | geometry_msgs/WrenchStamped (frame ``robot``) | 50 Hz | STATE |
-| ``/tf`` | tf2_msgs/TFMessage: catheter → robot (as ``/robot/pose``) | 50 Hz | TF (depth 100) |
-| ``/tf_static`` | tf2_msgs/TFMessage: catheter → magnet_{1,2}_base | once | LATCHED |
-| ``/robot_description`` | std_msgs/String: the URDF (clot_ros.rig.urdf) | once | LATCHED |
-| ``/clot/volume_mm3`` | std_msgs/Float64 | 10 Hz | STATE |
-| ``/clot/removal_rate_mm3_per_min`` | std_msgs/Float64 | 10 Hz | STATE |
-| ``/clot/shape`` | sensor_msgs/PointCloud2 | 2 Hz | LATCHED (reliable, transient local, depth 1) |
-| ``/rig/markers`` | visualization_msgs/MarkerArray | 2 Hz | LATCHED |
-| ``/diagnostics`` | diagnostic_msgs/DiagnosticArray | 1 Hz | RELIABLE |
+Published: its rows of the rig table (:data:`clot_ros.ros.topics.RIG_TOPICS`, docs/topics.md):
+``/clock``, ``/robot/*`` (pose, twist, both wrenches every tick; ``/robot/stepped_out``,
+std_msgs/Bool, at 1 Hz: the typed step-out signal the rate controller reads), ``/tf``
+(catheter → robot), ``/tf_static`` (catheter → magnet_{1,2}_base, once),
+``/robot_description`` (the URDF, :mod:`clot_ros.rig.urdf`), ``/clot/*`` (volume and removal
+rate at 10 Hz, shape at 2 Hz), ``/rig/markers`` (2 Hz) and ``/diagnostics`` (1 Hz).
 
 The wrenches act on the robot: force and torque (about the head's centre, the ``robot``
 frame's origin) in the axes of the ``robot`` frame (:mod:`clot_ros.rig.frames`).
@@ -38,16 +27,21 @@ Parameters: :class:`clot_ros.rig.parameters.RobotSimParameters` (``real_time_fac
 :mod:`clot_ros.ros.rig_file`). robot_sim never uses simulated
 time itself: it is the clock.
 
-Start: after :data:`CLOCK_DISCOVERY_S` it refuses to start (:attr:`RobotSimNode.refusal`, one
-line, exit 2) while another node publishes ``/clock`` (one rig per ROS domain: simulated time
-is domain-wide); then it waits for the ``wait_for`` nodes (refused after
-``wait_for_timeout_s``), then until matched (at most :data:`STARTUP_MATCH_TIMEOUT_S`). A
-``/clock`` publisher that appears later is an ERROR in the log (once) and on ``/diagnostics``.
+Start: it refuses to start (:attr:`RobotSimNode.refusal`, one line, exit 2) when another rig's
+``/clock`` ticks on this ROS domain (one rig per ROS domain: simulated time is domain-wide;
+decided on ``/clock`` messages received, not on the graph:
+:class:`clot_ros.ros.other_rig.ClockWatch`, which waits for discovery first); then it waits for
+the ``wait_for`` nodes (refused after ``wait_for_timeout_s``), then until matched (at most
+:data:`STARTUP_MATCH_TIMEOUT_S`). sim_node checks before it creates any node
+(:func:`clot_ros.ros.other_rig.no_ticking_clock`), so that a refused rig publishes nothing. A
+``/clock`` publisher that appears later (not one found silent before the start) is an ERROR in
+the log (once) and on ``/diagnostics``.
 Topic names are relative (:func:`clot_ros.ros.topics.relative`): in the node's namespace.
 
 ``/diagnostics`` carries ``robot_sim: simulation`` (target and achieved real-time factor,
 simulated time, late inputs) and ``robot_sim: robot`` (WARN while the robot has stepped out
-of the rotating field, contact with the clot, clot volume).
+of the rotating field, contact with the clot, clot volume), for people; programs read
+``/robot/stepped_out``.
 """
 
 from collections.abc import Callable
@@ -65,7 +59,7 @@ from rclpy.parameter import Parameter
 from rclpy.task import Future
 from rosgraph_msgs.msg import Clock as ClockMsg
 from sensor_msgs.msg import JointState, PointCloud2
-from std_msgs.msg import Float64, Header
+from std_msgs.msg import Bool, Float64, Header
 from visualization_msgs.msg import MarkerArray
 
 from clot_ros.compile_kernels import compile_notice
@@ -73,11 +67,11 @@ from clot_ros.physics.model import helix
 from clot_ros.physics.simulation import RigInputs, RigSimulation, RigState
 from clot_ros.rig import frames
 from clot_ros.rig.lockstep import (
-    TICK_NS,
     TICK_PERIOD_S,
     JointQueue,
     JointSample,
     LockstepScheduler,
+    tick_time_ns,
 )
 from clot_ros.rig.parameters import RobotSimParameters
 from clot_ros.rig.scene import rig_scene
@@ -92,6 +86,8 @@ from clot_ros.ros.messages import (
     time_ns,
     to_point_cloud,
 )
+from clot_ros.ros.other_rig import ClockWatch
+from clot_ros.ros.other_rig import refusal as other_rig_refusal
 from clot_ros.ros.parameters import NodeParameters, param_specs
 from clot_ros.ros.rig_file import RunRig, run_rig
 from clot_ros.ros.runner import run_nodes
@@ -104,16 +100,33 @@ VOLUME_EVERY_TICKS = topics.every_ticks(topics.CLOT_VOLUME)
 SHAPE_EVERY_TICKS = topics.every_ticks(topics.CLOT_SHAPE)
 MARKERS_EVERY_TICKS = topics.every_ticks(topics.RIG_MARKERS)
 DIAGNOSTICS_EVERY_TICKS = topics.every_ticks(topics.DIAGNOSTICS)
+STEPPED_OUT_EVERY_TICKS = topics.every_ticks(topics.ROBOT_STEPPED_OUT)
 WATCHDOG_PERIOD_S = 0.05
+# Input messages taken per subscription when the input timeout is up (a tick needs one each).
+DRAIN_LIMIT = 100
+# Late ticks whose time and topics are kept for /diagnostics and the summary (the count goes on).
+MAX_LATE_TICKS_KEPT = 20
+
+
+def late_inputs_text(late: list[tuple[float, tuple[str, ...]]], count: int) -> str:
+    """``t=1.24 s /pump/flow_rate_ml_per_h; ...`` for the late ticks kept ('' if none)."""
+    text = '; '.join(f't={t:.2f} s {" ".join(missing)}' for t, missing in late)
+    return text + (f'; ... ({count - len(late)} more)' if count > len(late) else '')
+
+
+def take_message(sub: Any) -> Any:
+    """Take one message DDS holds for ``sub`` (None: none, or the subscription is gone)."""
+    handle = getattr(sub, 'handle', None)
+    if handle is None:
+        return None
+    try:
+        with handle:
+            taken = handle.take_message(sub.msg_type, sub.raw)
+    except Exception:  # noqa: BLE001 - destroyed meanwhile
+        return None
+    return None if taken is None else taken[0]
 HELIX_POINTS_PER_TURN = 24  # the tail's line strip in /rig/markers
 STARTUP_MATCH_TIMEOUT_S = 3.0
-# Wall seconds after start-up before the clock may start: time for DDS discovery to show another
-# /clock publisher (a second rig on this ROS domain), which makes robot_sim refuse to start.
-# 3 s: on the loaded 2-core development machine another process's /clock publisher was seen
-# up to ~3 s after robot_sim's creation (1 s was too short there). One found after the start
-# (slower discovery) is reported as an ERROR by both rigs; the run goes on (neither rig can tell
-# which came first).
-CLOCK_DISCOVERY_S = 3.0
 # The scratch tick that loads the compiled kernels before the clock starts: 35 Hz, 10 ml/h.
 WARM_UP_INPUTS = RigInputs(0.0, 2.0 * math.pi * 35.0, 0.0, 10.0, 1.0)
 INPUTS_STAMPED = (topics.MAGNETS_JOINT_STATES,)
@@ -126,10 +139,12 @@ class RobotSimNode(Node):
     ``autostart=False`` leaves the clock at rest until :meth:`start` (sim_node starts it once
     every node of the process is matched). ``ready`` replaces the start-up check (default:
     this node's publishers and subscriptions are matched to everything discovered).
+    ``clock_silent``: another rig's /clock was checked for in this context already (sim_node's
+    :func:`~clot_ros.ros.other_rig.no_ticking_clock`); the silent publishers it found.
     """
 
     def __init__(self, autostart: bool = True, rig: RunRig | None = None,
-                 **kwargs: Any) -> None:
+                 clock_silent: frozenset[bytes] | None = None, **kwargs: Any) -> None:
         super().__init__(NODE_NAME, **kwargs)
         if self.get_parameter('use_sim_time').value:
             self.get_logger().warning('robot_sim publishes /clock: ignoring use_sim_time')
@@ -160,13 +175,21 @@ class RobotSimNode(Node):
         self.initial_volume_mm3 = self.state.clot_volume_mm3
         self.finished_future = Future()  # completes when duration_s has passed (or refused)
         self.refusal: str | None = None  # why robot_sim did not start (exit status 2)
-        self._created_s = time.monotonic()
+        # Another rig's /clock: watched until this node's own clock starts (then its ticks
+        # would count); a publisher that DDS lists but that sends nothing is no rig. In sim_node
+        # (clock_silent given) the check is done: no subscription (sim_node has one /clock
+        # subscription), only the graph without the silent publishers for the runtime check.
+        self._clock_watch = ClockWatch(self, time.monotonic(), silent=clock_silent or frozenset(),
+                                       discovered=clock_silent is not None,
+                                       subscribe=clock_silent is None)
         self._peers_seen_s: float | None = None
         self._clock_conflict_reported = False
         self._joints = JointQueue(JointSample(0, 0.0, 0.0))
         self._flow = 0.0
         self._concentration = 0.0
         self._window = (0.0, 0)  # (wall, tick) at the last diagnostics
+        # (simulated s, missing topics) of the first ticks the rig went on without an input
+        self.late_ticks: list[tuple[float, tuple[str, ...]]] = []
         self.achieved_real_time_factor = 0.0
 
         self._pub_clock = self.create_publisher(ClockMsg, topics.CLOCK, qos.of(topics.CLOCK))
@@ -180,6 +203,8 @@ class RobotSimNode(Node):
         self._pub_contact = self.create_publisher(WrenchStamped,
                                                   relative(topics.ROBOT_CONTACT_WRENCH),
                                                   qos.of(topics.ROBOT_CONTACT_WRENCH))
+        self._pub_stepped_out = self.create_publisher(Bool, relative(topics.ROBOT_STEPPED_OUT),
+                                                      qos.of(topics.ROBOT_STEPPED_OUT))
         self._pub_volume = self.create_publisher(Float64, relative(topics.CLOT_VOLUME),
                                                  qos.of(topics.CLOT_VOLUME))
         self._pub_rate = self.create_publisher(Float64, relative(topics.CLOT_REMOVAL_RATE),
@@ -195,7 +220,7 @@ class RobotSimNode(Node):
         self._cdr_tf = tf.robot_tf_template()
         tf_class = tf.tf_message_class()
         self._pub_tf = (None if tf_class is None else
-                        self.create_publisher(tf_class, topics.TF, qos.of(topics.TF)))
+                        self.create_publisher(tf_class, relative(topics.TF), qos.of(topics.TF)))
         self.static_frames = tf.StaticFrames(self)
         self.static_frames.send(frames.magnet_base_transforms(settings.magnet_distance_m), 0)
         self._pub_description = tf.create_robot_description_publisher(
@@ -213,7 +238,7 @@ class RobotSimNode(Node):
             INPUTS_STAMPED, INPUTS_UNSTAMPED, wall_clock_s=time.monotonic,
             connected_inputs=self._connected_inputs, advance=self._advance,
             publish=self._publish_tick, set_pacing=self._set_pacing, on_begin=self._on_begin,
-            on_late=self._on_late, on_finish=self._on_finish,
+            on_late=self._on_late, on_finish=self._on_finish, drain_inputs=self._drain_inputs,
             duration_ns=round(settings.duration_s * 1e9),
             real_time_factor=settings.real_time_factor,
             input_timeout_s=settings.input_timeout_s,
@@ -237,7 +262,7 @@ class RobotSimNode(Node):
     def start(self, ready: Callable[[], bool] | None = None) -> None:
         """Begin the run once ``ready()`` (default: all matched) or after a few seconds.
 
-        Never while another node publishes /clock (refused: :attr:`refusal`), nor before the
+        Never while another rig's /clock ticks (refused: :attr:`refusal`), nor before the
         ``wait_for`` nodes run (refused after ``wait_for_timeout_s``).
         """
         matched = ready or self._matched
@@ -248,14 +273,15 @@ class RobotSimNode(Node):
         if self.refusal is not None:
             return False
         now = time.monotonic()
-        if now - self._created_s < CLOCK_DISCOVERY_S:
+        verdict = self._clock_watch.verdict(now) if self._clock_watch.watching else False
+        if verdict:
+            self._refuse(other_rig_refusal(self._clock_watch.names()))
             return False
-        others = self.other_clock_publishers()
-        if others:
-            self._refuse(f'another node publishes {topics.CLOCK} on this ROS domain '
-                         f'({others}): one rig per ROS_DOMAIN_ID (simulated time is '
-                         f'domain-wide); stop it or set ROS_DOMAIN_ID')
+        if verdict is None:  # discovery not done, or a listed /clock not yet known as silent
             return False
+        silent = self._clock_watch.new_silent_line()
+        if silent is not None:
+            self.get_logger().info(silent)
         missing = self.missing_peers()
         if missing:
             timeout = self.settings.wait_for_timeout_s
@@ -275,18 +301,12 @@ class RobotSimNode(Node):
         return [n for n in wanted if n not in running]
 
     def other_clock_publishers(self) -> str:
-        """Name the other nodes that publish /clock ('' when robot_sim is alone)."""
-        me = self.get_fully_qualified_name()
-        mine, others = 0, set()
-        for info in self.get_publishers_info_by_topic(topics.CLOCK):
-            fqn = info.node_namespace.rstrip('/') + '/' + info.node_name
-            if fqn == me:
-                mine += 1
-            else:
-                others.add(fqn)
-        if mine > 1:  # a second rig whose robot_sim has our name
-            others.add(f'another {me}')
-        return ', '.join(sorted(others))
+        """Name the other nodes that publish /clock ('' when robot_sim is alone).
+
+        Publishers found silent before the start (a destroyed participant DDS still listed)
+        are left out.
+        """
+        return self._clock_watch.names()
 
     def _refuse(self, reason: str) -> None:
         """Never start (before the clock runs); the run's future completes at once."""
@@ -319,6 +339,7 @@ class RobotSimNode(Node):
                    for sub in self._subs.values())
 
     def _on_begin(self) -> None:
+        self._clock_watch.close()  # from now on /clock carries this node's own ticks
         self._window = (time.monotonic(), 0)
         settings = self.settings
         self.get_logger().info(
@@ -348,6 +369,15 @@ class RobotSimNode(Node):
             self._pacing.cancel()
 
     # -- inputs ---------------------------------------------------------------------------
+    def _drain_inputs(self) -> None:
+        """Hand the input messages DDS holds for us (not yet delivered) to their callbacks."""
+        for sub in self._subs.values():
+            for _ in range(DRAIN_LIMIT):
+                msg = take_message(sub)
+                if msg is None:
+                    break
+                sub.callback(msg)
+
     def _connected_inputs(self) -> set[str]:
         return {topic for topic, sub in self._subs.items() if sub.get_publisher_count() > 0}
 
@@ -380,12 +410,14 @@ class RobotSimNode(Node):
 
     # -- stepping -------------------------------------------------------------------------
     def _advance(self, tick: int) -> None:
-        joint = self._joints.at(tick * TICK_NS)
+        joint = self._joints.at(tick_time_ns(tick))
         inputs = RigInputs(joint.angle_rad, joint.velocity_rad_per_s, joint.stamp_ns * 1e-9,
                            self._flow, self._concentration)
         self.state = self.sim.advance(TICK_PERIOD_S, inputs)
 
     def _on_late(self, missing: list[str], tick: int) -> None:
+        if len(self.late_ticks) < MAX_LATE_TICKS_KEPT:
+            self.late_ticks.append((tick * TICK_PERIOD_S, tuple(missing)))
         self.get_logger().warning(
             f'no input on {", ".join(missing)} for t = {tick * TICK_PERIOD_S:.2f} s '
             f'after {self.settings.input_timeout_s} s: going on without it',
@@ -393,10 +425,11 @@ class RobotSimNode(Node):
 
     def _on_finish(self, tick: int) -> None:
         self._watchdog.cancel()
-        t_ns = tick * TICK_NS
+        t_ns = tick_time_ns(tick)
         self._publish_shape(t_ns)
         self._publish_markers(t_ns)
         self._publish_volume()
+        self._publish_stepped_out()
         self._publish_diagnostics(t_ns)
         self.get_logger().info(f'finished after {self.sim_time_s:.2f} s of simulated time')
         if not self.finished_future.done():  # else: refused (another /clock) meanwhile
@@ -428,7 +461,7 @@ class RobotSimNode(Node):
         return self.scheduler.wall_time_s
 
     def _publish_tick(self, tick: int) -> None:
-        t_ns = tick * TICK_NS
+        t_ns = tick_time_ns(tick)
         self._pub_clock.publish(self._cdr_clock.pack(t_ns))
         s = self.state
         pose = s.position_m.tolist() + s.orientation_xyzw.tolist()
@@ -450,8 +483,13 @@ class RobotSimNode(Node):
             self._publish_shape(t_ns)
         if tick % MARKERS_EVERY_TICKS == 0:
             self._publish_markers(t_ns)
+        if tick % STEPPED_OUT_EVERY_TICKS == 0:
+            self._publish_stepped_out()
         if tick % DIAGNOSTICS_EVERY_TICKS == 0:
             self._publish_diagnostics(t_ns)
+
+    def _publish_stepped_out(self) -> None:
+        self._pub_stepped_out.publish(Bool(data=bool(self.state.stepped_out)))
 
     def _publish_volume(self) -> None:
         self._pub_volume.publish(Float64(data=float(self.state.clot_volume_mm3)))
@@ -489,6 +527,7 @@ class RobotSimNode(Node):
             'real_time_factor': f'{self.settings.real_time_factor:g}',
             'achieved_real_time_factor': f'{self.achieved_real_time_factor:.3f}',
             'late_inputs': str(self.late_inputs),
+            'late_inputs_at': late_inputs_text(self.late_ticks, self.late_inputs),
             'seed': str(self.settings.seed)})
         if s.stepped_out:
             level = DiagnosticStatus.WARN

@@ -4,8 +4,9 @@
   have one, e.g. the recorder finalising its MCAP file), destroyed, and the process exits 0
   without a traceback. rclpy's own handlers are off (``SignalHandlerOptions.NO``): they
   raise ``KeyboardInterrupt`` inside whatever callback runs, which the EventsExecutor reports
-  as a FATAL log with a stack. Ours only set a flag that the spin loop checks; a second
-  signal while finalising is ignored.
+  as a FATAL log with a stack. Ours (:mod:`clot_ros.ros.stop_signals`, installed by the entry
+  points before the imports) stop a start-up where it is, then only set a flag that the spin
+  loop checks; a second signal while finalising is ignored.
 - A bad start-up parameter (:class:`~clot_ros.ros.parameters.ParameterError`, or one of
   rclpy's parameter exceptions) or a bad configuration prints one line and exits 2.
 - Executor: ``rclpy.experimental.EventsExecutor`` (5x cheaper per message than the
@@ -17,10 +18,8 @@
 """
 
 from collections.abc import Callable, Sequence
-import signal
 import sys
 import time
-from types import FrameType
 
 import rclpy
 from rclpy.clock import Clock, ClockType
@@ -32,8 +31,9 @@ from rclpy.node import Node
 from rclpy.signals import SignalHandlerOptions
 from rclpy.task import Future
 
-from clot_ros.ros import rclpy_internals
+from clot_ros.ros import rclpy_internals, stop_signals
 from clot_ros.ros.parameters import ParameterError
+from clot_ros.ros.stop_signals import StopRequested
 from clot_ros.schema import ConfigError
 
 SPIN_PERIOD_S = 0.1
@@ -51,26 +51,18 @@ def make_executor(context: Context | None = None) -> Executor:
     return EventsExecutor(context=context)
 
 
-class StopRequested(Exception):
-    """SIGINT or SIGTERM arrived: end the run normally."""
-
-
-_stop_signal: list[int] = []
-
-
-def _on_signal(signum: int, frame: FrameType | None) -> None:
-    _stop_signal.append(signum)
-
-
 def install_signal_handlers() -> None:
-    """Route SIGINT and SIGTERM to a flag that :func:`spin_until` checks."""
-    _stop_signal.clear()
-    signal.signal(signal.SIGINT, _on_signal)
-    signal.signal(signal.SIGTERM, _on_signal)
+    """Route SIGINT and SIGTERM to a flag that :func:`spin_until` checks.
+
+    A signal recorded since the entry point caught them (during the imports) is kept.
+    """
+    if not stop_signals.caught():
+        stop_signals.received.clear()
+        stop_signals.catch()
 
 
 def stop_requested() -> bool:
-    return bool(_stop_signal)
+    return stop_signals.requested()
 
 
 def spin_until(executor: Executor, context: Context, done: Future | None = None) -> None:
@@ -92,11 +84,11 @@ def spin_until(executor: Executor, context: Context, done: Future | None = None)
         done.add_done_callback(wake)
     nodes = executor.get_nodes()
     watch = nodes[0].create_timer(
-        SPIN_PERIOD_S, lambda: wake() if _stop_signal else None,
+        SPIN_PERIOD_S, lambda: wake() if stop_requested() else None,
         clock=Clock(clock_type=ClockType.STEADY_TIME)) if nodes else None
     try:
         while context.ok() and not (done is not None and done.done()):
-            if _stop_signal:
+            if stop_requested():
                 raise StopRequested()
             executor.spin_until_future_complete(waiter, timeout_sec=SPIN_PERIOD_S)
     finally:
@@ -164,8 +156,11 @@ def run_nodes(program: str, build: Callable[[Context], Sequence[Node]],
     code = 0
     completed = False
     try:
-        nodes = list(build(context))
-        wait_until_ready(nodes)
+        # A Ctrl-C while the nodes are built stops the start-up where it is (seconds: robot_sim
+        # loads its kernels, the camera starts its worker).
+        with stop_signals.interrupting():
+            nodes = list(build(context))
+            wait_until_ready(nodes)
         executor = make_executor(context)
         for node in nodes:
             executor.add_node(node)
