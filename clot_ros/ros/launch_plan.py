@@ -12,6 +12,8 @@ without ``launch`` (not on PyPI).
 from collections.abc import Mapping
 from dataclasses import dataclass, field
 
+import yaml
+
 NOT_GIVEN = ''  # a parameter argument's default: the params file's value (or the node's) holds
 
 # Launch argument -> the nodes whose parameter of the same name it sets when given.
@@ -63,9 +65,23 @@ def flag(name: str, value: str) -> bool:
     raise ValueError(f'launch argument {name}:={value!r}: expected true or false')
 
 
-def overrides(node: str, arguments: Mapping[str, str]) -> dict[str, str]:
-    """Return the parameters of ``node`` that given launch arguments set (strings, as typed)."""
-    return {name: value for name, value in arguments.items()
+def parameter_value(text: str) -> object:
+    """Return a launch argument's text as the parameter value it means (YAML, as ``-p``).
+
+    What launch_ros does with a substitution's text (``yaml.safe_load``): ``5.0`` a double,
+    ``7`` an integer, ``seek`` a string. A plain string given to launch_ros stays a string
+    (``duration_s`` would be refused: "must be a number, got '5.0'").
+    """
+    try:
+        value = yaml.safe_load(text)
+    except yaml.YAMLError:
+        return text
+    return value if isinstance(value, (bool, int, float, str)) else text
+
+
+def overrides(node: str, arguments: Mapping[str, str]) -> dict[str, object]:
+    """Return the parameters of ``node`` that given launch arguments set (typed values)."""
+    return {name: parameter_value(value) for name, value in arguments.items()
             if value != NOT_GIVEN and node in PARAMETER_ARGUMENTS.get(name, ())}
 
 

@@ -72,7 +72,7 @@ def test_launch_plan_robot_sim_waits_for_the_others_but_the_bridge():
     assert not plan['robot_sim'].sim_time
     assert all(launched.sim_time for name, launched in plan.items() if name != 'robot_sim')
     assert plan['protocol'].parameters == {'protocol': 'p.yaml'}
-    assert plan['foxglove_bridge'].parameters == {'foxglove_port': '8765'}
+    assert plan['foxglove_bridge'].parameters == {'foxglove_port': 8765}
 
 
 def test_launch_plan_passes_only_the_arguments_given():
@@ -82,14 +82,15 @@ def test_launch_plan_passes_only_the_arguments_given():
             if name != 'robot_sim'} == {name: {} for name in plan if name != 'robot_sim'}
     assert plan['robot_sim'].parameters == {'wait_for': [
         'magnet_driver', 'syringe_pump', 'rate_controller', 'virtual_camera', 'recorder']}
+    # Typed as launch_ros types a substitution's text (YAML): a plain string would stay one.
     plan = _plan(seed='7', frequency_hz='40', rig_config='my_rig.yaml', control_mode='seek',
-                 real_time_factor='0', duration_s='10')
+                 real_time_factor='0', duration_s='10.5')
     assert plan['robot_sim'].parameters == {
-        'real_time_factor': '0', 'duration_s': '10', 'seed': '7', 'rig_config': 'my_rig.yaml',
+        'real_time_factor': 0, 'duration_s': 10.5, 'seed': 7, 'rig_config': 'my_rig.yaml',
         'wait_for': ['magnet_driver', 'syringe_pump', 'rate_controller', 'virtual_camera',
                      'recorder']}
-    assert plan['virtual_camera'].parameters == {'seed': '7', 'rig_config': 'my_rig.yaml'}
-    assert plan['magnet_driver'].parameters == {'frequency_hz': '40',
+    assert plan['virtual_camera'].parameters == {'seed': 7, 'rig_config': 'my_rig.yaml'}
+    assert plan['magnet_driver'].parameters == {'frequency_hz': 40,
                                                 'rig_config': 'my_rig.yaml'}
     assert plan['recorder'].parameters == {'rig_config': 'my_rig.yaml'}
     assert plan['rate_controller'].parameters == {'control_mode': 'seek'}
