@@ -32,8 +32,9 @@ Start: it refuses to start (:attr:`RobotSimNode.refusal`, one line, exit 2) when
 decided on ``/clock`` messages received, not on the graph:
 :class:`clot_ros.ros.other_rig.ClockWatch`, which waits for discovery first); then it waits for
 the ``wait_for`` nodes (refused after ``wait_for_timeout_s``), then until matched (at most
-:data:`STARTUP_MATCH_TIMEOUT_S`). sim_node checks before it creates any node
-(:func:`clot_ros.ros.other_rig.no_ticking_clock`), so that a refused rig publishes nothing. A
+:data:`STARTUP_MATCH_TIMEOUT_S`). sim_node, and robot_sim's own ``main``, check before they
+create any node (:func:`clot_ros.ros.other_rig.no_ticking_clock`), so that a refused rig
+publishes nothing. A
 ``/clock`` publisher that appears later (not one found silent before the start) is an ERROR in
 the log (once) and on ``/diagnostics``.
 Topic names are relative (:func:`clot_ros.ros.topics.relative`): in the node's namespace.
@@ -54,6 +55,7 @@ from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from geometry_msgs.msg import PoseStamped, TwistStamped, WrenchStamped
 import numpy as np
 from rclpy.clock import Clock, ClockType
+from rclpy.context import Context
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.task import Future
@@ -86,7 +88,7 @@ from clot_ros.ros.messages import (
     time_ns,
     to_point_cloud,
 )
-from clot_ros.ros.other_rig import ClockWatch
+from clot_ros.ros.other_rig import ClockWatch, no_ticking_clock
 from clot_ros.ros.other_rig import refusal as other_rig_refusal
 from clot_ros.ros.parameters import NodeParameters, param_specs
 from clot_ros.ros.rig_file import RunRig, run_rig
@@ -116,12 +118,15 @@ class RobotSimNode(Node):
     ``autostart=False`` leaves the clock at rest until :meth:`start` (sim_node starts it once
     every node of the process is matched). ``ready`` replaces the start-up check (default:
     this node's publishers and subscriptions are matched to everything discovered).
-    ``clock_silent``: another rig's /clock was checked for in this context already (sim_node's
-    :func:`~clot_ros.ros.other_rig.no_ticking_clock`); the silent publishers it found.
+    ``clock_silent``: another rig's /clock was checked for in this context already
+    (:func:`~clot_ros.ros.other_rig.no_ticking_clock`, before the node); the silent publishers
+    it found. ``watch_clock`` False: no /clock subscription of its own until the start
+    (sim_node: one /clock subscription per process); the check is then the one before.
     """
 
     def __init__(self, autostart: bool = True, rig: RunRig | None = None,
-                 clock_silent: frozenset[bytes] | None = None, **kwargs: Any) -> None:
+                 clock_silent: frozenset[bytes] | None = None, watch_clock: bool = True,
+                 **kwargs: Any) -> None:
         super().__init__(NODE_NAME, **kwargs)
         if self.get_parameter('use_sim_time').value:
             self.get_logger().warning('robot_sim publishes /clock: ignoring use_sim_time')
@@ -153,12 +158,12 @@ class RobotSimNode(Node):
         self.finished_future = Future()  # completes when duration_s has passed (or refused)
         self.refusal: str | None = None  # why robot_sim did not start (exit status 2)
         # Another rig's /clock: watched until this node's own clock starts (then its ticks
-        # would count); a publisher that DDS lists but that sends nothing is no rig. In sim_node
-        # (clock_silent given) the check is done: no subscription (sim_node has one /clock
-        # subscription), only the graph without the silent publishers for the runtime check.
+        # would count); a publisher that DDS lists but that sends nothing is no rig. Without a
+        # subscription (watch_clock False) only the graph without the silent publishers, for
+        # the runtime check.
         self._clock_watch = ClockWatch(self, time.monotonic(), silent=clock_silent or frozenset(),
                                        discovered=clock_silent is not None,
-                                       subscribe=clock_silent is None)
+                                       subscribe=watch_clock)
         self._peers_seen_s: float | None = None
         self._clock_conflict_reported = False
         self._joints = JointQueue(JointSample(0, 0.0, 0.0))
@@ -515,9 +520,20 @@ def refused(program: str, robot: 'RobotSimNode') -> int:
     return 2
 
 
+def _standalone(context: Context) -> list[Node]:
+    """Build the one RobotSimNode, after another rig's /clock was checked for (none ticks).
+
+    Refused before the node exists (:class:`~clot_ros.ros.other_rig.OtherRigRunning`): its
+    /clock publisher never appears in the running rig's graph. Its own watch goes on until
+    its clock starts (a rig that starts meanwhile).
+    """
+    with no_ticking_clock(context) as silent:
+        return [RobotSimNode(clock_silent=silent, context=context)]
+
+
 def main(args: list[str] | None = None) -> None:
     # The one node is the RobotSimNode built here.
-    sys.exit(run_nodes(NODE_NAME, lambda context: [RobotSimNode(context=context)], args,
+    sys.exit(run_nodes(NODE_NAME, _standalone, args,
                        done=lambda nodes: cast(RobotSimNode, nodes[0]).finished_future,
                        exit_code=lambda nodes: refused(NODE_NAME, cast(RobotSimNode, nodes[0]))))
 

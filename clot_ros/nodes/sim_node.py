@@ -134,7 +134,7 @@ def _build(context: Context, camera: bool, recorder: bool,
         nodes.append(MagnetDriverNode(rig=rig, context=context))
         nodes.append(SyringePumpNode(context=context))
         robot = RobotSimNode(autostart=False, rig=rig, clock_silent=clock_silent,
-                             context=context)
+                             watch_clock=False, context=context)
         nodes.append(robot)
         if camera:
             nodes.append(VirtualCameraNode(rig=rig, context=context))

@@ -137,8 +137,9 @@ def _topic_names(context: Context, expected: set[str], timeout_s: float) -> set[
 def test_a_second_sim_node_on_the_domain_is_refused_before_it_publishes(tmp_path, domain):
     """RigA's topics are under /rigA; a second rig on the domain refuses to start (one /clock).
 
-    The second rig (same namespace, another frequency, as a user who started it twice) exits 2
-    with one line before it has created any rig node: nothing of it reaches rigA, whose
+    The second rig (same namespace, another frequency, as a user who started it twice), and a
+    standalone robot_sim after it, exit 2 with one line before they have created any rig node:
+    nothing of them reaches rigA, whose
     diagnostics stay OK and whose log holds its own 35 Hz only, and rigA logs no ERROR or WARN.
     RigA's log holds the resolved names, which the readers and replay map back to rig names.
     """
@@ -172,6 +173,14 @@ def test_a_second_sim_node_on_the_domain_is_refused_before_it_publishes(tmp_path
                 'stop it or set ROS_DOMAIN_ID'], result.stderr
             assert 'sim_node: done' not in result.stdout  # no summary for a run that never ran
             assert not b_dir.exists()  # no recorder, no log
+            # a standalone robot_sim (as the launch file starts it) too, before its node exists
+            result = procs.run(_exe('robot_sim', *_params('duration_s:=5.0')), domain,
+                               timeout_s=240.0, cwd=tmp_path)
+            assert result.returncode == 2, result.stderr[-3000:]
+            assert _error_lines(result.stderr) == [
+                "robot_sim: error: another rig's /clock ticks on this ROS domain "
+                '(/rigA/robot_sim): one rig per ROS_DOMAIN_ID (simulated time is domain-wide); '
+                'stop it or set ROS_DOMAIN_ID'], result.stderr
             # rigA's 1 Hz diagnostics after rigB is gone: three more, then stop rigA
             seen = len(levels)
             end = time.monotonic() + 60.0
