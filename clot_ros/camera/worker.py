@@ -51,7 +51,8 @@ if TYPE_CHECKING:  # the worker imports numpy/scipy/numba only once its signals 
 WORKER_ANSWER_TIMEOUT_S = 60.0
 # How long closing waits for the worker to exit after its pipe closed, before killing it.
 WORKER_EXIT_TIMEOUT_S = 2.0
-STOP_SIGNALS = (signal.SIGINT, signal.SIGTERM)  # the node's to handle, ignored here
+# the node's to handle, ignored here (SIGHUP: a closed terminal reaches the whole session)
+STOP_SIGNALS = (signal.SIGINT, signal.SIGTERM, signal.SIGHUP)
 # A robot pose as on /robot/pose: position (x, y, z) m, then quaternion (x, y, z, w).
 PoseValues = tuple[float, float, float, float, float, float, float]
 # What the node sends the worker: the settings (first, then on a change), or a frame's inputs
