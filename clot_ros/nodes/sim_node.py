@@ -171,6 +171,11 @@ def protocol_of(nodes: Sequence[Node]) -> ProtocolNode | None:
     return next((n for n in nodes if isinstance(n, ProtocolNode)), None)
 
 
+def camera_of(nodes: Sequence[Node]) -> VirtualCameraNode | None:
+    """Return the virtual camera among ``nodes`` (None: a rig built without one)."""
+    return next((n for n in nodes if isinstance(n, VirtualCameraNode)), None)
+
+
 def run_end(nodes: Sequence[Node]) -> Future:
     """Return a future that completes at ``duration_s``, the recorder's or protocol's end."""
     end = Future()
@@ -217,6 +222,9 @@ def summary_line(nodes: Sequence[Node], completed: bool) -> str:
     protocol = protocol_of(nodes)
     if protocol is not None and protocol.failed:
         how = f'protocol failed: {protocol.failure}'
+    camera = camera_of(nodes)
+    if camera is not None and camera.worker_failure is not None:
+        how = f'incomplete: {camera.worker_failure}; frames went on in the node thread'
     if recorder is not None and recorder.failure is not None:
         how = f'recording stopped: {recorder.failure}'
         if recorder.written_until_ns is not None:
@@ -240,7 +248,10 @@ def main(args: list[str] | None = None) -> None:
         recorder = recorder_of(nodes)
         protocol = protocol_of(nodes)
         failed = protocol is not None and protocol.failed
-        return 1 if failed or (recorder is not None and recorder.failure is not None) else 0
+        camera = camera_of(nodes)
+        camera_failed = camera is not None and camera.worker_failure is not None
+        recording_failed = recorder is not None and recorder.failure is not None
+        return 1 if failed or camera_failed or recording_failed else 0
 
     sys.exit(run_nodes(PROGRAM, build, args, done=run_end, finish=finish, exit_code=exit_code))
 

@@ -28,6 +28,7 @@ before the next frame is taken; nothing is dropped: if the worker is still busy 
 frame is due, the executor waits for it.
 """
 
+from collections.abc import Sequence
 from dataclasses import replace
 import math
 import sys
@@ -92,6 +93,9 @@ class VirtualCameraNode(Node):
     def __init__(self, rig: RunRig | None = None, **kwargs: Any) -> None:
         super().__init__(NODE_NAME, **kwargs)
         use_sim_time_by_default(self)  # frames are triggered on simulated time
+        # Set when the worker process died mid-run: frames went on in the node thread, one
+        # skipped, so the run is incomplete (sim_node's summary and exit status say so).
+        self.worker_failure: str | None = None
         # The robot's silhouette comes from the run's rig file (a ConfigError: one line, exit 2).
         self.rig = run_rig(self, rig)
         camera, estimator = load_camera_config(rig=self.rig.config)
@@ -186,6 +190,9 @@ class VirtualCameraNode(Node):
         raster.warm_up()
         self._frames_runner = InlineFrames(self._camera_cfg, estimator)
         self.costs.skipped += 1
+        if self.worker_failure is None:
+            self.worker_failure = (f'the camera worker process died at t = '
+                                   f'{self.get_clock().now().nanoseconds / 1e9:.2f} s ({exc})')
         message = f'{exc}; frames go on in the node thread, recalibrating'
         self._report(DiagnosticStatus.ERROR, message)
         self.get_logger().error(message)
@@ -441,7 +448,13 @@ class VirtualCameraNode(Node):
 
 def main(args: list[str] | None = None) -> int:
     """Run the camera alone (clean Ctrl-C/SIGTERM, one-line bad input, exit 2)."""
-    return run_single(NODE_NAME, VirtualCameraNode, args)
+    return run_single(NODE_NAME, VirtualCameraNode, args, exit_code=_exit_code)
+
+
+def _exit_code(nodes: Sequence[Node]) -> int:
+    """1 where the worker process died during the run (frames went on, one was skipped)."""
+    return 1 if any(isinstance(node, VirtualCameraNode) and node.worker_failure
+                    for node in nodes) else 0
 
 
 if __name__ == '__main__':

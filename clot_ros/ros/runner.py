@@ -204,6 +204,8 @@ def run_nodes(program: str, build: Callable[[Context], Sequence[Node]],
 
 
 def run_single(program: str, node_class: Callable[..., Node],
-               args: Sequence[str] | None = None) -> int:
+               args: Sequence[str] | None = None,
+               exit_code: Callable[[Sequence[Node]], int] | None = None) -> int:
     """Run the one-node executable ``program`` (its ``main()``); return the exit code."""
-    return run_nodes(program, lambda context: [node_class(context=context)], args)
+    return run_nodes(program, lambda context: [node_class(context=context)], args,
+                     exit_code=exit_code)

@@ -7,9 +7,7 @@ ERROR status is in no log: there is no log), a ``recording stopped`` summary, ex
 
 from pathlib import Path
 import shutil
-import subprocess
 import sys
-import time
 
 import pytest
 from ros_domains import reserve_domain
@@ -27,18 +25,8 @@ def test_sim_node_whose_output_dir_vanishes_says_so_and_exits_1(tmp_path):
     out = tmp_path / 'runs'
     err = tmp_path / 'stderr.txt'
     with open(err, 'w') as stderr:
-        proc = subprocess.Popen(
-            procs.ros2() + ['run', 'clot_ros', 'sim_node', '--ros-args', '-p',
-                            'duration_s:=600.0', '-p', 'real_time_factor:=1.0', '-p',
-                            f'output_dir:={out}'],
-            env=procs.env(DOMAIN), stdout=subprocess.PIPE, stderr=stderr, text=True)
+        proc, path = procs.start_recording_sim_node(out, stderr, DOMAIN, duration_s=600.0)
         try:
-            deadline = time.monotonic() + 240.0
-            while not (out.exists() and list(out.glob('*.mcap'))):
-                assert time.monotonic() < deadline and proc.poll() is None, (
-                    err.read_text()[-3000:])
-                time.sleep(0.1)
-            path = next(out.glob('*.mcap'))
             shutil.rmtree(out)
             stdout, _ = proc.communicate(timeout=120.0)
         finally:

@@ -64,3 +64,24 @@ def kill_if_running(*processes: subprocess.Popen) -> None:
         if proc.poll() is None:
             proc.kill()
             proc.wait()
+
+
+def start_recording_sim_node(out: Path, stderr, domain: int, duration_s: float,
+                             timeout_s: float = 240.0) -> tuple[subprocess.Popen, Path]:
+    """Start ``sim_node`` at real time recording into ``out``; return it once its log exists.
+
+    The log file is created at the first recorded message: the clock runs by then, and the
+    camera's worker process has started (sim_node waits for it before the clock starts).
+    stdout is a pipe (the summary line); ``stderr`` an open file.
+    """
+    proc = subprocess.Popen(
+        ros2() + ['run', 'clot_ros', 'sim_node', '--ros-args', '-p', f'duration_s:={duration_s}',
+                  '-p', 'real_time_factor:=1.0', '-p', f'output_dir:={out}'],
+        env=env(domain), stdout=subprocess.PIPE, stderr=stderr, text=True)
+    deadline = time.monotonic() + timeout_s
+    while not (out.exists() and list(out.glob('*.mcap'))):
+        if time.monotonic() > deadline or proc.poll() is not None:
+            kill_if_running(proc)
+            pytest.fail(f'sim_node wrote no log into {out} (exit {proc.returncode})')
+        time.sleep(0.1)
+    return proc, next(out.glob('*.mcap'))
