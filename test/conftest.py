@@ -2,7 +2,8 @@
 
 The default ``ROS_DOMAIN_ID`` of this process (what a node or a child process without an
 explicit domain uses) is reserved for it (:mod:`ros_domains`); modules that start nodes take
-further domains of their own with :func:`ros_domains.reserve_domain`.
+further domains of their own with :func:`ros_domains.reserve_domain`, and a test that needs
+one of its own alone takes the fixture ``domain`` (held for that test only).
 """
 
 import os
@@ -14,7 +15,7 @@ import pytest
 import rclpy
 from rclpy.exceptions import InvalidHandle
 from rclpy.node import Node
-from ros_domains import reserve_domain
+from ros_domains import held_domain, release_domains_of, reserve_domain
 
 os.environ['ROS_AUTOMATIC_DISCOVERY_RANGE'] = 'LOCALHOST'
 
@@ -32,6 +33,20 @@ with warnings.catch_warnings():
     # a message type's support is loaded outside rclpy (pytest.ini makes warnings errors).
     warnings.simplefilter('ignore', DeprecationWarning)
     import rosidl_generator_py  # noqa: F401
+
+
+@pytest.fixture(scope='module', autouse=True)
+def module_domains_given_back(request):
+    """Give back the domains a test module reserved once its tests are done (ros_domains)."""
+    yield
+    release_domains_of(request.module.__name__)
+
+
+@pytest.fixture
+def domain():
+    """Return a ROS domain for this test alone (released after it: see ros_domains)."""
+    with held_domain() as held:
+        yield held
 
 
 # Every rclpy node this process creates (weakly held): what a test leaves alive is destroyed

@@ -134,13 +134,12 @@ def test_the_commands_refuse_each_bad_file_with_one_line_and_exit_2(tmp_path, fi
 
 
 @pytest.mark.ros
-def test_sim_node_refuses_a_bad_rig_config_or_protocol_with_one_line_and_exit_2(tmp_path, files):
+def test_sim_node_refuses_a_bad_rig_config_or_protocol_with_one_line_and_exit_2(tmp_path, files,
+                                                                             domain):
     sys.path.insert(0, str(ROOT / 'test' / 'nodes'))
     import node_procs as procs
-    from ros_domains import reserve_domain
 
     procs.require_built_package()
-    domain = reserve_domain()
     cases = [('rig_config', 'dev_zero'), ('rig_config', 'fifo'), ('rig_config', '5000_digits'),
              ('rig_config', 'deep_nesting'), ('protocol', 'invalid_utf8'),
              ('protocol', 'dev_zero')]

@@ -8,8 +8,8 @@ machine, up to its lease duration after a crash), or a rig whose clock has not s
 every message it gets is another rig's) and decides:
 
 - ticking (:meth:`ClockWatch.verdict` True): a ``/clock`` message arrived;
-- alone (False): no other ``/clock`` publisher listed :data:`DISCOVERY_S` after the watch
-  began, or those listed stayed silent for :data:`SILENT_S` (their endpoints are
+- alone (False): no other ``/clock`` publisher listed :func:`discovery_s` after the watch
+  began (:data:`DISCOVERY_S`, longer on a loaded machine), or those listed stayed silent for :data:`SILENT_S` (their endpoints are
   :attr:`ClockWatch.silent`: a later check of the graph leaves them out);
 - not yet (None) otherwise.
 
@@ -20,6 +20,7 @@ its own clock starts.
 
 from collections.abc import Iterator
 import contextlib
+import os
 import time
 
 from rclpy.context import Context
@@ -33,8 +34,12 @@ from clot_ros.ros.runner import StartupError, StopRequested, stop_requested
 from clot_ros.ros.topics import CLOCK
 
 # Wall seconds for DDS discovery to show another process's /clock publisher: on the loaded
-# 2-core development machine one was seen up to ~3 s after the watcher's creation.
+# 2-core development machine one was seen up to ~3 s after the watcher's creation. Discovery
+# needs both participants' processes scheduled, so it slows with the CPU load: the wait is
+# stretched by the load per core (discovery_s), up to DISCOVERY_MAX_S (two test suites and
+# other work beside them on 2 cores, load 8-10: a running rig was not seen within 3 s).
 DISCOVERY_S = 3.0
+DISCOVERY_MAX_S = 15.0
 # Wall seconds a listed /clock publisher may stay silent before it counts as no running rig: a
 # running rig ticks at 50 Hz of simulated time (real_time_factor 1), every few ms at 0.
 SILENT_S = 3.0
@@ -43,6 +48,12 @@ POLL_S = 0.05
 # lists an endpoint before the node that owns it: _NODE_NAME_UNKNOWN_).
 NAMES_S = 5.0
 UNKNOWN = '_NODE_NAME_UNKNOWN_'
+
+
+def discovery_s() -> float:
+    """Return the discovery wait: DISCOVERY_S, times the 1-minute load per core where above 1."""
+    load_per_core = os.getloadavg()[0] / (os.cpu_count() or 1)
+    return min(DISCOVERY_MAX_S, DISCOVERY_S * max(1.0, load_per_core))
 
 
 def _fqn(namespace: str, name: str) -> str:
@@ -64,7 +75,8 @@ class ClockWatch:
         self.ticks = 0
         self.silent = silent
         self._reported = silent  # silent publishers already said (new_silent_line)
-        self._started_s = now_s - (DISCOVERY_S if discovered else 0.0)
+        self._discovery_s = discovery_s()
+        self._started_s = now_s - (self._discovery_s if discovered else 0.0)
         self._listed_since: float | None = None
         self._sub: Subscription | None = node.create_subscription(
             Clock, CLOCK, self._on_clock, qos.of(CLOCK)) if subscribe else None
@@ -108,7 +120,7 @@ class ClockWatch:
         listed = self.publishers()
         if not listed:
             self._listed_since = None
-            return False if now_s - self._started_s >= DISCOVERY_S else None
+            return False if now_s - self._started_s >= self._discovery_s else None
         if self._listed_since is None:
             self._listed_since = now_s
         if now_s - self._listed_since >= SILENT_S:

@@ -18,7 +18,7 @@ from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
 from rclpy.qos import QoSDurabilityPolicy, QoSProfile, QoSReliabilityPolicy
-from ros_domains import reserve_domain
+from ros_domains import held_domain
 from rosgraph_msgs.msg import Clock
 
 from clot_ros.nodes.replay_node import ReplayNode
@@ -34,13 +34,8 @@ ROSOUT_QOS = QoSProfile(depth=1000, reliability=QoSReliabilityPolicy.RELIABLE,
 @pytest.fixture(scope='module')
 def log_path(tmp_path_factory) -> str:
     """Return a 2-s fake-rig log with /clock in it."""
-    return record_rig(tmp_path_factory.mktemp('log'), reserve_domain(), steps=200)[0]
-
-
-@pytest.fixture
-def domain() -> int:
-    """Return a ROS domain for this test alone."""
-    return reserve_domain()
+    with held_domain() as domain:
+        return record_rig(tmp_path_factory.mktemp('log'), domain, steps=200)[0]
 
 
 @contextlib.contextmanager

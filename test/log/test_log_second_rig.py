@@ -15,7 +15,6 @@ import rclpy
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.parameter import Parameter
-from ros_domains import reserve_domain
 from rosgraph_msgs.msg import Clock
 
 from clot_ros.nodes.recorder_node import HOUSEKEEPING_PERIOD_S, RecorderNode
@@ -25,8 +24,7 @@ pytestmark = pytest.mark.ros
 CHECK_PERIOD_S = 10 * HOUSEKEEPING_PERIOD_S  # the recorder looks at /clock's publishers
 
 
-def test_a_silent_second_clock_is_no_second_rig_a_ticking_one_is(tmp_path):
-    domain = reserve_domain()
+def test_a_silent_second_clock_is_no_second_rig_a_ticking_one_is(tmp_path, domain):
     context = make_context(domain)
     other_context = make_context(domain)
     executor = SingleThreadedExecutor(context=context)

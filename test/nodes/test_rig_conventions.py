@@ -28,7 +28,6 @@ from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
 from rclpy.qos import QoSProfile, QoSReliabilityPolicy
 from rclpy.serialization import deserialize_message
-from ros_domains import reserve_domain
 from rosbags.highlevel import AnyReader
 from rosgraph_msgs.msg import Clock
 from std_msgs.msg import Float64
@@ -37,12 +36,6 @@ from clot_ros.log.reader import LogReader
 from clot_ros.ros import qos, topics
 
 pytestmark = pytest.mark.ros
-
-
-@pytest.fixture
-def domain() -> int:
-    """Return a ROS domain for this test alone."""
-    return reserve_domain()
 
 
 def _exe(name: str, *ros_args: str) -> list[str]:

@@ -17,19 +17,12 @@ import rclpy
 from rclpy.context import Context
 from rclpy.executors import SingleThreadedExecutor
 from rclpy.node import Node
-from ros_domains import reserve_domain
 from rosgraph_msgs.msg import Clock
 
 from clot_ros.ros import other_rig, qos, topics
 
 pytestmark = pytest.mark.ros
 OTHER = 'robot_sim'
-
-
-@pytest.fixture
-def domain() -> int:
-    """Return a ROS domain for this test alone."""
-    return reserve_domain()
 
 
 @contextlib.contextmanager
