@@ -9,8 +9,9 @@ every message it gets is another rig's) and decides:
 
 - ticking (:meth:`ClockWatch.verdict` True): a ``/clock`` message arrived;
 - alone (False): no other ``/clock`` publisher listed :func:`discovery_s` after the watch
-  began (:data:`DISCOVERY_S`, longer on a loaded machine), or those listed stayed silent for :data:`SILENT_S` (their endpoints are
-  :attr:`ClockWatch.silent`: a later check of the graph leaves them out);
+  began (:data:`DISCOVERY_S`, longer on a loaded machine), or those listed stayed silent for
+  :data:`SILENT_S` (their endpoints are :attr:`ClockWatch.silent`: a later check of the graph
+  leaves them out);
 - not yet (None) otherwise.
 
 sim_node watches with a node of its own before it creates the rig's nodes
