@@ -8,6 +8,7 @@ one line with the finished points kept, and the study resumes from them.
 """
 
 from collections.abc import Iterator
+from contextlib import contextmanager
 import json
 import os
 from pathlib import Path
@@ -55,6 +56,43 @@ def _stop(process: subprocess.Popen[str]) -> None:
         except subprocess.TimeoutExpired:
             process.kill()
             process.wait()
+
+
+@contextmanager
+def _study_process(*args: object, code: str | None = None) -> Iterator[subprocess.Popen[str]]:
+    """Run ``clot-ros ARGS`` (or ``python -c CODE ARGS``); killed if the test ends first."""
+    command = ([sys.executable, '-c', code] if code else [sys.executable, '-m', 'clot_ros'])
+    process = subprocess.Popen([*command, *map(str, args)], env=_env(), cwd=ROOT,
+                               stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        yield process
+    finally:
+        if process.poll() is None:
+            process.kill()
+        process.communicate()
+
+
+def _wait_for_points(process: subprocess.Popen[str], points: Path, count: int) -> None:
+    """Return once the study has finished COUNT points; fail (the study killed) otherwise."""
+    deadline = time.monotonic() + RUN_TIMEOUT_S
+    while not (points.exists() and points.read_text().count('\n') >= count):
+        if process.poll() is not None or time.monotonic() >= deadline:
+            if process.poll() is None:
+                process.kill()
+            _, err = process.communicate()
+            pytest.fail(f'the study ended (status {process.returncode}) or ran past '
+                        f'{RUN_TIMEOUT_S:g} s before {count} finished points: {err[-3000:]}')
+        time.sleep(0.05)
+
+
+def _exit_of(process: subprocess.Popen[str]) -> str:
+    """Return the study's stderr once it exits; fail (the study killed) if it runs on."""
+    try:
+        return process.communicate(timeout=RUN_TIMEOUT_S)[1]
+    except subprocess.TimeoutExpired:
+        process.kill()
+        err = process.communicate()[1]
+        pytest.fail(f'the study did not exit within {RUN_TIMEOUT_S:g} s: {err[-3000:]}')
 
 
 class Cluster:
@@ -130,17 +168,12 @@ def test_a_lost_cluster_is_one_line_and_the_study_resumes(cluster, tmp_path):
     # full integration of 30 s: long enough trials (~0.5 s each) to kill the cluster mid-way
     args = ['study', '--vary', 'frequency_hz=30:40:2', '--trials', '2', '--duration-s', '30',
             '--integration', 'full', '--quiet', '-o', out]
-    process = subprocess.Popen([sys.executable, '-m', 'clot_ros', *map(str, args),
-                                '--scheduler', cluster.address], env=_env(), cwd=ROOT,
-                               stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     points = out / 'points.jsonl'
-    deadline = time.monotonic() + RUN_TIMEOUT_S
-    while not (points.exists() and points.read_text().count('\n') >= 1):
-        assert time.monotonic() < deadline and process.poll() is None, process.communicate()
-        time.sleep(0.1)
-    cluster.scheduler.kill()  # the scheduler gone mid-study, then its workers
-    cluster.close()
-    _, err = process.communicate(timeout=RUN_TIMEOUT_S)
+    with _study_process(*args, '--scheduler', cluster.address) as process:
+        _wait_for_points(process, points, 1)
+        cluster.scheduler.kill()  # the scheduler gone mid-study, then its workers
+        cluster.close()
+        err = _exit_of(process)
     assert process.returncode == 2, err
     assert 'Traceback' not in err
     errors = [line for line in err.splitlines() if 'error' in line]
@@ -161,16 +194,11 @@ def test_ctrl_c_keeps_finished_points_and_a_rerun_continues(tmp_path):
     out = tmp_path / 'study'
     args = ['study', '--vary', 'frequency_hz=30:40:2', '--trials', '1', '--duration-s', '3',
             '-o', out, '--workers', '1']
-    process = subprocess.Popen([sys.executable, '-m', 'clot_ros', *map(str, args)],
-                               env=_env(), cwd=ROOT, stdout=subprocess.PIPE,
-                               stderr=subprocess.PIPE, text=True)
     points = out / 'points.jsonl'
-    deadline = time.monotonic() + RUN_TIMEOUT_S
-    while not (points.exists() and points.read_text().count('\n') >= 2):
-        assert time.monotonic() < deadline and process.poll() is None, process.communicate()
-        time.sleep(0.05)
-    process.send_signal(signal.SIGINT)
-    _, err = process.communicate(timeout=RUN_TIMEOUT_S)
+    with _study_process(*args) as process:
+        _wait_for_points(process, points, 2)
+        process.send_signal(signal.SIGINT)
+        err = _exit_of(process)
     assert process.returncode == 130, err
     assert 'run the same command again to continue' in err
     kept = points.read_text().splitlines()
@@ -228,17 +256,12 @@ def test_a_cluster_without_workers_or_that_loses_them_all_is_one_line(cluster, t
     code = ('import sys; from clot_ros.commands import _parallel as p\n'
             f'p.NO_WORKERS_TIMEOUT_S = {SHORT_WAIT_S}\n'
             'from clot_ros.cli import main; raise SystemExit(main(sys.argv[1:]))')
-    process = subprocess.Popen([sys.executable, '-c', code, *map(str, args)], env=_env(),
-                               cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE,
-                               text=True)
     points = out / 'points.jsonl'
-    deadline = time.monotonic() + RUN_TIMEOUT_S
-    while not (points.exists() and points.read_text().count('\n') >= 1):
-        assert time.monotonic() < deadline and process.poll() is None, process.communicate()
-        time.sleep(0.1)
-    for worker in cluster.workers:  # every worker gone; the scheduler stays, waiting
-        worker.kill()
-    _, err = process.communicate(timeout=RUN_TIMEOUT_S)
+    with _study_process(*args, code=code) as process:
+        _wait_for_points(process, points, 1)
+        for worker in cluster.workers:  # every worker gone; the scheduler stays, waiting
+            worker.kill()
+        err = _exit_of(process)
     assert process.returncode == 2, err
     assert 'Traceback' not in err
     assert len(err.strip().splitlines()) == 1 and 'has no workers (waited 4 s)' in err, err
@@ -313,14 +336,12 @@ def test_a_scheduler_that_cannot_import_clot_ros_is_one_line(tmp_path):
 def test_ctrl_c_while_the_embedded_cluster_starts_is_one_line(tmp_path):
     # from before the cluster exists to its first trials: each a single line, status 130
     for delay_s in (0.5, 1.5, 2.5, 3.0, 3.3, 3.6, 5.0):
-        process = subprocess.Popen(
-            [sys.executable, '-m', 'clot_ros', 'study', '--vary', 'frequency_hz=30:40:2',
-             '--duration-s', '1', '-o', str(tmp_path / f'c{delay_s}'), '--workers', '2',
-             '--quiet'], env=_env(), cwd=ROOT, stdout=subprocess.DEVNULL,
-            stderr=subprocess.PIPE, text=True)
-        time.sleep(delay_s)  # the attack's timing, not a wait for a state
-        process.send_signal(signal.SIGINT)
-        _, err = process.communicate(timeout=RUN_TIMEOUT_S)
+        with _study_process('study', '--vary', 'frequency_hz=30:40:2', '--duration-s', '1',
+                            '-o', tmp_path / f'c{delay_s}', '--workers', '2',
+                            '--quiet') as process:
+            time.sleep(delay_s)  # the attack's timing, not a wait for a state
+            process.send_signal(signal.SIGINT)
+            err = _exit_of(process)
         if process.returncode == 0:
             continue  # finished before the Ctrl-C (a fast machine)
         assert process.returncode == 130, (delay_s, err)
