@@ -433,4 +433,9 @@ if __name__ == '__main__':
     # Run the module under its own name, so that what it pickles (FrameOutput) is
     # clot_ros.camera.worker.FrameOutput for the node too, not __main__.FrameOutput.
     from clot_ros.camera import worker
-    sys.exit(worker.main())
+    exit_code = worker.main()
+    # Then exit at once: stdout is /dev/null and the channel is closed, and Python's teardown
+    # of numba and LLVM (0.3-0.6 s, seconds on a busy machine) only delays the node's close(),
+    # which kills a worker still there after WORKER_EXIT_TIMEOUT_S.
+    sys.stderr.flush()
+    os._exit(exit_code)
