@@ -18,6 +18,7 @@ stderr, a table at the end, ``--json`` for one JSON object on stdout.
 
     python bench/bench_control.py                 # 10 clots, seeds 200..209 (~15-30 min)
     python bench/bench_control.py --clots 3 --json
+    python bench/bench_control.py --config config/rig_experiment.yaml   # another rig file
 """
 
 import argparse
@@ -80,8 +81,7 @@ def volume_at(run: ClosedLoopRun, time_s: float) -> float:
     return run.true_volume_mm3[int(np.searchsorted(run.times_s, time_s))]
 
 
-def check_clot(seed: int) -> dict:
-    rig = load_rig_config()
+def check_clot(rig: RigConfig, seed: int) -> dict:
     camera, estimator = load_camera_config(rig=rig)
     camera = replace(camera, seed=seed)
     started = time.monotonic()
@@ -124,13 +124,16 @@ def main() -> int:
     parser.add_argument('--clots', type=int, default=10, help='held-out clots (default 10)')
     parser.add_argument('--first-seed', type=int, default=FIRST_HELD_OUT_SEED)
     parser.add_argument('--json', action='store_true', help='one JSON object on stdout')
+    parser.add_argument('--config', default=None,
+                        help='rig config or overlay (default: the shipped config/rig.yaml)')
     args = parser.parse_args()
     if args.first_seed < FIRST_HELD_OUT_SEED:
         parser.error(f'--first-seed: held-out clots are seeds >= {FIRST_HELD_OUT_SEED}')
+    rig = load_rig_config(args.config)
     results = []
     for index in range(args.clots):
         print(f'clot {index + 1} of {args.clots}', file=sys.stderr)
-        results.append(check_clot(args.first_seed + index))
+        results.append(check_clot(rig, args.first_seed + index))
     seek_passes = sum(r['seek_ok'] for r in results)
     needed = int(np.ceil(MIN_SEEK_PASSES / 10 * args.clots))
     summary = {
@@ -152,7 +155,8 @@ def main() -> int:
           f"{summary['removal_ratio_median']:.3f}); track within ±20 %: "
           f"{summary['track_passes']} of {args.clots}", file=sys.stderr)
     if args.json:
-        print(json.dumps({'benchmark': 'control', 'summary': summary, 'results': results}))
+        print(json.dumps({'benchmark': 'control', 'config': args.config or 'config/rig.yaml',
+                          'summary': summary, 'results': results}))
     return 0
 
 
