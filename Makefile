@@ -50,7 +50,7 @@ run: build
 	$(ROS_ENV) ros2 run clot_ros sim_node --ros-args $(RUN_ARGS)
 
 test: build
-	$(ROS_ENV) python -m pytest -q test
+	$(ROS_ENV) python -m pytest -q --durations=20 test
 
 # The tests that start no ROS node and run no long simulation (markers ros, slow): < 1 min.
 test-fast: venv
