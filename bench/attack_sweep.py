@@ -30,12 +30,14 @@ the timeout. A node that is still running with an invalid start-up value after
 ``--accept-s`` has accepted it (``other``).
 
     python bench/attack_sweep.py                  # everything (~40 min on the 2-core machine)
-    python bench/attack_sweep.py --quick          # a subset of each category (~1-2 min)
+    python bench/attack_sweep.py --quick          # a subset of each category (2.4 min at load 5.5)
     python bench/attack_sweep.py --json           # one JSON object on stdout (table on stderr)
     python bench/attack_sweep.py --only logs,cli  # some categories (logs, files, params,
                                                   # configs, cli)
     python bench/attack_sweep.py --case 'zstd: truncated at' --keep /tmp/kept  # some cases;
                                                   # keep every non-clean input for its reproducer
+    python bench/attack_sweep.py --pause-file /work/notes/phase  # start no case while the file
+                                                  # says 'quiet' (timed runs on the machine)
 
 Needs the built package on AMENT_PREFIX_PATH (``source install/setup.bash``; make build).
 Every process that uses DDS runs on a ROS domain of its own (``test/ros_domains.py``'s
@@ -309,6 +311,7 @@ class ProcessCase:
 
 
 def run_case(category: str, case: ProcessCase) -> Result:
+    wait_while_paused()
     if case.setup is not None:
         case.setup()
     if case.node:
@@ -497,9 +500,13 @@ def log_cases(sources: list[Source], scale: float) -> Iterator[LogCase]:
 
 
 def intact_floor(case: LogCase) -> int:
-    """Count the messages of the chunks ``case`` still holds in place (the test's oracle)."""
+    """Count the messages of the chunks ``case`` still holds in place (the test's oracle).
+
+    Not for a part whose magic is damaged: that is a foreign file (README: one line, exit 2).
+    """
     return sum(count for source, base in case.placements for start, end, count in source.chunks
-               if case.data[base + start:base + end] == source.data[start:end])
+               if case.data[base:base + len(MAGIC)] == MAGIC
+               and case.data[base + start:base + end] == source.data[start:end])
 
 
 def reader_counts(path: str) -> int:
@@ -1040,6 +1047,24 @@ def cli_cases(work: Path, port: int, full: bool) -> list[ProcessCase]:
 
 # -- the sweep ------------------------------------------------------------------------------------
 _print_lock = threading.Lock()
+PAUSE: dict[str, Path | None] = {'file': None}  # --pause-file
+
+
+def wait_while_paused() -> None:
+    """Before a case: wait while the --pause-file says 'quiet' (timed runs on the machine)."""
+    path = PAUSE['file']
+    said = False
+    while path is not None:
+        try:
+            quiet = path.read_text().strip() == 'quiet'
+        except OSError:
+            quiet = False
+        if not quiet:
+            return
+        if not said:
+            progress(f'  paused: {path} says quiet')
+            said = True
+        time.sleep(30.0)
 
 
 def progress(text: str) -> None:
@@ -1164,6 +1189,7 @@ def logs(args: argparse.Namespace, tally: Tally, work: Path,
         if id(stub) not in chosen:
             continue
         index += 1
+        wait_while_paused()
         result = read_damaged(case, path, real_info=index % args.process_every == 0)
         keep_input(result, case.data, args.keep, index)
         tally.add(result, index, total)
@@ -1192,7 +1218,7 @@ def table(tally: Tally) -> str:
 
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument('--quick', action='store_true', help='a small subset (~1-2 min)')
+    parser.add_argument('--quick', action='store_true', help='a small subset (~2-3 min)')
     parser.add_argument('--json', action='store_true', help='one JSON object on stdout')
     parser.add_argument('--only', default=None, metavar='CATEGORIES',
                         help='comma-separated: ' + ','.join(CATEGORIES))
@@ -1205,7 +1231,11 @@ def main() -> int:
                              'process (20)')
     parser.add_argument('--keep', type=Path, default=None, metavar='DIR',
                         help='copy each non-clean damaged log here (for its reproducer)')
+    parser.add_argument('--pause-file', type=Path, default=None, metavar='FILE',
+                        help="start no case while FILE says 'quiet' (a shared machine's "
+                             'timed runs)')
     args = parser.parse_args()
+    PAUSE['file'] = args.pause_file
     if args.only and not set(args.only.split(',')) <= set(CATEGORIES):
         parser.error(f'--only: one or more of {", ".join(CATEGORIES)}')
     prefixes = os.environ.get('AMENT_PREFIX_PATH', '').split(os.pathsep)
