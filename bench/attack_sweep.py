@@ -36,8 +36,8 @@ the timeout. A node that is still running with an invalid start-up value after
                                                   # configs, cli)
     python bench/attack_sweep.py --case 'zstd: truncated at' --keep /tmp/kept  # some cases;
                                                   # keep every non-clean input for its reproducer
-    python bench/attack_sweep.py --pause-file /work/notes/phase  # start no case while the file
-                                                  # says 'quiet' (timed runs on the machine)
+    python bench/attack_sweep.py --pause-file FILE  # start no case while FILE says 'quiet'
+                                                  # (timed runs on the same machine)
 
 Needs the built package on AMENT_PREFIX_PATH (``source install/setup.bash``; make build).
 Every process that uses DDS runs on a ROS domain of its own (``test/ros_domains.py``'s
