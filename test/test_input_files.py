@@ -29,8 +29,12 @@ def bad_files(directory: Path) -> dict[str, tuple[Path, str]]:
     fifo = directory / 'fifo.yaml'
     if not fifo.exists():
         os.mkfifo(fifo)
+    loop = directory / 'loop.yaml'
+    if not loop.is_symlink():
+        loop.symlink_to(loop.name)  # a link to itself
     files = {
         'dev_zero': (Path('/dev/zero'), 'not a regular file'),
+        'symlink_loop': (loop, 'Too many levels of symbolic links'),
         'fifo': (fifo, 'not a regular file'),
         'directory': (directory, 'is a directory'),
         'missing': (directory / 'absent.yaml', 'absent.yaml'),  # each loader words it
@@ -118,8 +122,8 @@ def test_the_commands_refuse_each_bad_file_with_one_line_and_exit_2(tmp_path, fi
                                    '-o', str(tmp_path / 'study')],
     }
     for command, make in commands.items():
-        for name in ('dev_zero', 'fifo', '200_MB', 'invalid_utf8', 'deep_nesting',
-                     '5000_digits'):
+        for name in ('dev_zero', 'fifo', 'symlink_loop', '200_MB', 'invalid_utf8',
+                     'deep_nesting', '5000_digits'):
             path, fragment = files[name]
             shown = str(path)
             if command == 'study --vary' and not shown.endswith('.yaml'):

@@ -244,9 +244,11 @@ def run(args: argparse.Namespace) -> int:
     fig, (ax1, ax2) = plt.subplots(2, 1, figsize=(7, 5.5), sharex=True, constrained_layout=True)
     if speed.size:
         ax1.plot(t_s, speed, color='C2', lw=0.5, alpha=0.5, label='robot speed |v| (samples)')
-        if speed.size > 2 and np.ptp(t_s) > 2.0:
+        steps_s = np.diff(t_s)
+        steps_s = steps_s[steps_s > 0]  # two runs in one file (concatenated) repeat times
+        if speed.size > 2 and np.ptp(t_s) > 2.0 and steps_s.size:
             # the head wobbles at the magnet frequency: a 1 s moving average shows the advance
-            n = max(1, int(round(1.0 / float(np.median(np.diff(t_s))))))
+            n = min(speed.size, max(1, int(round(1.0 / float(np.median(steps_s))))))
             avg = np.convolve(speed, np.ones(n) / n, mode='valid')
             ax1.plot(t_s[n - 1:], avg, color='k', lw=1.2, label='1 s moving average')
         ax1.legend(loc='best', fontsize=8)

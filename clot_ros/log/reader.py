@@ -32,6 +32,7 @@ import itertools
 import json
 import os
 from pathlib import Path
+import stat
 import struct
 from typing import Any, BinaryIO
 import zlib
@@ -133,22 +134,40 @@ class LogMessage:
 
 
 def check_file(path: str | os.PathLike) -> Path:
-    """Raise LogError (one line) unless ``path`` is an existing file that starts as an MCAP."""
+    """Raise LogError (one line) unless ``path`` is a regular file that starts as an MCAP.
+
+    A FIFO, a device or a socket is refused before it is opened (opening a FIFO without a
+    writer waits forever); so is a path the system cannot look up (a symlink loop, a name too
+    long), with the system's reason.
+    """
     path = Path(path)
-    if not path.exists():
-        raise LogError(f'{path}: no such file')
-    if path.is_dir():
+    try:
+        mode = path.stat().st_mode
+    except FileNotFoundError:
+        raise LogError(f'{path}: no such file') from None
+    except OSError as exc:
+        raise LogError(f'{_shown(path)}: cannot read ({exc.strerror or exc})') from None
+    if stat.S_ISDIR(mode):
         raise LogError(f'{path}: is a directory, not an MCAP file')
+    if not stat.S_ISREG(mode):
+        raise LogError(f'{path}: not a regular file (a FIFO, a device or a socket), '
+                       'not an MCAP file')
     try:
         with open(path, 'rb') as f:
             head = f.read(len(MAGIC))
     except OSError as exc:
-        raise LogError(f'{path}: cannot read ({exc.strerror})') from None
+        raise LogError(f'{path}: cannot read ({exc.strerror or exc})') from None
     if not head:
         raise LogError(f'{path}: empty file, not an MCAP log')
     if head != MAGIC[:len(head)] or len(head) < len(MAGIC):
         raise LogError(f'{path}: not an MCAP file (bad magic bytes)')
     return path
+
+
+def _shown(path: Path, limit: int = 200) -> str:
+    """``path`` as an error line shows it: its start and length when it is very long."""
+    text = str(path)
+    return text if len(text) <= limit else f'{text[:limit]}... ({len(text)} characters)'
 
 
 @dataclass

@@ -12,6 +12,7 @@ mechanisms model of the clot contact (physics v2, docs/model.md) that way.
 """
 
 from dataclasses import dataclass
+import errno
 import math
 import os
 from pathlib import Path
@@ -106,10 +107,12 @@ class RobotConfig:
 class HydrodynamicsConfig:
     tail_coefficients: str = _choice('lighthill', 'gray_hancock', 'stokeslet',
                                      'stokeslet_with_head')
-    tail_quadrature_points: int = _at_least(8)
+    # resolution bounds: 256 converges (docs/model.md); 1e9 points took the memory and never
+    # returned
+    tail_quadrature_points: int = _within(8, 8192)
     stokeslet_points_per_blob: float = _within(0.25, 16.0)
     stokeslet_blob_factor: float = _positive()
-    stokeslet_head_points: int = _at_least(50)
+    stokeslet_head_points: int = _within(50, 4800)  # dense O(N²) solve: 600 converges
     stokeslet_surface_blob_fraction: float = _positive()
     zeta_x: float = _positive()
     zeta_y: float = _positive()
@@ -315,7 +318,12 @@ def read_config_mapping(config_path: Path) -> dict[str, Any]:
     layers = []
     path = config_path
     while True:
-        resolved = path.resolve()
+        try:
+            resolved = path.resolve()
+        except RuntimeError:  # Python 3.11's resolve() on a loop of symbolic links
+            raise ConfigError(f'{path}: cannot read ({os.strerror(errno.ELOOP)})') from None
+        except OSError as exc:
+            raise ConfigError(f'{path}: cannot read ({exc.strerror or exc})') from None
         if resolved in seen:
             raise ConfigError(f'{config_path}: extends: circular ({path} again)')
         seen.append(resolved)

@@ -62,8 +62,8 @@ def find_protocol(name: str | Path) -> Path:
     up in the package's ``config/protocols/`` (source tree, else the installed share dir).
     """
     path = Path(name)
-    if path.exists():  # a device, FIFO or directory too: the reader says what is wrong
-        return path
+    if path.exists() or path.is_symlink():  # a device, FIFO, directory or a link loop too:
+        return path  # the reader says what is wrong
     if path.parent == Path('.') and path.name:
         file_name = path.name if path.suffix == '.yaml' else f'{path.name}.yaml'
         try:

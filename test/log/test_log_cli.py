@@ -96,6 +96,31 @@ def test_unreadable_inputs_give_one_error_line(tmp_path, content, message):
         assert len([line for line in lines if 'error' in line]) == 1
 
 
+
+def test_paths_that_are_no_regular_file_give_one_error_line(tmp_path):
+    fifo = tmp_path / 'fifo.mcap'
+    os.mkfifo(fifo)  # no writer: opening it would wait forever
+    loop = tmp_path / 'loop.mcap'
+    loop.symlink_to(loop.name)
+    for path, message in ((fifo, 'not a regular file'), (Path('/dev/zero'), 'not a regular file'),
+                          (loop, 'Too many levels of symbolic links'),
+                          (tmp_path / ('x' * 100_000), 'File name too long')):
+        for command in ('info', 'report'):
+            args = [command, path] + (['-o', tmp_path / 'r'] if command == 'report' else [])
+            result = clot_ros(*args)
+            lines = result.stderr.strip().splitlines()
+            assert result.returncode == 2, (path.name[:20], command, result.stderr[-2000:])
+            assert 'Traceback' not in result.stderr and len(lines) == 1, lines
+            assert message in lines[0] and len(lines[0]) < 1000, lines[0][:300]
+
+
+def test_report_of_two_runs_in_one_file(log, tmp_path):
+    both = tmp_path / 'both.mcap'  # cat run.mcap run.mcap: every time twice
+    both.write_bytes(log.read_bytes() * 2)
+    result = clot_ros('report', both, '-o', tmp_path / 'both_report')
+    assert result.returncode == 0 and 'Traceback' not in result.stderr, result.stderr[-2000:]
+    assert (tmp_path / 'both_report' / 'summary.txt').exists()
+
 def test_report_writes_labelled_plots_and_a_summary(log, tmp_path):
     out = tmp_path / 'report'
     result = clot_ros('report', log, '-o', out)

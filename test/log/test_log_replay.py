@@ -146,6 +146,14 @@ def test_missing_file(tmp_path):
     assert 'no such file' in one_error_line(result)
 
 
+def test_a_fifo_is_refused_not_waited_on(tmp_path):
+    fifo = tmp_path / 'fifo.mcap'
+    os.mkfifo(fifo)
+    result = run_replay(fifo)
+    assert result.returncode == 2
+    assert 'not a regular file' in one_error_line(result)
+
+
 def test_not_an_mcap(tmp_path):
     path = tmp_path / 'notes.mcap'
     path.write_text('these are lab notes, not a log\n')

@@ -39,6 +39,9 @@ def _write_modified(tmp_path: Path, section: str, key: str, value) -> Path:
     ('clot', 'n_rings', 2.5, 'clot.n_rings must be an integer'),
     ('magnets', 'model', 'quadrupole', 'magnets.model must be one of cylinder, dipole'),
     ('wall_contact', 'weighting_w', 1.5, 'wall_contact.weighting_w = 1.5 is out of range [0, 1]'),
+    # a resolution that would take the memory and never return (bench/attack_sweep.py)
+    ('hydrodynamics', 'tail_quadrature_points', 10**9,
+     'hydrodynamics.tail_quadrature_points = 1000000000 is out of range [8, 8192]'),
 ])
 def test_bad_values_are_rejected_with_the_key(tmp_path, section, key, value, fragment):
     path = _write_modified(tmp_path, section, key, value)
