@@ -619,8 +619,9 @@ def special_files(work: Path) -> dict[str, Path]:
         path = directory / f'{name}.yaml'
         path.write_bytes(content)
         files[name] = path
-    loop = directory / 'loop.yaml'
-    loop.symlink_to(loop)
+    loop = directory / 'loop.yaml'  # test_input_files' bad_files makes it now
+    if not loop.is_symlink():
+        loop.symlink_to(loop)
     files['symlink_loop'] = loop
     huge = directory / 'huge.mcap'  # sparse, 20 GB: a log of nothing but zeros after its magic
     with open(huge, 'wb') as f:
