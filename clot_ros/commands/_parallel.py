@@ -116,13 +116,16 @@ class TrialPool:
         else:
             # No dashboard; the scheduler's HTTP routes (it always serves some) on a free
             # loopback port, not the default 8787: two commands (or test runs) at once on one
-            # machine would otherwise collide and print a port warning.
+            # machine would otherwise collide and print a port warning. The worker processes
+            # log at CRITICAL only, as this process does (_quiet_logs): a worker still running
+            # when the command stops (a failure, Ctrl-C) printed its closed connection's
+            # traceback; a trial's own error comes back through its future.
             try:
                 self._cluster = LocalCluster(
                     n_workers=workers, threads_per_worker=1, processes=True,
                     dashboard_address=None,
                     scheduler_kwargs={'dashboard_address': '127.0.0.1:0'},
-                    silence_logs=logging.ERROR)
+                    silence_logs=logging.CRITICAL)
                 self._client = Client(self._cluster)
             except BaseException:  # a Ctrl-C while it starts: nothing of it is left behind
                 from distributed.deploy.spec import SpecCluster
@@ -197,26 +200,19 @@ class TrialPool:
         futures = [self._client.submit(fn, *call, pure=False) for call in calls]
         index_of = {future.key: index for index, future in enumerate(futures)}
         done = 0
+        watch = _WorkerWatch(self, len(calls))
         try:
             finished = as_completed(futures)
-            checked = time.monotonic()
-            unseen_since: float | None = None  # since when the cluster shows no worker
             while not finished.is_empty():
                 if not finished.has_ready():
                     time.sleep(0.05)  # as as_completed's own wait: it polls every 0.1 s
-                    if time.monotonic() - checked >= CHECK_INTERVAL_S:
-                        count = self._count_workers()
-                        checked = time.monotonic()
-                        if count:
-                            unseen_since = None
-                        elif unseen_since is None:
-                            unseen_since = checked
-                        elif checked - unseen_since >= NO_WORKERS_TIMEOUT_S:
-                            raise self._no_workers(count, done, len(calls))
+                    watch.check(done)
                     continue
                 future = next(finished)
                 try:
-                    result = future.result()
+                    result = _result_of(future, watch, done)
+                except ClusterLost:
+                    raise
                 except BaseException as exc:  # asyncio's CancelledError is a BaseException
                     _raise_if_scheduler_cannot_import(exc, self._scheduler)
                     if _is_cluster_failure(exc):
@@ -261,6 +257,44 @@ class TrialPool:
             f'{NO_WORKERS_TIMEOUT_S:g} s); {done} of {total} trials finished and kept'
             + ('; start workers with: dask worker ' + self._scheduler
                if count == 0 and self._scheduler else ''))
+
+
+class _WorkerWatch:
+    """ClusterLost once the cluster has shown no worker for NO_WORKERS_TIMEOUT_S."""
+
+    def __init__(self, pool: TrialPool, total: int) -> None:
+        self._pool, self._total = pool, total
+        self._checked = time.monotonic()
+        self._unseen_since: float | None = None  # since when the cluster shows no worker
+
+    def check(self, done: int) -> None:
+        """Ask the scheduler (at most every CHECK_INTERVAL_S); raise when it stays empty."""
+        if time.monotonic() - self._checked < CHECK_INTERVAL_S:
+            return
+        count = self._pool._count_workers()
+        self._checked = time.monotonic()
+        if count:
+            self._unseen_since = None
+        elif self._unseen_since is None:
+            self._unseen_since = self._checked
+        elif self._checked - self._unseen_since >= NO_WORKERS_TIMEOUT_S:
+            raise self._pool._no_workers(count, done, self._total)
+
+
+def _result_of(future: Any, watch: _WorkerWatch, done: int) -> Any:
+    """Return ``future.result()``, watching the workers while it waits.
+
+    A finished trial's result lives on the worker that computed it: if that worker dies
+    before the result is fetched, the scheduler computes it again, which waits for a worker
+    (for ever, where none is left: a study whose workers were all killed hung there).
+    """
+    while True:
+        try:
+            return future.result(timeout=CHECK_INTERVAL_S)
+        except TimeoutError:
+            if future.status == 'error':  # the trial itself raised TimeoutError
+                raise
+            watch.check(done)
 
 
 def _connect_to(address: str) -> Any:
