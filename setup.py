@@ -47,6 +47,6 @@ setup(
     entry_points={
         'console_scripts': [f'{name} = clot_ros.ros.entry:{module}'
                             for name, module in NODE_EXECUTABLES.items()]
-        + ['clot-ros = clot_ros.cli:main'],
+        + ['clot-ros = clot_ros.cli:entry'],
     },
 )

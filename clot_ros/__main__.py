@@ -1,5 +1,5 @@
 """`python -m clot_ros` is the `clot-ros` command line."""
 
-from clot_ros.cli import main
+from clot_ros.cli import entry
 
-raise SystemExit(main())
+entry()

@@ -4,6 +4,14 @@ Each subcommand lives in its own module under :mod:`clot_ros.commands` and expos
 ``add_arguments(parser)`` and ``run(args) -> int``. The modules import their heavy
 dependencies inside ``run`` so that ``clot-ros info`` does not pay for numba and
 ``clot-ros sweep`` does not import matplotlib.
+
+The console script (and ``python -m clot_ros``) is :func:`entry`: :func:`main`, then the stop
+signals are ignored while the interpreter shuts down, as the rig executables do
+(:mod:`clot_ros.ros.entry`). Python's finalisation puts the default SIGINT handler back and
+runs distributed's atexit hooks (the embedded Dask cluster closes there); a Ctrl-C that landed
+then killed the process: exit status -2, with no line. (The process is not ended with
+``os._exit`` as the rig's are: multiprocessing's finalisers, which unlink the cluster's
+semaphores, run at exit; skipped, its resource tracker warns of leaked semaphores.)
 """
 
 import argparse
@@ -11,6 +19,7 @@ import importlib
 import sys
 
 from clot_ros import __version__
+from clot_ros.ros import stop_signals
 
 # subcommand name -> (module, one-line help)
 SUBCOMMANDS = {
@@ -55,3 +64,34 @@ def main(argv: list[str] | None = None) -> int:
         detail = f' ({exc})' if str(exc) else ''
         print(f'{command}: interrupted{detail}', file=sys.stderr)
         return 130
+    except Exception as exc:
+        # A Ctrl-C inside a C extension's initialisation (matplotlib's, imported for a plot)
+        # comes back as "ImportError: initialization failed" raised from the KeyboardInterrupt.
+        if not _raised_by_ctrl_c(exc):
+            raise
+        print(f'{command}: interrupted', file=sys.stderr)
+        return 130
+
+
+def _raised_by_ctrl_c(exc: BaseException) -> bool:
+    """Whether a KeyboardInterrupt is among the causes of ``exc``."""
+    seen: set[int] = set()
+    cause: BaseException | None = exc
+    while cause is not None and id(cause) not in seen:
+        if isinstance(cause, KeyboardInterrupt):
+            return True
+        seen.add(id(cause))
+        cause = cause.__cause__ or cause.__context__
+    return False
+
+
+def entry() -> None:
+    """Run :func:`main` and exit with its status, ignoring stop signals from its return on."""
+    code = 130  # a Ctrl-C after the command's end, before the signals are ignored
+    try:
+        code = main()
+    except KeyboardInterrupt:
+        pass
+    finally:
+        stop_signals.ignore()
+    sys.exit(code)

@@ -407,14 +407,7 @@ def test_ctrl_c_stops_a_sweep_and_prints_the_finished_points():
     assert set(finished) <= {20.0 + 0.5 * k for k in range(51)}
 
 
-EMBEDDED_CTRL_C_DEFECT = (
-    'known defect (issue 24): a Ctrl-C to a command on the embedded Dask cluster some'
-    'times ends it with exit status -2 (killed by SIGINT), after its one line or with'
-    ' none; 2 of 6 tries at some start-up moments on a quiet 2-core machine'
-)
 
-
-@pytest.mark.xfail(reason=EMBEDDED_CTRL_C_DEFECT, strict=False)
 @pytest.mark.parametrize('command', ['calibrate', 'validate'])
 def test_ctrl_c_stops_calibrate_and_validate(tmp_path, command):
     if command == 'calibrate':

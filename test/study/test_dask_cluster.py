@@ -333,14 +333,7 @@ def test_a_scheduler_that_cannot_import_clot_ros_is_one_line(tmp_path):
         _stop(scheduler)
 
 
-EMBEDDED_CTRL_C_DEFECT = (
-    'known defect (issue 24): a Ctrl-C to a command on the embedded Dask cluster some'
-    'times ends it with exit status -2 (killed by SIGINT), after its one line or with'
-    ' none; 2 of 6 tries at some start-up moments on a quiet 2-core machine'
-)
 
-
-@pytest.mark.xfail(reason=EMBEDDED_CTRL_C_DEFECT, strict=False)
 def test_ctrl_c_while_the_embedded_cluster_starts_is_one_line(tmp_path):
     # from before the cluster exists to its first trials: each a single line, status 130
     for delay_s in (0.5, 1.5, 2.5, 3.0, 3.3, 3.6, 5.0):
