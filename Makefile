@@ -49,8 +49,12 @@ build: venv
 run: build
 	$(ROS_ENV) ros2 run clot_ros sim_node --ros-args $(RUN_ARGS)
 
+# The test files on PYTEST_WORKERS processes (pytest-xdist; a file's tests stay on one worker,
+# in order, with its fixtures): the suite mostly waits on rigs, alone it used ~0.7 of two cores.
+# PYTEST_WORKERS=0: one process; auto: one per core.
+PYTEST_WORKERS ?= 2
 test: build
-	$(ROS_ENV) python -m pytest -q --durations=20 test
+	$(ROS_ENV) python -m pytest -q -n $(PYTEST_WORKERS) --dist loadfile --durations=20 test
 
 # The tests that start no ROS node and run no long simulation (markers ros, slow): < 1 min.
 test-fast: venv

@@ -46,6 +46,8 @@
        declared here: on a ROS install, `pip install foxglove-sdk==0.30.3`. -->
 
   <test_depend>python3-pytest</test_depend>
+  <!-- make test: the test files on two processes -->
+  <test_depend>python3-pytest-xdist</test_depend>
   <test_depend>python3-hypothesis</test_depend>
   <!-- a ROS domain of its own for each test module (test/ros_domains.py) -->
   <test_depend>domain_coordinator</test_depend>

@@ -25,6 +25,7 @@ ROSDEP_KEYS = {
     'scikit-image': 'python3-skimage',
     'mcap-ros2-support': 'mcap-ros2-support',
     'pytest': 'python3-pytest',
+    'pytest-xdist': 'python3-pytest-xdist',
     'hypothesis': 'python3-hypothesis',
     'ros-jazzy-domain-coordinator': 'domain_coordinator',
     'rosbags': 'python3-rosbags-pip',
