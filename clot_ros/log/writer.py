@@ -224,9 +224,10 @@ class LogWriter:
         after them), then the chunk in progress, a last ``parameters`` record (when given) and
         the summary are written if there is room. If that fails, the chunk in progress is
         given up and the summary tried once more; failing again, the file ends with a footer
-        without summary (50 bytes, which the cut almost always made room for: readers then
-        read it record by record), else it is left cut, as after a SIGKILL. :attr:`complete`
-        tells whether the summary is there. Never raises ``OSError``.
+        without summary (50 bytes: readers then read it record by record), else it is left
+        cut, as after a SIGKILL (on a file system that allocates whole pages, tmpfs or ext4,
+        the cut frees none when the last whole record ends within 50 bytes of a page's end).
+        :attr:`complete` tells whether the summary is there. Never raises ``OSError``.
         Return the log time of the last message in the file (None: no message reached it).
         """
         writer = self._writer

@@ -66,6 +66,7 @@ from clot_ros.ros.rig_file import RunRig, run_rig
 from clot_ros.ros.run_parameters import RunParameters
 from clot_ros.ros.runner import StartupError, run_nodes
 from clot_ros.ros.topics import CLOCK, DIAGNOSTICS, RIG_TOPIC_TYPES, relative, rig_name
+from clot_ros.schema import settings_of
 
 NODE_NAME = 'recorder'
 STATUS_NAME = f'{NODE_NAME}: log'  # diagnostics names are `node: task`
@@ -107,6 +108,11 @@ class RecorderNode(ExecutorAwareNode):
     :param open_log: creates the log file (default :func:`clot_ros.log.writer.create_log_file`);
         a test hands in one whose stream fails (a full disk).
     """
+
+    @staticmethod
+    def parameter_names() -> frozenset[str]:
+        """Its parameters besides the rig file's: known to sim_node with the recorder left out."""
+        return frozenset(settings_of(RecorderParameters))
 
     def __init__(self, open_log: OpenLog = create_log_file, rig: RunRig | None = None,
                  **kwargs: Any) -> None:

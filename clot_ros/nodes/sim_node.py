@@ -50,7 +50,7 @@ from clot_ros.nodes.syringe_pump_node import SyringePumpNode
 from clot_ros.nodes.virtual_camera_node import VirtualCameraNode
 from clot_ros.rig.parameters import SimNodeParameters
 from clot_ros.ros.other_rig import no_ticking_clock
-from clot_ros.ros.parameters import NodeParameters, param_specs
+from clot_ros.ros.parameters import NodeParameters, ParameterError, param_specs, unknown_overrides
 from clot_ros.ros.rclpy_internals import time_source
 from clot_ros.ros.rig_file import run_rig
 from clot_ros.ros.runner import run_nodes, wait_until_ready
@@ -145,6 +145,12 @@ def _build(context: Context, camera: bool, recorder: bool,
         # Off unless -p control_mode:=seek|track: then no subscription and no timer.
         nodes.append(RateControllerNode(context=context))
         protocol.check_peers(nodes)
+        # rclpy ignores a value no node declares: -p frequncy_hz:=30 would run at 35 Hz
+        left_out = ((set() if camera else VirtualCameraNode.parameter_names())
+                    | (set() if recorder else RecorderNode.parameter_names()))
+        unknown = unknown_overrides(nodes, known=left_out)
+        if unknown is not None:
+            raise ParameterError(unknown)
     except BaseException:
         for node in reversed(nodes):
             node.destroy_node()

@@ -77,7 +77,7 @@ from clot_ros.ros.rig_file import RunRig, run_rig
 from clot_ros.ros.runner import run_single
 from clot_ros.ros.tf import StaticFrames
 from clot_ros.ros.topics import relative
-from clot_ros.schema import as_mapping, from_values
+from clot_ros.schema import as_mapping, from_values, settings_of
 
 NODE_NAME = 'virtual_camera'
 VIEW_TOPICS = {'side': (topics.CAMERA_IMAGE, topics.CAMERA_INFO),
@@ -89,6 +89,13 @@ STATUS_PERIOD_S = 1.0  # simulated seconds between routine diagnostics
 
 class VirtualCameraNode(Node):
     """The virtual camera volume estimator (module docstring: topics, parameters, QoS)."""
+
+    @staticmethod
+    def parameter_names() -> frozenset[str]:
+        """Its parameters besides the rig file's: known to sim_node with the camera left out."""
+        return frozenset(name for schema in (CameraConfig, EstimatorConfig,
+                                             VirtualCameraParameters)
+                         for name in settings_of(schema) if name != 'robot')
 
     def __init__(self, rig: RunRig | None = None, **kwargs: Any) -> None:
         super().__init__(NODE_NAME, **kwargs)

@@ -64,14 +64,18 @@ def _free() -> Any:
 
 @dataclass(frozen=True)
 class FluidConfig:
-    viscosity_pa_s: float = _positive()
+    # a liquid a syringe pump pushes through a catheter: from below water's 1e-3 to far above
+    # glycerol's 1.4 Pa·s (1e308 overflowed the hydrodynamics: robot_sim died of a segfault)
+    viscosity_pa_s: float = _within(1.0e-4, 1.0e3)
     density_kg_per_m3: float = _positive()
     gravity_m_per_s2: float = _non_negative()
 
 
 @dataclass(frozen=True)
 class CatheterConfig:
-    inner_diameter_m: float = _positive()
+    # a catheter segment, 0.1 to 100 mm across (1e-300 m overflowed: OverflowError); it must
+    # also hold the robot (RigConfig)
+    inner_diameter_m: float = _within(1.0e-4, 0.1)
 
     @property
     def radius_m(self) -> float:
@@ -295,6 +299,14 @@ class RigConfig:
     averaging: AveragingConfig
     validation: ValidationConfig
     calibration: CalibrationConfig
+
+    def __post_init__(self) -> None:
+        widest_m = max(self.robot.head_diameter_m, self.robot.tail_outer_diameter_m)
+        if widest_m >= self.catheter.inner_diameter_m:
+            raise ConfigError(
+                f'catheter.inner_diameter_m = {self.catheter.inner_diameter_m!r} does not hold '
+                f'the robot: it must exceed robot.head_diameter_m and '
+                f'robot.tail_outer_diameter_m (widest {widest_m!r} m)')
 
     def replace_values(self, overrides: dict[str, Any]) -> 'RigConfig':
         """Return a copy with ``overrides`` (nested or dotted keys) applied and validated."""

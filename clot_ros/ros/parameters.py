@@ -19,6 +19,9 @@ default, range, unit and description are written once, in the dataclass. NodePar
   all of them together with ``check``, so a bad one stops the node with
   :class:`ParameterError` (one line naming the node, exit 2) instead of being replaced by the
   default or accepted and found unusable later;
+- finds the start-up values that no node of a process declares (:func:`unknown_overrides`):
+  rclpy ignores them, so ``-p frequncy_hz:=30`` would run at the default; sim_node refuses
+  them;
 - refuses to change ``use_sim_time`` once the node runs (every rig node shares robot_sim's
   clock; sim_node even shares one TimeSource);
 - keeps the current values (``params['name']``, or typed: ``params.build(Schema)``) and calls
@@ -26,8 +29,9 @@ default, range, unit and description are written once, in the dataclass. NodePar
   that spans several parameters (the style of rclpy's on-set callbacks: only our own).
 """
 
-from collections.abc import Callable, Iterable, Mapping
+from collections.abc import Callable, Iterable, Mapping, Sequence
 from dataclasses import MISSING, dataclass
+import difflib
 import typing
 from typing import Any, TypeVar
 
@@ -55,6 +59,11 @@ _ARRAY_TYPES = {bool: Parameter.Type.BOOL_ARRAY, int: Parameter.Type.INTEGER_ARR
 USE_SIM_TIME = 'use_sim_time'
 USE_SIM_TIME_READ_ONLY = ("use_sim_time is read-only: every rig node runs on robot_sim's "
                           '/clock (the wall clock is not supported, at start-up either)')
+
+
+# Start-up parameters rclpy reads for any node besides those it declares: a publisher's QoS
+# (``qos_overrides./topic.publisher.depth``), read when the publisher is created.
+_ROS_PARAMETER_PREFIXES = ('qos_overrides.',)
 
 
 class ParameterError(Exception):
@@ -262,3 +271,39 @@ def use_sim_time_by_default(node: Node) -> None:
         use_simulated_time(node)
     except WallClockRefused as exc:
         raise ParameterError(str(exc)) from None
+
+
+def unknown_overrides(nodes: Sequence[Node], known: Iterable[str] = ()) -> str | None:
+    """Say which start-up parameters given to ``nodes`` none of them declares (None: all known).
+
+    A value reaches every node of the process (``-p name:=v``, a params file's ``/**``) or one
+    (``-p node:name:=v``); it is unknown when no node it reached declares it and it is not in
+    ``known`` (the parameters of nodes this run leaves out). The answer is one line naming
+    each, with the closest declared name (a typo runs at the default otherwise).
+    """
+    left_out = set(known)
+    reached: dict[str, list[Node]] = {}
+    for node in nodes:
+        for name in rclpy_internals.parameter_overrides(node):
+            reached.setdefault(name, []).append(node)
+    unknown = sorted(
+        name for name, receivers in reached.items()
+        if name not in left_out and not name.startswith(_ROS_PARAMETER_PREFIXES)
+        and not any(node.has_parameter(name) for node in receivers))
+    if not unknown:
+        return None
+    declared = sorted({name for node in nodes
+                       for name in node.list_parameters([], 0).names} | left_out)
+    described = []
+    for name in unknown:
+        owners = [node.get_name() for node in nodes if node.has_parameter(name)]
+        close = difflib.get_close_matches(name, declared, n=1)
+        if owners:  # -p robot_sim:frequency_hz:=30
+            given = ', '.join(node.get_name() for node in reached[name])
+            described.append(f'{name} (given to {given}; it is a parameter of '
+                             f'{", ".join(owners)})')
+        else:
+            described.append(f'{name} (did you mean {close[0]}?)' if close else name)
+    noun = 'parameter' if len(unknown) == 1 else 'parameters'
+    return (f'unknown {noun} {", ".join(described)}: no node of this process declares '
+            f'{"it" if len(unknown) == 1 else "them"}')

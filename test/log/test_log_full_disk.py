@@ -20,7 +20,10 @@ import time
 from diagnostic_msgs.msg import DiagnosticArray, DiagnosticStatus
 from fake_rig import DT_NS, FakeRig, make_context
 from full_disk import FullDisk, full_disk
+from mcap.exceptions import EndOfFile
 from mcap.reader import make_reader
+from mcap.records import Message
+from mcap.stream_reader import StreamReader
 import pytest
 import rclpy
 from rclpy.experimental import EventsExecutor
@@ -66,10 +69,27 @@ def tmpfs(directory: Path, size: str) -> Iterator[Path]:
 
 
 def read_both(path: str) -> tuple[dict, list[int]]:
-    """Read the log with LogReader and with the mcap library; return the scan, mcap's times."""
+    """Read the log with LogReader and with the mcap library; return the scan, mcap's times.
+
+    A log the writer had to leave cut (no room even for a bare footer: on a real file system
+    the cut frees whole pages only, so it happens when the last whole record ends within a
+    footer's length of a page's end) is read by the mcap library record by record, as a log
+    cut by a SIGKILL is: its indexed reader needs the footer.
+    """
     summary = LogReader(path).scan()
     with open(path, 'rb') as f:
-        times = [m.log_time for _, _, m in make_reader(f).iter_messages(log_time_order=False)]
+        f.seek(-len(MAGIC), os.SEEK_END)
+        ends_with_footer = f.read() == MAGIC
+        f.seek(0)
+        if ends_with_footer:
+            times = [m.log_time
+                     for _, _, m in make_reader(f).iter_messages(log_time_order=False)]
+        else:
+            assert not summary['complete']
+            times = []
+            with contextlib.suppress(EndOfFile):  # the cut: after the last whole record
+                times.extend(record.log_time for record in StreamReader(f).records
+                             if isinstance(record, Message))
     assert len(times) == summary['messages']
     return summary, times
 

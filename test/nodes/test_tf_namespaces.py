@@ -31,7 +31,9 @@ def _rig(namespace: str, output_dir: Path, cwd: Path) -> subprocess.Popen:
     args = procs.ros2() + [
         'run', 'clot_ros', 'sim_node', '--ros-args', '-r', f'__ns:=/{namespace}',
         '-r', f'/clock:=/{namespace}/clock', '-p', f'duration_s:={DURATION_S}',
-        '-p', 'real_time_factor:=0.0', '-p', 'camera:=false', '-p', f'output_dir:={output_dir}']
+        '-p', 'real_time_factor:=0.0', '-p', 'camera:=false', '-p', f'output_dir:={output_dir}',
+        # the camera's parameter with the camera left out: known, not refused as unknown
+        '-p', 'method:=silhouette']
     out = open(cwd / f'{namespace}.out', 'w')  # noqa: SIM115 - closed with the process
     try:
         return subprocess.Popen(args, env=procs.env(DOMAIN), stdout=out,

@@ -42,6 +42,14 @@ def _write_modified(tmp_path: Path, section: str, key: str, value) -> Path:
     # a resolution that would take the memory and never return (bench/attack_sweep.py)
     ('hydrodynamics', 'tail_quadrature_points', 10**9,
      'hydrodynamics.tail_quadrature_points = 1000000000 is out of range [8, 8192]'),
+    # beyond any liquid or catheter: the hydrodynamics overflowed (OverflowError, a segfault)
+    ('fluid', 'viscosity_pa_s', 1e308,
+     'fluid.viscosity_pa_s = 1e+308 is out of range [0.0001, 1000]'),
+    ('catheter', 'inner_diameter_m', 1e-300, 'catheter.inner_diameter_m = 1e-300 is out of range'),
+    # narrower than the robot's 1-mm head
+    ('catheter', 'inner_diameter_m', 0.8e-3,
+     'catheter.inner_diameter_m = 0.0008 does not hold the robot: it must exceed '
+     'robot.head_diameter_m and robot.tail_outer_diameter_m (widest 0.001 m)'),
 ])
 def test_bad_values_are_rejected_with_the_key(tmp_path, section, key, value, fragment):
     path = _write_modified(tmp_path, section, key, value)
