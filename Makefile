@@ -51,7 +51,8 @@ run: build
 
 # The test files on PYTEST_WORKERS processes (pytest-xdist; a file's tests stay on one worker,
 # in order, with its fixtures): the suite mostly waits on rigs, alone it used ~0.7 of two cores.
-# PYTEST_WORKERS=0: one process; auto: one per core.
+# PYTEST_WORKERS=0: one process. Each worker collects every test file and holds a ROS domain
+# for each (test/ros_domains.py, ~47 of the 100): more than two workers run out of domains.
 PYTEST_WORKERS ?= 2
 test: build
 	$(ROS_ENV) python -m pytest -q -n $(PYTEST_WORKERS) --dist loadfile --durations=20 test

@@ -5,21 +5,23 @@ Each subcommand lives in its own module under :mod:`clot_ros.commands` and expos
 dependencies inside ``run`` so that ``clot-ros info`` does not pay for numba and
 ``clot-ros sweep`` does not import matplotlib.
 
-The console script (and ``python -m clot_ros``) is :func:`entry`: :func:`main`, then the stop
-signals are ignored while the interpreter shuts down, as the rig executables do
-(:mod:`clot_ros.ros.entry`). Python's finalisation puts the default SIGINT handler back and
-runs distributed's atexit hooks (the embedded Dask cluster closes there); a Ctrl-C that landed
-then killed the process: exit status -2, with no line. (The process is not ended with
-``os._exit`` as the rig's are: multiprocessing's finalisers, which unlink the cluster's
-semaphores, run at exit; skipped, its resource tracker warns of leaked semaphores.)
+The console script (and ``python -m clot_ros``) is :func:`entry`: :func:`main`, then SIGINT is
+ignored while the interpreter shuts down, as the rig executables do (:mod:`clot_ros.ros.entry`;
+SIGTERM still ends a shutdown that hangs). Python's finalisation puts the default SIGINT
+handler back and runs distributed's atexit hooks (the embedded Dask cluster closes there); a
+Ctrl-C that landed then killed the process: exit status -2, with no line. A Ctrl-C during the
+command's imports could do the same after its line (CPython's memory of an interrupted string
+evaluation: :func:`entry`). (The process is not
+ended with ``os._exit`` as the rig's are: multiprocessing's finalisers, which unlink the
+cluster's semaphores, run at exit; skipped, its resource tracker warns of leaked semaphores.)
 """
 
 import argparse
 import importlib
+import signal
 import sys
 
 from clot_ros import __version__
-from clot_ros.ros import stop_signals
 
 # subcommand name -> (module, one-line help)
 SUBCOMMANDS = {
@@ -86,12 +88,18 @@ def _raised_by_ctrl_c(exc: BaseException) -> bool:
 
 
 def entry() -> None:
-    """Run :func:`main` and exit with its status, ignoring stop signals from its return on."""
-    code = 130  # a Ctrl-C after the command's end, before the signals are ignored
+    """Run :func:`main` and exit with its status, ignoring Ctrl-C from its return on."""
+    code = 130  # a Ctrl-C that escaped main()'s own handling (it landed in its last lines)
     try:
         code = main()
     except KeyboardInterrupt:
         pass
     finally:
-        stop_signals.ignore()
+        signal.signal(signal.SIGINT, signal.SIG_IGN)  # finalisation keeps an ignored one
+        # CPython kills itself with SIGINT at its exit (status -2, after the command's line)
+        # when the last source string it evaluated (exec or eval of a str: dataclasses builds
+        # each class's methods so, at import) ended in KeyboardInterrupt, even one caught and
+        # handled since: a Ctrl-C during the command's imports. Evaluating a string that ends
+        # normally resets that state.
+        exec('')  # noqa: S102 - an empty string, see above
     sys.exit(code)

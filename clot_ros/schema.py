@@ -174,10 +174,7 @@ def build(cls: type, raw: Any, prefix: str = '', where: str = '') -> Any:
     for key in raw:
         if key not in declared:
             raise ConfigError(f'{lead}{prefix}{key}: unknown key')
-    try:
-        return cls(**values)
-    except ConfigError as exc:  # a check across keys (a dataclass's __post_init__)
-        raise ConfigError(f'{lead}{exc}') from None
+    return cls(**values)
 
 
 def from_values(cls: type[T], values: Mapping[str, Any], **extra: Any) -> T:

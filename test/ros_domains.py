@@ -7,11 +7,12 @@ pytest's path), the benchmarks put test/ on ``sys.path`` first.
 this: it binds one port per domain, so two processes never hold the same one) for the module
 that calls it: it is held until :func:`release_domains_of` that module (test/conftest.py does
 it when the module's tests are done) or until the process exits. :func:`held_domain` holds
-one while its ``with`` block runs (the test fixture ``domain``: one test's domain). Two
-``make test`` or benchmark runs on one machine then never see each other's nodes, and there
-are domains enough for both: domain_coordinator has 100, and a suite holds at most one per
-test module (some 45, at collection) and fewer as its modules finish. A released number is
-not taken again by this process before the others have been (the selection goes on from the
+one while its ``with`` block runs (the test fixture ``domain``: one test's domain). Two ``make
+test`` or benchmark runs on one machine then never see each other's nodes. A test process holds
+at most one per test module (some 47, at collection) and fewer as its modules finish;
+domain_coordinator has 100, enough for two suites of one process each, or one suite on two
+pytest-xdist workers (each collects every module: ``make test``'s default). A released number
+is not taken again by this process before the others have been (the selection goes on from the
 last one), so a test never starts on a domain where an earlier test's participants linger.
 ``domain_coordinator`` is a test dependency (package.xml, requirements.txt), imported only
 when a domain is reserved.

@@ -407,6 +407,31 @@ def test_ctrl_c_stops_a_sweep_and_prints_the_finished_points():
     assert set(finished) <= {20.0 + 0.5 * k for k in range(51)}
 
 
+def test_a_handled_ctrl_c_does_not_end_the_command_killed_by_sigint(tmp_path):
+    """A Ctrl-C in the imports, out of a source string's evaluation, then the command's status.
+
+    CPython remembers that the last string it evaluated (exec of a str, as dataclasses does at
+    import) ended in KeyboardInterrupt, and at exit kills itself with SIGINT (status -2) even
+    though the interruption was handled: `clot-ros study` ended so after its one line when a
+    Ctrl-C came during its start-up (a clean-clone run beside four CPU-bound processes).
+    """
+    # run as `python -m`, as clot-ros is (python -c exits otherwise); the subcommands are
+    # imported first, so no later import evaluates a string before the exit
+    (tmp_path / 'interrupted_import.py').write_text(
+        'from clot_ros.cli import build_parser, entry\n'
+        'build_parser()\n'
+        'try:\n'
+        "    exec('raise KeyboardInterrupt')  # a Ctrl-C inside an import's exec\n"
+        'except KeyboardInterrupt:\n'
+        '    pass\n'
+        'entry()\n')
+    env = _env()
+    env['PYTHONPATH'] = f'{tmp_path}{os.pathsep}{env["PYTHONPATH"]}'
+    result = subprocess.run([sys.executable, '-m', 'interrupted_import', '--version'],
+                            capture_output=True, text=True, env=env, timeout=120, check=False)
+    assert result.returncode == 0, (result.returncode, result.stderr)  # not -2: SIGINT
+    assert result.stdout.startswith('clot-ros ')
+
 
 @pytest.mark.parametrize('command', ['calibrate', 'validate'])
 def test_ctrl_c_stops_calibrate_and_validate(tmp_path, command):

@@ -350,9 +350,8 @@ def _abandon(cluster: Any) -> None:
     """
     _kill_workers(cluster)
     cluster.shutdown_on_close = False
-    # a worker killed while its nanny was starting it leaves a failed start-up task, which
-    # asyncio reports ("Task exception was never retrieved") when it is collected at exit
-    logging.getLogger('asyncio').setLevel(logging.CRITICAL)
+    # (a worker killed while its nanny was starting it leaves a failed start-up task, which
+    # asyncio would report when it is collected at exit: _quiet_logs silenced it)
 
 
 def _kill_workers(cluster: Any) -> None:
@@ -378,11 +377,16 @@ def _kill_workers(cluster: Any) -> None:
 def _quiet_logs() -> None:
     """Silence distributed's loggers (each has its own level, set when it is imported).
 
-    It logs a lost connection with tracebacks; :class:`ClusterLost` says it in one line.
+    It logs a lost connection with tracebacks; :class:`ClusterLost` says it in one line. So is
+    asyncio's, which distributed's event loop runs on: a client task that ended with the lost
+    cluster's error (``AllExit``) and was never awaited is reported with its traceback when it
+    is collected, at the command's exit (2 of 4 runs of a test beside others: all workers of a
+    ``--scheduler`` cluster killed).
     """
     for name in list(logging.root.manager.loggerDict):
         if name == 'distributed' or name.startswith('distributed.'):
             logging.getLogger(name).setLevel(logging.CRITICAL)
+    logging.getLogger('asyncio').setLevel(logging.CRITICAL)
 
 
 def _is_cluster_failure(exc: BaseException) -> bool:

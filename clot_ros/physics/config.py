@@ -304,9 +304,9 @@ class RigConfig:
         widest_m = max(self.robot.head_diameter_m, self.robot.tail_outer_diameter_m)
         if widest_m >= self.catheter.inner_diameter_m:
             raise ConfigError(
-                f'catheter.inner_diameter_m = {self.catheter.inner_diameter_m!r} does not hold '
-                f'the robot: it must exceed robot.head_diameter_m and '
-                f'robot.tail_outer_diameter_m (widest {widest_m!r} m)')
+                f'the robot (widest {widest_m!r} m: robot.head_diameter_m, '
+                f'robot.tail_outer_diameter_m) does not fit in catheter.inner_diameter_m = '
+                f'{self.catheter.inner_diameter_m!r}')
 
     def replace_values(self, overrides: dict[str, Any]) -> 'RigConfig':
         """Return a copy with ``overrides`` (nested or dotted keys) applied and validated."""

@@ -19,7 +19,7 @@ default, range, unit and description are written once, in the dataclass. NodePar
   all of them together with ``check``, so a bad one stops the node with
   :class:`ParameterError` (one line naming the node, exit 2) instead of being replaced by the
   default or accepted and found unusable later;
-- finds the start-up values that no node of a process declares (:func:`unknown_overrides`):
+- finds the start-up values that no node they reached declares (:func:`unknown_overrides`):
   rclpy ignores them, so ``-p frequncy_hz:=30`` would run at the default; sim_node refuses
   them;
 - refuses to change ``use_sim_time`` once the node runs (every rig node shares robot_sim's
@@ -61,9 +61,9 @@ USE_SIM_TIME_READ_ONLY = ("use_sim_time is read-only: every rig node runs on rob
                           '/clock (the wall clock is not supported, at start-up either)')
 
 
-# Start-up parameters rclpy reads for any node besides those it declares: a publisher's QoS
-# (``qos_overrides./topic.publisher.depth``), read when the publisher is created.
-_ROS_PARAMETER_PREFIXES = ('qos_overrides.',)
+# rclpy's QoS override parameters (``qos_overrides./topic.publisher.depth``): read only for
+# publishers and subscriptions created with QoSOverridingOptions, which no clot_ros node uses.
+_QOS_OVERRIDES_PREFIX = 'qos_overrides.'
 
 
 class ParameterError(Exception):
@@ -286,10 +286,8 @@ def unknown_overrides(nodes: Sequence[Node], known: Iterable[str] = ()) -> str |
     for node in nodes:
         for name in rclpy_internals.parameter_overrides(node):
             reached.setdefault(name, []).append(node)
-    unknown = sorted(
-        name for name, receivers in reached.items()
-        if name not in left_out and not name.startswith(_ROS_PARAMETER_PREFIXES)
-        and not any(node.has_parameter(name) for node in receivers))
+    unknown = sorted(name for name, receivers in reached.items() if name not in left_out
+                     and not any(node.has_parameter(name) for node in receivers))
     if not unknown:
         return None
     declared = sorted({name for node in nodes
@@ -302,8 +300,10 @@ def unknown_overrides(nodes: Sequence[Node], known: Iterable[str] = ()) -> str |
             given = ', '.join(node.get_name() for node in reached[name])
             described.append(f'{name} (given to {given}; it is a parameter of '
                              f'{", ".join(owners)})')
+        elif name.startswith(_QOS_OVERRIDES_PREFIX):
+            described.append(f'{name} (no clot_ros node takes QoS overrides)')
         else:
             described.append(f'{name} (did you mean {close[0]}?)' if close else name)
-    noun = 'parameter' if len(unknown) == 1 else 'parameters'
-    return (f'unknown {noun} {", ".join(described)}: no node of this process declares '
-            f'{"it" if len(unknown) == 1 else "them"}')
+    one = len(unknown) == 1
+    return (f'unknown parameter{"" if one else "s"} {", ".join(described)}: no node '
+            f'{"it was" if one else "they were"} given to declares {"it" if one else "them"}')

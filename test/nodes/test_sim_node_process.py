@@ -29,10 +29,8 @@ def _sim_node(*params: str) -> list[str]:
 
 def test_sim_node_exits_zero_after_duration_with_one_summary_line(tmp_path):
     procs.require_built_package()
-    # a publisher's QoS override is a ROS parameter of any node, not an unknown one
     result = procs.run(_sim_node('frequency_hz:=35.0', 'duration_s:=2.0',
-                                 'real_time_factor:=0.0', f'output_dir:={tmp_path}',
-                                 'qos_overrides./clock.publisher.depth:=10'),
+                                 'real_time_factor:=0.0', f'output_dir:={tmp_path}'),
                        DOMAIN, timeout_s=300.0)
     assert result.returncode == 0, result.stderr[-3000:]
     assert 'Traceback' not in result.stderr
@@ -102,10 +100,13 @@ def test_sim_node_signal_exits_zero_without_traceback(tmp_path, signum, to_group
      'parameters: robot_optical_depth_low must not exceed robot_optical_depth'),
     # rclpy ignores a value that no node declares: the run would go at the default
     (['-p', 'frequncy_hz:=30.0'], 'sim_node: error: unknown parameter frequncy_hz (did you '
-     'mean frequency_hz?): no node of this process declares it'),
+     'mean frequency_hz?): no node it was given to declares it'),
     (['-p', 'robot_sim:frequency_hz:=30.0', '-p', 'colour:=red'],
      'sim_node: error: unknown parameters colour, frequency_hz (given to robot_sim; it is a '
-     'parameter of magnet_driver): no node of this process declares them'),
+     'parameter of magnet_driver): no node they were given to declares them'),
+    # rclpy reads these only for publishers made with QoSOverridingOptions: none here
+    (['-p', 'qos_overrides./clock.publisher.depth:=10'], 'sim_node: error: unknown parameter '
+     'qos_overrides./clock.publisher.depth (no clot_ros node takes QoS overrides)'),
 ])
 def test_sim_node_bad_start_up_input_is_one_line_and_exit_2(tmp_path, ros_args, error):
     """Argument errors of rcl, and values refused only together, are start-up errors too."""

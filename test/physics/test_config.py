@@ -48,8 +48,8 @@ def _write_modified(tmp_path: Path, section: str, key: str, value) -> Path:
     ('catheter', 'inner_diameter_m', 1e-300, 'catheter.inner_diameter_m = 1e-300 is out of range'),
     # narrower than the robot's 1-mm head
     ('catheter', 'inner_diameter_m', 0.8e-3,
-     'catheter.inner_diameter_m = 0.0008 does not hold the robot: it must exceed '
-     'robot.head_diameter_m and robot.tail_outer_diameter_m (widest 0.001 m)'),
+     'the robot (widest 0.001 m: robot.head_diameter_m, robot.tail_outer_diameter_m) does '
+     'not fit in catheter.inner_diameter_m = 0.0008'),
 ])
 def test_bad_values_are_rejected_with_the_key(tmp_path, section, key, value, fragment):
     path = _write_modified(tmp_path, section, key, value)

@@ -333,7 +333,6 @@ def test_a_scheduler_that_cannot_import_clot_ros_is_one_line(tmp_path):
         _stop(scheduler)
 
 
-
 def test_ctrl_c_while_the_embedded_cluster_starts_is_one_line(tmp_path):
     # from before the cluster exists to its first trials: each a single line, status 130
     for delay_s in (0.5, 1.5, 2.5, 3.0, 3.3, 3.6, 5.0):
