@@ -11,9 +11,9 @@ SIGTERM still ends a shutdown that hangs). Python's finalisation puts the defaul
 handler back and runs distributed's atexit hooks (the embedded Dask cluster closes there); a
 Ctrl-C that landed then killed the process: exit status -2, with no line. A Ctrl-C during the
 command's imports could do the same after its line (CPython's memory of an interrupted string
-evaluation: :func:`entry`). (The process is not
-ended with ``os._exit`` as the rig's are: multiprocessing's finalisers, which unlink the
-cluster's semaphores, run at exit; skipped, its resource tracker warns of leaked semaphores.)
+evaluation: :func:`entry`). (The process is not ended with ``os._exit`` as the rig's are:
+multiprocessing's finalisers, which unlink the cluster's semaphores, run at exit; skipped, its
+resource tracker warns of leaked semaphores.)
 """
 
 import argparse

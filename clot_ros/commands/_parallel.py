@@ -350,8 +350,6 @@ def _abandon(cluster: Any) -> None:
     """
     _kill_workers(cluster)
     cluster.shutdown_on_close = False
-    # (a worker killed while its nanny was starting it leaves a failed start-up task, which
-    # asyncio would report when it is collected at exit: _quiet_logs silenced it)
 
 
 def _kill_workers(cluster: Any) -> None:
@@ -378,10 +376,11 @@ def _quiet_logs() -> None:
     """Silence distributed's loggers (each has its own level, set when it is imported).
 
     It logs a lost connection with tracebacks; :class:`ClusterLost` says it in one line. So is
-    asyncio's, which distributed's event loop runs on: a client task that ended with the lost
-    cluster's error (``AllExit``) and was never awaited is reported with its traceback when it
-    is collected, at the command's exit (2 of 4 runs of a test beside others: all workers of a
-    ``--scheduler`` cluster killed).
+    asyncio's, which distributed's event loop runs on: a task that failed and was never awaited
+    is reported with its traceback when it is collected, at the command's exit: a client task
+    that ended with the lost cluster's error (``AllExit``; 2 of 4 runs of a test beside others:
+    all workers of a ``--scheduler`` cluster killed), a nanny's start-up of a worker that
+    :func:`_abandon` killed.
     """
     for name in list(logging.root.manager.loggerDict):
         if name == 'distributed' or name.startswith('distributed.'):

@@ -295,7 +295,6 @@ def unknown_overrides(nodes: Sequence[Node], known: Iterable[str] = ()) -> str |
     described = []
     for name in unknown:
         owners = [node.get_name() for node in nodes if node.has_parameter(name)]
-        close = difflib.get_close_matches(name, declared, n=1)
         if owners:  # -p robot_sim:frequency_hz:=30
             given = ', '.join(node.get_name() for node in reached[name])
             described.append(f'{name} (given to {given}; it is a parameter of '
@@ -303,6 +302,7 @@ def unknown_overrides(nodes: Sequence[Node], known: Iterable[str] = ()) -> str |
         elif name.startswith(_QOS_OVERRIDES_PREFIX):
             described.append(f'{name} (no clot_ros node takes QoS overrides)')
         else:
+            close = difflib.get_close_matches(name, declared, n=1)
             described.append(f'{name} (did you mean {close[0]}?)' if close else name)
     one = len(unknown) == 1
     return (f'unknown parameter{"" if one else "s"} {", ".join(described)}: no node '
