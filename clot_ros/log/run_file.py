@@ -182,9 +182,11 @@ class RunFile:
             return None
         self.path = str(path)
         try:
-            info = os.stat(self.path)
+            # The open file's own identity: a stat of the path would race with an ``rm -rf``
+            # between the file's creation and this line (then nothing was ever checked).
+            info = os.fstat(stream.fileno())
             self._inode = (info.st_dev, info.st_ino)
-        except OSError:
+        except OSError:  # a stream without a file descriptor: nothing to check
             self._inode = None
         try:
             writer = LogWriter(stream, flush_interval_ns=self._flush_interval_ns,

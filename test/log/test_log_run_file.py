@@ -11,7 +11,9 @@ import errno
 import os
 from pathlib import Path
 import re
+import shutil
 import struct
+import time
 
 from full_disk import full_disk
 import pytest
@@ -90,6 +92,36 @@ def test_a_disk_without_room_for_the_header_leaves_no_file(tmp_path):
     run = _run_file(tmp_path, full_disk(4), stops)
     run.write(TOPIC, 0, FLOAT64_CDR)
     assert len(stops) == 1 and run.path is None and list(tmp_path.iterdir()) == []
+
+
+@pytest.mark.parametrize('removed', ['at_once', 'later'])
+def test_a_log_whose_directory_is_removed_stops_the_recording(tmp_path, removed):
+    """``rm -rf`` of the output directory: at the next housekeeping, whenever it came.
+
+    'at_once': between the file's creation and the recorder's first look at it (a clean-clone
+    run once removed it there, and the recording went on for its whole duration).
+    """
+    out = tmp_path / 'runs'
+
+    def create_then_remove(output_dir, when):
+        path, stream = create_log_file(output_dir, when)
+        shutil.rmtree(out)
+        return path, stream
+
+    stops: list[Failure] = []
+    run = RunFile(str(out), create_then_remove if removed == 'at_once' else create_log_file,
+                  START, header=lambda writer: None,
+                  channel_of=lambda name: ('std_msgs/msg/Float64', (), None),
+                  on_stop=stops.append, flush_interval_ns=500_000_000)
+    run.write(TOPIC, 0, FLOAT64_CDR)
+    path = run.path
+    assert path is not None and not stops
+    if removed == 'later':
+        shutil.rmtree(out)
+    run.housekeeping(time.monotonic() + 10.0)
+    assert len(stops) == 1 and stops[0] is run.failure
+    assert 'removed while recording' in run.failure.reason and run.failure.path == path
+    assert run.closed and run.path is None
 
 
 def test_check_output_dir(tmp_path):
