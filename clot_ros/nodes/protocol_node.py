@@ -86,6 +86,7 @@ class ProtocolNode(Node):
         self.params = NodeParameters(self, param_specs(ProtocolParameters))
         self.path: str = self.params.build(ProtocolParameters).protocol
         self.finished_future = Future()  # completes with the outcome (FINISHED or FAILED)
+        self.steps_published = 0  # step records published on /protocol/step
         self.protocol: Protocol | None = None
         self.sequencer: Sequencer | None = None
         self._in_rig = in_rig
@@ -293,6 +294,12 @@ class ProtocolNode(Node):
             self.get_logger().info(line)
         status = diagnostic_status(STEP_STATUS, protocol.name, level, line, values)
         self._pub.publish(diagnostic_array(record.t_ns, [status]))
+        self.steps_published += 1
+
+    @property
+    def step_topic(self) -> str:
+        """The resolved name of the step records' topic (``/protocol/step`` in the namespace)."""
+        return self._pub.topic_name
 
     @property
     def failed(self) -> bool:

@@ -208,6 +208,22 @@ def run_end(nodes: Sequence[Node]) -> Future:
     return end
 
 
+def last_messages_recorded(nodes: Sequence[Node]) -> bool:
+    """Whether the recorder holds every step record the protocol published.
+
+    A protocol ends the run at its last step: that step's record is published in the same
+    callback, and the nodes must not close before the recorder has it.
+    """
+    recorder = recorder_of(nodes)
+    protocol = protocol_of(nodes)
+    if recorder is None or protocol is None or recorder.file.closed:
+        return True
+    counts = recorder.counts()
+    if protocol.step_topic not in counts:  # not a recorded topic
+        return True
+    return counts[protocol.step_topic] >= protocol.steps_published
+
+
 def summary_line(nodes: Sequence[Node], completed: bool) -> str:
     """Return the one-line summary of a run (volumes, mean removal rate, log path)."""
     robot = robot_of(nodes)
@@ -259,7 +275,8 @@ def main(args: list[str] | None = None) -> None:
         recording_failed = recorder is not None and recorder.failure is not None
         return 1 if failed or camera_failed or recording_failed else 0
 
-    sys.exit(run_nodes(PROGRAM, build, args, done=run_end, finish=finish, exit_code=exit_code))
+    sys.exit(run_nodes(PROGRAM, build, args, done=run_end, finish=finish, exit_code=exit_code,
+                       delivered=last_messages_recorded))
 
 
 if __name__ == '__main__':

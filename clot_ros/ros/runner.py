@@ -39,6 +39,9 @@ from clot_ros.schema import ConfigError
 SPIN_PERIOD_S = 0.1
 DRAIN_IDLE_S = 0.02
 DRAIN_LIMIT_S = 3.0
+# ... and at most this for the messages a run knows it published last (``delivered``): on a
+# busy machine DDS takes longer than one idle period to hand them over
+DELIVERY_LIMIT_S = 30.0
 
 
 class StartupError(Exception):
@@ -98,17 +101,24 @@ def spin_until(executor: Executor, context: Context, done: Future | None = None)
         raise ExternalShutdownException()
 
 
-def drain(executor: Executor, context: Context, limit_s: float = DRAIN_LIMIT_S) -> None:
+def drain(executor: Executor, context: Context, limit_s: float = DRAIN_LIMIT_S,
+          delivered: Callable[[], bool] | None = None) -> None:
     """Spin until no callback is pending (one idle ``DRAIN_IDLE_S``) or ``limit_s`` passed.
 
     After the run's end, so that the last messages reach their subscribers (the recorder)
     before the nodes are closed. Nodes with work in progress publish it first (their
-    ``flush()``: the camera's frame in its worker process).
+    ``flush()``: the camera's frame in its worker process). ``delivered()`` says whether the
+    messages the run must not lose have arrived (a protocol's last step record): until it
+    does, an idle period does not end the drain (at most DELIVERY_LIMIT_S).
     """
     for node in executor.get_nodes():
         flush = getattr(node, 'flush', None)
         if callable(flush):
             flush()
+    if delivered is not None:
+        end = time.monotonic() + DELIVERY_LIMIT_S
+        while context.ok() and time.monotonic() < end and not delivered():
+            executor.spin_once(timeout_sec=DRAIN_IDLE_S)
     end = time.monotonic() + limit_s
     while context.ok() and time.monotonic() < end:
         start = time.monotonic()
@@ -133,13 +143,16 @@ def run_nodes(program: str, build: Callable[[Context], Sequence[Node]],
               args: Sequence[str] | None = None,
               done: Callable[[Sequence[Node]], Future] | None = None,
               finish: Callable[[Sequence[Node], bool], None] | None = None,
-              exit_code: Callable[[Sequence[Node]], int] | None = None) -> int:
+              exit_code: Callable[[Sequence[Node]], int] | None = None,
+              delivered: Callable[[Sequence[Node]], bool] | None = None) -> int:
     """Init rclpy, build the nodes, spin them on one executor, shut down; return the exit code.
 
     The run ends normally when the future ``done(nodes)`` completes (``duration_s``);
     ``finish(nodes, completed)`` runs after the nodes are closed and before they are destroyed
     (the summary line); ``completed`` is False after Ctrl-C / SIGTERM. ``exit_code(nodes)``
     gives the status of a run that ended normally (default 0; ``finish`` runs either way).
+    ``delivered(nodes)``: whether the messages the run must not lose reached their
+    subscribers (:func:`drain` waits for it after the end).
     """
     context = Context()
     try:
@@ -165,7 +178,7 @@ def run_nodes(program: str, build: Callable[[Context], Sequence[Node]],
         for node in nodes:
             executor.add_node(node)
         spin_until(executor, context, done(nodes) if done else None)
-        drain(executor, context)
+        drain(executor, context, delivered=(lambda: delivered(nodes)) if delivered else None)
         completed = True
         if exit_code is not None:
             code = exit_code(nodes)
