@@ -5,7 +5,7 @@ orbit over ``averaging.slip_measure_turns`` turns (docs/model.md, "Long trials n
 cliff"). Nominal clot, one trial per frequency under each scheme: the removal rates, their
 difference and the wall times.
 
-    python bench/bench_averaging_cliff.py                       # config/rig_experiment.yaml
+    python bench/bench_averaging_cliff.py                       # config/rig.yaml (the default)
     python bench/bench_averaging_cliff.py --duration-s 600 --freqs 36,38,40,45
 """
 
@@ -16,7 +16,7 @@ import time
 from clot_ros.physics import experiments, model
 from clot_ros.physics.config import load_rig_config
 
-DEFAULT_CONFIG = 'config/rig_experiment.yaml'
+DEFAULT_CONFIG = 'config/rig.yaml'
 DEFAULT_FREQS = '25,30,33,35,36,37,38,39,40,41,42,43,44,45'
 
 

@@ -18,7 +18,7 @@ stderr, a table at the end, ``--json`` for one JSON object on stdout.
 
     python bench/bench_control.py                 # 10 clots, seeds 200..209 (~15-30 min)
     python bench/bench_control.py --clots 3 --json
-    python bench/bench_control.py --config config/rig_experiment.yaml   # another rig file
+    python bench/bench_control.py --config config/rig_paper.yaml        # another rig file
 """
 
 import argparse

@@ -4,8 +4,11 @@ Runs the held-out clots of config validation (``validation.heldout_seed``, 24 cl
 pinned frequencies (clot_ros.physics.validation.PINNED_CURVE_FREQUENCIES_HZ) and their lysis
 trials, and compares the trial-mean curve and the clot-dependent checks with the stored file.
 
-    python bench/heldout_curve.py            # compare today's model with the stored curve
-    python bench/heldout_curve.py --write    # regenerate test/physics/data/heldout_curve.json
+    python bench/heldout_curve.py            # the default (experiment) model, 40-min trials:
+                                             # compare with heldout_curve_experiment.json
+    python bench/heldout_curve.py --write    # regenerate it
+    python bench/heldout_curve.py --config config/rig_paper.yaml [--write]
+                                             # the paper model, 8-s trials: heldout_curve.json
     python bench/heldout_curve.py --config config/rig_mechanisms.yaml [--write]
                                              # the mechanisms model: heldout_curve_mechanisms.json
 
@@ -20,27 +23,41 @@ from pathlib import Path
 import sys
 import time
 
-from clot_ros.physics.config import load_rig_config
-from clot_ros.physics.validation import heldout_curve_record
+from clot_ros.physics.config import RigConfig, load_rig_config
+from clot_ros.physics.validation import PINNED_CURVE_DURATION_S, heldout_curve_record
 
 DATA = Path(__file__).resolve().parent.parent / 'test' / 'physics' / 'data'
-# the stored curve of each clot-contact model (clot.contact_model)
-STORED = {'paper': DATA / 'heldout_curve.json',
+# the stored curve of each shipped model (test/physics/test_heldout_curve.py)
+STORED = {'experiment': DATA / 'heldout_curve_experiment.json',
+          'paper': DATA / 'heldout_curve.json',
           'mechanisms': DATA / 'heldout_curve_mechanisms.json'}
+
+
+def model_name(config: RigConfig) -> str:
+    """Return the shipped model a config is: its contact model, for the mechanisms the closure."""
+    if config.clot.contact_model == 'paper':
+        return 'paper'
+    return 'experiment' if config.clot.rubbing_film_gap_m > 0.0 else 'mechanisms'
+
+
+def trial_duration_s(config: RigConfig) -> float:
+    """Return the pinned trials' length: the experiment's (40 min), or the paper's 8 s."""
+    return config.validation.duration_s if model_name(config) == 'experiment' \
+        else PINNED_CURVE_DURATION_S
 
 
 def main() -> int:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument('--config', default=None, metavar='RIG_YAML',
-                        help='configuration (default: config/rig.yaml)')
+                        help='configuration (default: config/rig.yaml, the experiment model)')
     parser.add_argument('--write', action='store_true',
                         help="write the model's file (" + ', '.join(
                             f'{k}: {v.name}' for k, v in STORED.items()) + ')')
     args = parser.parse_args()
     config = load_rig_config(args.config)
-    path = STORED[config.clot.contact_model]
+    path = STORED[model_name(config)]
     start = time.perf_counter()
-    record = heldout_curve_record(config)
+    record = heldout_curve_record(config, duration_s=trial_duration_s(config))
     elapsed = time.perf_counter() - start
     stored = json.loads(path.read_text()) if path.exists() else None
     print(f'held-out clots {record["heldout_clots"]}, {elapsed:.1f} s in process')

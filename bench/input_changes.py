@@ -7,7 +7,7 @@ rubbing step-out (the lowest frequency at which the rubbing robot ends the trial
 out), the analytic estimate m|B| / (2π (D_free + D_film)) and the peak (docs/model.md,
 "Physics v3: inputs the calibration never saw"). Averaged integration, nominal clot.
 
-    python bench/input_changes.py                          # config/rig_experiment.yaml, 10 min
+    python bench/input_changes.py                          # config/rig.yaml (the default), 10 min
     python bench/input_changes.py --duration-s 2400 --freqs 15:50:2.5
 """
 
@@ -19,7 +19,7 @@ import time
 from clot_ros.physics import experiments, model
 from clot_ros.physics.config import RigConfig, load_rig_config
 
-DEFAULT_CONFIG = 'config/rig_experiment.yaml'
+DEFAULT_CONFIG = 'config/rig.yaml'
 ONSET_FRACTION = 0.1
 # (label, config changes, flow ml/h or None for the validation's)
 CHANGES: tuple[tuple[str, dict[str, float], float | None], ...] = (

@@ -1,6 +1,13 @@
 # clot_ros rig model: every value the physics assumes (SI units unless the key says otherwise).
-# Sources and reasoning for each value: docs/model.md. Values marked "calibrated" are the output
-# of `clot-ros calibrate` on the paper's data (Khalil et al., Fig. 9 and Section III).
+# Sources and reasoning for each value: docs/model.md. The default is the "experiment envelope"
+# model (physics v3, docs/model.md): the physical rig, the mechanisms model of the clot contact
+# (contact nodes, fretting wear above the clot's strength) and one closure, the head-clot film
+# while rubbing, calibrated on the paper's *measurements* (40-minute trials, Table I; never on
+# 30 / 40 Hz, which are predictions). Values marked "calibrated" are the output of that fit
+# (docs/model.md, "Physics v3: calibration"). Two overlays hold only what differs:
+#   rig_paper.yaml       the paper's own simulation model (tail-tip contact, eqs. 11-16;
+#                        calibrated on its 8-s simulated curve, Fig. 4)
+#   rig_mechanisms.yaml  the pure mechanisms prediction (closure off; physics v2)
 
 fluid:
   viscosity_pa_s: 0.8882          # paper, Section II
@@ -59,38 +66,46 @@ wall_contact:                     # eqs. 9-10 penalty
   reference_speed_m_per_s: 1.0e-3 # approach speed at which the damper carries (1-w) x weight
 
 clot:
-  contact_model: paper            # paper: the tail tip of eqs. 11-16 (calibrated below);
-                                  # mechanisms (physics v2): config/rig_mechanisms.yaml
+  contact_model: mechanisms       # contact nodes and fretting wear (docs/model.md, physics v2);
+                                  # paper: the tail tip of eqs. 11-16 (rig_paper.yaml)
   length_m: 7.5e-3                # paper III
-  front_x_m: 0.0260115  # clot front position along x (calibrated placement)
+  front_x_m: 3.525e-3             # paper Fig. 1a: between the magnets; the tail tip touches it
+                                  # with the head centre on the magnets' centre line (x = 0)
   tensile_strength_pa: 1.0e3      # paper III (tau in eqs. 11, 12, 14)
+  # contact_model paper only (eqs. 11-16; rig_paper.yaml): calibrated on the paper's 8-s curve
   contact_stiffness_n_per_m: 11.6169  # k_bc of eqs. 13, 16 (calibrated)
   damping_chi0: -27.0173  # chi = chi0 + exp(chi1 |Omega_x|) (calibrated)
   damping_chi1_s: 0.0144596  # (calibrated)
-  removal_sigma: 0.5              # psi of eq. 18, assumption
-  removal_eta: 0.0                # psi centre: channel centre (paper)
   removal_kappa: 59.4727  # psi weight (calibrated)
   quadrant_weights: [1.0, 1.0, 1.0, 1.0]  # kappa per quadrant of the tip's position
+  # both models: eq. 18's spread of the removed volume over the front
+  removal_sigma: 20.0             # psi uniform: the worn volume spread evenly over the front
+                                  # (the robot wanders); 2.0's 12 % deeper centre fed back into
+                                  # a bowl and the 40-min rate rose ~40 % (docs/model.md)
+  removal_eta: 0.0                # psi centre: channel centre (paper)
   n_rings: 12                     # clot front grid (area-uniform rings)
   n_sectors: 24                   # multiple of 4 (quadrants)
-  # contact_model mechanisms only (physics v2, docs/model.md); the four "start" values are
-  # where its calibration starts, config/rig_mechanisms.yaml holds the calibrated ones
-  young_modulus_pa: 3.0e3         # start within [1, 10] kPa (docs/model.md: clot moduli)
+  # contact_model mechanisms only (physics v2, docs/model.md). The onset of fretting is the
+  # contact-stress threshold (mu phi_s p > tau) reached by the helix's own thrust: E, mu and
+  # sigma set where (docs/model.md, "Physics v3: calibration")
+  young_modulus_pa: 6000.0        # calibrated within [1, 10] kPa (docs/model.md: clot moduli)
   poisson_ratio: 0.45             # nearly incompressible gel (docs/model.md)
   winkler_factor: 1.0             # Winkler stiffness per wire length k' = factor x E* (docs)
   retardation_time_s: 0.024       # Kelvin-Voigt: tan(delta) = 0.15 at 1 Hz (clot rheometry)
-  friction_coefficient: 0.1       # start within [0.02, 0.5] (wet soft tissue, hydrogels)
+  friction_coefficient: 0.1       # calibrated within [0.02, 0.5] (wet soft tissue, hydrogels)
   strength_stiffening_ratio: 0.0  # rate-dependent strength (SLS E1/E0) off: rejected (docs)
   strength_relaxation_time_s: 2.0e-3  # SLS t_s (used only with a ratio > 0)
-  removal_energy_j_per_m3: 1.0e4  # start within [1e3, 1e6] (tau ... fracture energy / size)
-  surface_roughness_m: 20.0e-6    # start within [2, 50] um (RBC size ... fibrin bundles)
+  removal_energy_j_per_m3: 1058.0  # calibrated within [1e3, 1e6]: Table I's 35 Hz mean on the
+                                  # calibration clots (seeds 0-5)
+  surface_roughness_m: 50.0e-6    # calibrated, at the upper bound of [2, 50] um (RBC size ...
+                                  # fibrin bundles): the sharpest onset
   friction_slip_speed_m_per_s: 1.0e-4  # regularisation: << the wire's sliding speed (~30 mm/s)
   tail_contact_nodes: 48          # along the wire (87 um apart: ~4 in contact while rubbing)
   head_contact_nodes: 8           # on the head's front face
   # closure (mechanisms only): while rubbing, the medium sheared between the head's face and
-  # the clot resists the turn, pi mu a_h^4 Omega / (2 h_eff) (docs/model.md, "Closures");
-  # 0 = off, the pure mechanisms prediction
-  rubbing_film_gap_m: 0.0
+  # the clot resists the turn, pi mu a_h^4 Omega / (2 h_eff): the rubbing step-out
+  # (docs/model.md, "Physics v3: closures"); 0 = off, the pure mechanisms prediction
+  rubbing_film_gap_m: 11.3e-6     # calibrated within [2, 50] um
 
 lysis:                            # Group 1 of paper III
   reference_rate_mm3_per_min: -0.17
@@ -102,11 +117,13 @@ lysis:                            # Group 1 of paper III
   rubbing_synergy: 0.0            # combined therapy: rubbed front lyses (1 + this) x faster;
                                   # 0 = additive (no data: paper's future work, docs/model.md)
 
-variability:                      # clot-to-clot, lognormal multipliers (mean 1)
-  stiffness_cv: 0.1
-  damping_cv: 0.03
-  removal_cv: 0.3
-  strength_cv: 0.0                # tau: fixed (paper III); mechanisms: rig_mechanisms.yaml
+variability:                      # clot-to-clot, lognormal multipliers (mean 1); the wear
+                                  # threshold amplifies them (docs/model.md)
+  stiffness_cv: 0.05              # E: calibrated to Table I's 35 Hz spread (SD/|mean| 0.27 /
+                                  # 0.56 = 0.48) on seeds 0-5 (0.10: 64 %, held out 79 %)
+  damping_cv: 0.2                 # t_r: assumption
+  removal_cv: 0.2                 # wear coefficient 1 / eps_r: assumption
+  strength_cv: 0.05               # tau: assumption
   surface_roughness_cv: 0.05      # sigma (mechanisms only): assumption
   film_gap_cv: 0.0                # h_eff of the rubbing film (mechanisms closure): off
   lysis_cv: 0.188                 # paper: 0.032 / 0.17
@@ -124,7 +141,9 @@ simulation:
   step_out_tolerance: 0.05
 
 averaging:                        # two-timescale integrator of long trials (docs/model.md)
-  settle_turns: 4                 # full turns after each jump before measuring
+  settle_turns: 16                # full turns after each jump before measuring: near the cliff
+                                  # the rubbing robot needs ~16 to re-lock after a jump (4: 38 Hz
+                                  # 7 % below full integration; docs/model.md)
   measure_turns: 12               # full turns of each orbit average
   slip_measure_turns: 96          # ... when the settled robot phase-slips (past its step-out:
                                   # its orbit repeats only every few turns; docs/model.md)
@@ -165,12 +184,13 @@ validation:                       # clot-ros validate (docs/model.md, "Validatio
   lysis_spread_bounds: [0.10, 0.30]    # SD/|mean| of lysis (Table I: 0.032 / 0.17 = 0.19)
   steady_rate_tolerance: 0.25          # last / first 10 min within 25 % (Fig. 7: constant)
 
-calibration:
-  duration_s: 8.0
-  target_frequencies_hz: [20.0, 25.0, 30.0, 35.0, 40.0, 45.0, 50.0]
-  target_removal_mm3_per_min: [0.0, 0.0, -0.230, -0.834, -0.315, 0.0, 0.0]
+calibration:                      # the measurements only (config/calibration_targets_measured.yaml)
+  duration_s: 2400.0              # the experiment's trials: 40 minutes (Table I)
+  target_frequencies_hz: [20.0, 25.0, 35.0, 45.0, 50.0]
+  target_removal_mm3_per_min: [0.0, 0.0, -0.56, 0.0, 0.0]  # Table I's 35 Hz mean; negligible
+                                  # at <= 25 and >= 45 Hz; 30 / 40 Hz are predictions, never here
   target_step_out_hz: 67.3
-  target_weights: [1.0, 1.0, 1.0, 1.0, 3.0, 3.0, 3.0]  # 40 Hz and "negligible" >= 45 Hz weighted up
+  target_weights: [1.0, 1.0, 1.0, 1.0, 1.0]
   max_contact_stiffness_n_per_m: 20.0  # keeps the clot spring resolved: k / drag << 1 / dt
   # contact_model mechanisms: the fit of E, mu, sigma, eps_r stays in these physical ranges
   young_modulus_bounds_pa: [1.0e3, 1.0e4]          # whole-blood clots (docs/model.md)

@@ -180,7 +180,8 @@ def test_calibrate_force_replaces_output(tmp_path):
     assert result.returncode == 0, result.stderr
     values = json.loads(result.stdout)['values']
     fitted = load_rig_config(output)
-    assert fitted.clot.removal_kappa == pytest.approx(values['clot.removal_kappa'], rel=1e-5)
+    assert fitted.clot.removal_energy_j_per_m3 == pytest.approx(
+        values['clot.removal_energy_j_per_m3'], rel=1e-5)
 
 
 def test_report_refuses_empty_and_non_empty_output_directories(tmp_path):
@@ -238,7 +239,7 @@ def test_calibrate_keeps_the_fit_when_the_output_cannot_be_written(tmp_path):
         run.kill()
     assert code == 2, err
     report = json.loads(out)  # the fitted values reach stdout
-    assert 'clot.removal_kappa' in report['values'] and 'output' not in report
+    assert 'clot.removal_energy_j_per_m3' in report['values'] and 'output' not in report
     errors = [line for line in err.splitlines() if 'error' in line]
     assert len(errors) == 1 and 'Traceback' not in err
     assert f'cannot write {output}: ' in errors[0]
@@ -246,8 +247,8 @@ def test_calibrate_keeps_the_fit_when_the_output_cannot_be_written(tmp_path):
     try:
         assert str(fallback) in errors[0]
         fitted = load_rig_config(fallback)
-        assert fitted.clot.removal_kappa == pytest.approx(
-            report['values']['clot.removal_kappa'], rel=1e-5)
+        assert fitted.clot.removal_energy_j_per_m3 == pytest.approx(
+            report['values']['clot.removal_energy_j_per_m3'], rel=1e-5)
     finally:
         fallback.unlink()
 

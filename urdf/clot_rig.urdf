@@ -14,7 +14,7 @@
   </material>
   <link name="catheter">
     <visual>
-      <origin xyz="0.023511499999999998 0.0 0.0" rpy="0.0 1.5707963267948966 0.0" />
+      <origin xyz="0.0010250000000000016 0.0 0.0" rpy="0.0 1.5707963267948966 0.0" />
       <geometry>
         <cylinder radius="0.002" length="0.03" />
       </geometry>

@@ -287,22 +287,23 @@ PINNED_CURVE_DURATION_S = paper.SIMULATION_TRIAL_S
 def heldout_curve_record(config: RigConfig,
                          frequencies: Sequence[float] = PINNED_CURVE_FREQUENCIES_HZ,
                          runner: TrialRunner | None = None,
-                         progress: Progress | None = None) -> dict[str, Any]:
+                         progress: Progress | None = None,
+                         duration_s: float = PINNED_CURVE_DURATION_S) -> dict[str, Any]:
     """Return the held-out clots' trial-mean curve and clot-dependent checks (JSON-ready).
 
-    What ``bench/heldout_curve.py --write`` stores in test/physics/data/heldout_curve.json
-    and the regression test recomputes: the held-out set of config validation, the
-    frequencies given (the checks' low/high values from those frequencies only), trials of
-    PINNED_CURVE_DURATION_S.
+    What ``bench/heldout_curve.py --write`` stores in test/physics/data/ and the regression
+    test recomputes: the held-out set of config validation, the frequencies given (the
+    checks' low/high values from those frequencies only), trials of ``duration_s`` (the
+    paper's 8-s simulation, or the experiment's 40 minutes for the model calibrated on them).
     """
     v = config.validation
     clots = ClotSet(v.heldout_seed, v.heldout_trials)
     (checks,) = run_clot_checks(config, [clots], frequencies, runner, progress,
-                                PINNED_CURVE_INTEGRATION, PINNED_CURVE_DURATION_S)
+                                PINNED_CURVE_INTEGRATION, duration_s)
     refs = references(config)
     return {
         'heldout_clots': clots.as_json(),
-        'duration_s': PINNED_CURVE_DURATION_S,
+        'duration_s': duration_s,
         'lysis_duration_s': v.lysis_duration_s,
         'integration': PINNED_CURVE_INTEGRATION,
         'curve': [{'frequency_hz': p.frequency_hz,

@@ -1,11 +1,13 @@
 """Regression: the shipped calibrations reproduce the paper's removal curve and step-out.
 
-These pin the calibrated default model (``clot.contact_model: paper``, config/rig.yaml) to the
-paper's figures (Fig. 9, Section III) within the validation tolerances of config/rig.yaml; a
-change of the physics that moves the curve must come with a new calibration (``clot-ros
-calibrate``). The mechanisms model (physics v2, config/rig_mechanisms.yaml: E, μ, σ, ε_r
-calibrated inside their physical ranges) has its curve pinned too; the paper's figures that
-it does not reach are strict xfails, so that a model that meets them is noticed.
+These pin the paper's own model (``clot.contact_model: paper``, config/rig_paper.yaml) to the
+paper's simulated figures (Fig. 9, Section III) within the validation tolerances; a change of
+the physics that moves the curve must come with a new calibration (``clot-ros calibrate
+--config config/rig_paper.yaml``). The default model's 40-minute curve on the held-out clots
+is pinned by test_heldout_curve.py. The mechanisms model (physics v2,
+config/rig_mechanisms.yaml: E, μ, σ, ε_r calibrated inside their physical ranges) has its curve
+pinned too; the paper's figures that it does not reach are strict xfails, so that a model that
+meets them is noticed.
 """
 
 import numpy as np
@@ -13,7 +15,7 @@ import pytest
 
 from clot_ros.physics import calibration, experiments, paper
 
-# What the paper model's calibration fits (config/rig.yaml calibration): the paper's own
+# What the paper model's calibration fits (config/rig_paper.yaml calibration): the paper's own
 # simulated peak (Fig. 4) and the representative trials at 30 and 40 Hz (Fig. 8)
 PAPER = {30.0: paper.REPRESENTATIVE_TRIALS_MM3_PER_MIN[30.0],
          35.0: paper.SIMULATION_PEAK_MM3_PER_MIN,
@@ -42,8 +44,8 @@ REACHES_THE_PAPER = pytest.mark.parametrize('model', [
 
 
 @pytest.fixture(scope='module')
-def model_config(model, config, mechanisms_config):
-    chosen = mechanisms_config if model == 'mechanisms' else config
+def model_config(model, paper_config, mechanisms_config):
+    chosen = mechanisms_config if model == 'mechanisms' else paper_config
     assert chosen.clot.contact_model == model
     return chosen
 

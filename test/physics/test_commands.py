@@ -174,9 +174,9 @@ def test_calibrate_refits_to_a_labs_targets(capsys, tmp_path):
     report = json.loads(capsys.readouterr().out)
     assert 'hydrodynamics.zeta_x' not in report['values']  # no step-out target given
     fitted = load_rig_config(output)
-    assert fitted.clot.removal_kappa == pytest.approx(report['values']['clot.removal_kappa'],
-                                                      rel=1e-5)
-    assert '# clot front position' in output.read_text()  # comments kept
+    assert fitted.clot.removal_energy_j_per_m3 == pytest.approx(
+        report['values']['clot.removal_energy_j_per_m3'], rel=1e-5)
+    assert '# calibrated within [1, 10] kPa' in output.read_text()  # comments kept
 
 
 @pytest.mark.slow  # the step-out fit of zeta_x
@@ -204,7 +204,7 @@ def test_calibrate_under_the_mechanisms_fits_their_coefficients_in_their_ranges(
         assert low <= values[key] <= high, key
     # the output is an overlay of the same base, with the fitted keys (zeta_x added to it)
     text = output.read_text()
-    assert 'extends: ' in text and '# paper Fig. 1a' in text
+    assert 'extends: ' in text and '# the closure off' in text
     fitted = load_rig_config(output)
     assert fitted.clot.contact_model == 'mechanisms'
     assert fitted.hydrodynamics.zeta_x == pytest.approx(values['hydrodynamics.zeta_x'],

@@ -81,26 +81,35 @@ def test_override_errors_name_the_key():
 def test_an_overlay_holds_only_what_differs_from_its_base(tmp_path):
     base = default_config_path()
     overlay = tmp_path / 'overlay.yaml'
-    overlay.write_text(f'extends: {base}\nclot:\n  contact_model: mechanisms\n'
+    overlay.write_text(f'extends: {base}\nclot:\n  contact_model: paper\n'
                        '  young_modulus_pa: 4.0e3\n')
     config = load_rig_config(overlay)
     default = load_rig_config()
-    assert config.clot.contact_model == 'mechanisms'
+    assert config.clot.contact_model == 'paper'
     assert config.clot.young_modulus_pa == 4.0e3
     # everything else is the base's, the rest of its section included
     assert config.clot.length_m == default.clot.length_m
     assert config.fluid == default.fluid
-    assert config.replace_values({'clot.contact_model': 'paper',
+    assert config.replace_values({'clot.contact_model': 'mechanisms',
                                   'clot.young_modulus_pa': default.clot.young_modulus_pa}
                                  ) == default
 
 
-def test_the_shipped_mechanisms_overlay_selects_physics_v2_over_the_default():
-    config = load_rig_config(default_config_path().parent / 'rig_mechanisms.yaml')
+def test_the_shipped_overlays_are_the_paper_model_and_the_closure_off():
+    folder = default_config_path().parent
     default = load_rig_config()
-    assert default.clot.contact_model == 'paper'  # the first model stays the default
-    assert config.clot.contact_model == 'mechanisms'
-    assert config.hydrodynamics == default.hydrodynamics
+    paper = load_rig_config(folder / 'rig_paper.yaml')
+    mechanisms = load_rig_config(folder / 'rig_mechanisms.yaml')
+    # the default: the mechanisms with the closure on (physics v3); rig_experiment.yaml names it
+    assert default.clot.contact_model == 'mechanisms' and default.clot.rubbing_film_gap_m > 0.0
+    assert load_rig_config(folder / 'rig_experiment.yaml') == default
+    assert paper.clot.contact_model == 'paper'
+    assert mechanisms.clot.contact_model == 'mechanisms'
+    assert mechanisms.clot.rubbing_film_gap_m == 0.0
+    for overlay in (paper, mechanisms):  # one rig: only the clot model and its fit differ
+        for section in ('fluid', 'catheter', 'magnets', 'robot', 'hydrodynamics', 'lysis',
+                        'validation'):
+            assert getattr(overlay, section) == getattr(default, section), section
 
 
 @pytest.mark.parametrize(('text', 'fragment'), [

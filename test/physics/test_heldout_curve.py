@@ -1,12 +1,13 @@
 """Regression: the model's removal curve on the held-out clots (never fitted) is pinned.
 
 The held-out clots (config ``validation.heldout_seed``, ``heldout_trials``) at the pinned
-frequencies, their lysis trials and the clot-dependent checks, against the stored file
-test/physics/data/heldout_curve.json, and those of the mechanisms model (physics v2,
-config/rig_mechanisms.yaml) against heldout_curve_mechanisms.json. A change of the physics that
-moves a curve on purpose regenerates its file with one command, ``python
-bench/heldout_curve.py --write`` (``--config config/rig_mechanisms.yaml --write`` for the
-mechanisms; docs/model.md, "Validation"), and commits it with the change.
+frequencies, their lysis trials and the clot-dependent checks of each shipped model, against
+its stored file in test/physics/data/: the default (experiment) model's 40-minute trials
+(heldout_curve_experiment.json), the paper model's (config/rig_paper.yaml) and the pure
+mechanisms' (config/rig_mechanisms.yaml) 8-s trials (heldout_curve.json,
+heldout_curve_mechanisms.json). A change of the physics that moves a curve on purpose
+regenerates its file with one command, ``python bench/heldout_curve.py [--config RIG_YAML]
+--write`` (docs/model.md, "Validation"), and commits it with the change.
 """
 
 import json
@@ -14,10 +15,12 @@ from pathlib import Path
 
 import pytest
 
+from clot_ros.physics.model import rubbing_film_drag_n_m_s
 from clot_ros.physics.validation import heldout_curve_record
 
-# the stored curve of each clot-contact model (clot.contact_model)
-STORED = {'paper': Path(__file__).parent / 'data' / 'heldout_curve.json',
+# the stored curve of each shipped model (bench/heldout_curve.py writes them)
+STORED = {'experiment': Path(__file__).parent / 'data' / 'heldout_curve_experiment.json',
+          'paper': Path(__file__).parent / 'data' / 'heldout_curve.json',
           'mechanisms': Path(__file__).parent / 'data' / 'heldout_curve_mechanisms.json'}
 # Trial-mean removal rate within this of the stored curve (mm³/min): a fifth of the
 # validation's removal tolerance (0.1). The trials are deterministic: any change of the
@@ -29,22 +32,29 @@ CHECK_RELATIVE_TOLERANCE = 0.02
 
 
 @pytest.fixture(scope='module', params=sorted(STORED))
-def config(request, config, mechanisms_config):
-    """Each model in turn: the default (paper) and the mechanisms overlay."""
-    chosen = mechanisms_config if request.param == 'mechanisms' else config
-    assert chosen.clot.contact_model == request.param
+def model(request):
+    return request.param
+
+
+@pytest.fixture(scope='module')
+def config(model, config, paper_config, mechanisms_config):
+    """Each model in turn: the default (experiment), the paper and the mechanisms overlays."""
+    chosen = {'experiment': config, 'paper': paper_config,
+              'mechanisms': mechanisms_config}[model]
+    assert chosen.clot.contact_model == ('paper' if model == 'paper' else 'mechanisms')
+    assert (rubbing_film_drag_n_m_s(chosen) > 0.0) == (model == 'experiment')  # the closure
     return chosen
 
 
 @pytest.fixture(scope='module')
-def stored(config):
-    return json.loads(STORED[config.clot.contact_model].read_text())
+def stored(model):
+    return json.loads(STORED[model].read_text())
 
 
 @pytest.fixture(scope='module')
 def record(config, stored):
     frequencies = [p['frequency_hz'] for p in stored['curve']]
-    return heldout_curve_record(config, frequencies)
+    return heldout_curve_record(config, frequencies, duration_s=stored['duration_s'])
 
 
 @pytest.mark.slow

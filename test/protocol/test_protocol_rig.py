@@ -136,7 +136,7 @@ def test_a_volume_ratio_wait_ends_when_the_camera_sees_the_clot_shrink(tmp_path)
     procs.require_built_package()
     path = _protocol_file(tmp_path, [
         {'kind': 'set_magnets', 'frequency_hz': 35.0},
-        {'kind': 'wait_volume_ratio', 'name': 'one percent', 'volume_ratio': 0.99,
+        {'kind': 'wait_volume_ratio', 'name': 'two percent', 'volume_ratio': 0.98,
          'timeout_s': 600.0}])
     runs = tmp_path / 'runs'
     result = procs.run(_ros2_run('sim_node', f'protocol:={path}', 'real_time_factor:=0.0',
@@ -148,13 +148,14 @@ def test_a_volume_ratio_wait_ends_when_the_camera_sees_the_clot_shrink(tmp_path)
     v0 = camera[0][1].data
     # The first estimate at or below 0.99 v0 ended the wait (the same tick, or the next: an
     # unstamped message is logged at the /clock before it reached the recorder).
-    first_t = next(t for t, m in camera if m.data / v0 <= 0.99)
+    first_t = next(t for t, m in camera if m.data / v0 <= 0.98)
     assert abs(first_t - done) <= 2 * TICK_NS, (first_t, done)
     true = [m.data for t, m in messages['/clot/volume_mm3'] if t <= done]
     # The protocol waits on what the camera sees, as a lab would: the true ratio then is
-    # within the camera's error (its volume estimates are good to ~1 %, README).
-    assert 0.98 < true[-1] / true[0] < 0.999
-    assert 5 * S < done < 300 * S  # well before the timeout: the clot shrank
+    # within the camera's error (its volume estimates are good to ~1 %, README; a 1 % wait
+    # ended on the camera's error alone once, at a true 0.9996).
+    assert 0.97 < true[-1] / true[0] < 0.995
+    assert 5 * S < done < 450 * S  # well before the timeout: the clot shrank
 
 
 def test_a_failed_protocol_ends_sim_node_with_exit_1_and_says_why(tmp_path):
