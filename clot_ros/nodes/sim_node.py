@@ -216,8 +216,9 @@ def last_messages_recorded(nodes: Sequence[Node]) -> bool:
     """
     recorder = recorder_of(nodes)
     protocol = protocol_of(nodes)
-    if recorder is None or protocol is None or recorder.file.closed:
-        return True
+    if recorder is None or protocol is None or protocol.protocol is None \
+            or recorder.file.closed:
+        return True  # no protocol file: the protocol node publishes nothing
     counts = recorder.counts()
     if protocol.step_topic not in counts:  # not a recorded topic
         return True
